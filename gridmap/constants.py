@@ -1,0 +1,36 @@
+"""Topic names, frame ids and ROS type names, in one place."""
+
+TOPIC_TF_STATIC = "/tf_static"
+TOPIC_TF = "/tf"
+TOPIC_SONAR = "/sonar_base"
+TOPIC_GROUND_TRUTH = "/ground_truth_odom"
+TOPIC_ODOM = "/mobile_base_controller/odom"
+TOPIC_JOINT_STATES = "/joint_states"
+
+FRAME_ODOM = "odom"
+FRAME_WORLD = "map"
+FRAME_BASE = "base_footprint"
+WHEEL_LEFT_JOINT = "wheel_left_joint"
+WHEEL_RIGHT_JOINT = "wheel_right_joint"
+
+
+def sonar_frame(index: int) -> str:
+    """Frame id of the sonar with 0-based ``index`` (TIAGo numbering starts at 01)."""
+    return f"base_sonar_{index + 1:02d}_link"
+
+
+TYPE_RANGE = "sensor_msgs/msg/Range"
+TYPE_ODOMETRY = "nav_msgs/msg/Odometry"
+TYPE_TF = "tf2_msgs/msg/TFMessage"
+TYPE_JOINT_STATE = "sensor_msgs/msg/JointState"
+
+METADATA_NAME = "gridmap"
+WORLD_ATTACHMENT = "world.yaml"
+WORLD_MEDIA_TYPE = "application/yaml"
+
+POSE_SOURCES = ("ground-truth", "odom", "encoders")
+POSE_TOPICS = {"ground-truth": TOPIC_GROUND_TRUTH, "odom": TOPIC_ODOM, "encoders": TOPIC_JOINT_STATES}
+
+# TIAGo base, as in the course's base code.
+WHEEL_RADIUS = 0.0985
+WHEEL_SEPARATION = 0.4044

@@ -1,0 +1,186 @@
+"""Simulated runs written as ROS 2 MCAP recordings (DESIGN section 3)."""
+
+from __future__ import annotations
+
+import json
+import os
+import signal
+from collections import Counter
+from collections.abc import Callable, Iterator
+from contextlib import contextmanager
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, BinaryIO
+
+import numpy as np
+from mcap.well_known import MessageEncoding, SchemaEncoding
+from mcap.writer import CompressionType, Writer
+
+from . import __version__, rosmsg
+from .constants import (
+    FRAME_BASE, FRAME_ODOM, FRAME_WORLD, METADATA_NAME, TOPIC_GROUND_TRUTH, TOPIC_JOINT_STATES, TOPIC_ODOM,
+    TOPIC_SONAR, TOPIC_TF_STATIC, TYPE_JOINT_STATE, TYPE_ODOMETRY, TYPE_RANGE, TYPE_TF, WHEEL_LEFT_JOINT,
+    WHEEL_RIGHT_JOINT, WORLD_ATTACHMENT, WORLD_MEDIA_TYPE,
+)
+from .errors import InputError
+from .rig import SonarRig
+from .sim.simulator import Simulator, Step
+
+# Small chunks, each closed at the end of a step: a crash loses at most the step in progress.
+CHUNK_SIZE = 64 * 1024
+TOPIC_TYPES = {
+    TOPIC_TF_STATIC: TYPE_TF,
+    TOPIC_SONAR: TYPE_RANGE,
+    TOPIC_GROUND_TRUTH: TYPE_ODOMETRY,
+    TOPIC_ODOM: TYPE_ODOMETRY,
+    TOPIC_JOINT_STATES: TYPE_JOINT_STATE,
+}
+
+
+def _f32(values: tuple[float, ...]) -> tuple[float, ...]:
+    """Values rounded to float32 precision (micrometres, microradians).
+
+    Far below any sensor's noise, and it halves the size of a recording:
+    the spare mantissa bits of a double are what compresses worst.
+    """
+    return tuple(float(v) for v in np.asarray(values, dtype=np.float32))
+
+
+class RecordingWriter:
+    """Writes one recording; use as a context manager so the file is always finished."""
+
+    def __init__(self, path: Path, rig: SonarRig, metadata: dict[str, str], world_text: str | None) -> None:
+        try:
+            self._file: BinaryIO = open(path, "wb")
+        except OSError as exc:
+            raise InputError(f"cannot write {path}: {exc.strerror or exc}") from None
+        self.path = path
+        self.rig = rig
+        self.counts: Counter[str] = Counter()
+        self._writer = Writer(self._file, chunk_size=CHUNK_SIZE, compression=CompressionType.ZSTD)
+        self._writer.start(profile="ros2", library=f"gridmap {__version__}")
+        self._channels: dict[str, int] = {}
+        for topic, typename in TOPIC_TYPES.items():
+            schema = self._writer.register_schema(typename, SchemaEncoding.ROS2, rosmsg.msgdef(typename).encode())
+            self._channels[topic] = self._writer.register_channel(topic, MessageEncoding.CDR, schema)
+        self._writer.add_metadata(METADATA_NAME, metadata)
+        if world_text is not None:
+            self._writer.add_attachment(0, 0, WORLD_ATTACHMENT, WORLD_MEDIA_TYPE, world_text.encode())
+        mounts = [rosmsg.transform_stamped(0.0, FRAME_BASE, name, float(x), float(y), float(yaw))
+                  for name, x, y, yaw in zip(rig.names, rig.x, rig.y, rig.yaw)]
+        self.write(TOPIC_TF_STATIC, 0.0, rosmsg.tf_msg(mounts))
+        self.flush()
+        self._finished = False
+
+    def write(self, topic: str, t: float, message: Any) -> None:
+        ns = rosmsg.stamp_ns(t)
+        self._writer.add_message(self._channels[topic], ns, rosmsg.serialize(message, TOPIC_TYPES[topic]), ns)
+        self.counts[topic] += 1
+
+    def write_step(self, step: Step) -> None:
+        rig = self.rig
+        for sample in step.samples:
+            self.write(TOPIC_GROUND_TRUTH, sample.t, rosmsg.odometry_msg(
+                sample.t, FRAME_WORLD, FRAME_BASE, _f32(sample.true_pose), _f32(sample.true_twist)))
+            self.write(TOPIC_ODOM, sample.t, rosmsg.odometry_msg(
+                sample.t, FRAME_ODOM, FRAME_BASE, _f32(sample.odom_pose), _f32(sample.odom_twist)))
+            self.write(TOPIC_JOINT_STATES, sample.t, rosmsg.joint_state_msg(
+                sample.t, [WHEEL_LEFT_JOINT, WHEEL_RIGHT_JOINT], list(_f32(sample.wheels)), [0.0, 0.0]))
+        for echo in step.echoes:
+            i = echo.sonar
+            self.write(TOPIC_SONAR, echo.t, rosmsg.range_msg(
+                echo.t, rig.names[i], float(rig.aperture[i]), float(rig.min_range[i]), float(rig.max_range[i]), echo.range))
+        self.flush()
+
+    def flush(self) -> None:
+        self._writer.flush()
+        self._file.flush()
+
+    def close(self) -> None:
+        if not self._finished:
+            self._finished = True
+            self._writer.finish()
+            self._file.close()
+
+    def __enter__(self) -> RecordingWriter:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
+
+
+@dataclass
+class RecordSummary:
+    path: Path
+    steps: int
+    duration: float
+    messages: dict[str, int]
+    size: int
+    interrupted: bool = False
+    distance: float = 0.0
+    extra: dict[str, Any] = field(default_factory=dict)
+
+
+@contextmanager
+def _terminate_as_interrupt() -> Iterator[None]:
+    """Let SIGTERM close the recording the way Ctrl-C does."""
+    def handler(signum: int, frame: object) -> None:
+        raise KeyboardInterrupt
+
+    try:
+        previous = signal.signal(signal.SIGTERM, handler)
+    except ValueError:  # not the main thread: leave signals alone
+        yield
+        return
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGTERM, previous)
+
+
+def recording_metadata(sim: Simulator, *, world_name: str, motion: str, steps: int) -> dict[str, str]:
+    cfg, robot = sim.config, sim.robot
+    return {
+        "generator": "gridmap",
+        "version": __version__,
+        "wheel_radius": repr(robot.wheel_radius),
+        "wheel_separation": repr(robot.wheel_separation),
+        "seed": str(cfg.seed),
+        "period": repr(cfg.period),
+        "steps": str(steps),
+        "world": world_name,
+        "motion": motion,
+        "start_pose": json.dumps(list(map(float, sim.pose))),
+    }
+
+
+def record(
+    path: str | Path,
+    sim: Simulator,
+    steps: int,
+    *,
+    world_name: str,
+    motion: str,
+    on_step: Callable[[Step], None] | None = None,
+) -> RecordSummary:
+    """Run ``sim`` for ``steps`` steps and write every message to ``path``.
+
+    Ctrl-C (or SIGTERM) stops early and still closes the file with its index.
+    """
+    path = Path(path)
+    metadata = recording_metadata(sim, world_name=world_name, motion=motion, steps=steps)
+    done = 0
+    interrupted = False
+    with RecordingWriter(path, sim.rig, metadata, sim.world.source_text) as writer, _terminate_as_interrupt():
+        try:
+            for step in sim.steps(steps):
+                writer.write_step(step)
+                done += 1
+                if on_step is not None:
+                    on_step(step)
+        except KeyboardInterrupt:
+            interrupted = True
+    return RecordSummary(
+        path=path, steps=done, duration=sim.t, messages=dict(writer.counts),
+        size=os.path.getsize(path), interrupted=interrupted, distance=sim.distance,
+    )

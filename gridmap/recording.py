@@ -1,0 +1,139 @@
+"""Reading recordings: MCAP files, streamed record by record so that a cut file still reads."""
+
+from __future__ import annotations
+
+import struct
+from collections.abc import Iterator
+from dataclasses import dataclass, field
+from functools import cached_property
+from pathlib import Path
+from typing import Any
+
+from mcap.exceptions import McapError
+from mcap.records import Attachment, Channel, Message, Metadata, Schema
+from mcap.stream_reader import StreamReader
+
+from . import rosmsg
+from .constants import METADATA_NAME, WORLD_ATTACHMENT
+from .errors import InputError
+
+MCAP_MAGIC = b"\x89MCAP0\r\n"
+
+
+@dataclass
+class Topic:
+    """Every message of one topic, still serialised: ``(log_time_ns, cdr_bytes)`` in file order."""
+
+    name: str
+    typename: str
+    raw: list[tuple[int, bytes]] = field(default_factory=list)
+
+    def __len__(self) -> int:
+        return len(self.raw)
+
+    def decode(self) -> Iterator[Any]:
+        for _, data in self.raw:
+            yield rosmsg.typestore().deserialize_cdr(data, self.typename)
+
+
+@dataclass
+class Recording:
+    """What a recording holds: topics, metadata records and attachments.
+
+    ``warnings`` says what could not be read (a file cut off by a crash).
+    """
+
+    path: Path
+    topics: dict[str, Topic]
+    metadata: dict[str, dict[str, str]]
+    attachments: dict[str, bytes]
+    warnings: list[str]
+    complete: bool
+
+    def by_type(self, typename: str) -> list[Topic]:
+        return [t for t in self.topics.values() if t.typename == typename and len(t)]
+
+    @cached_property
+    def info(self) -> dict[str, str]:
+        """The ``gridmap`` metadata record (robot parameters, seed), empty for foreign files."""
+        return self.metadata.get(METADATA_NAME, {})
+
+    @property
+    def world_text(self) -> str | None:
+        data = self.attachments.get(WORLD_ATTACHMENT)
+        return data.decode("utf-8") if data is not None else None
+
+
+def _register_schema(schema: Schema) -> None:
+    """Teach the typestore a message type it does not ship, from the file's own schema."""
+    store = rosmsg.typestore()
+    if schema.name in store.fielddefs or schema.encoding != "ros2msg":
+        return
+    from rosbags.typesys import get_types_from_msg
+
+    types: dict[str, Any] = {}
+    parts = schema.data.decode().split("\n" + "=" * 80 + "\n")
+    types.update(get_types_from_msg(parts[0], schema.name))
+    for part in parts[1:]:
+        header, _, body = part.partition("\n")
+        name = header.removeprefix("MSG: ").strip()
+        if "/msg/" not in name:
+            name = name.replace("/", "/msg/", 1)
+        types.update(get_types_from_msg(body, name))
+    store.register(types)
+
+
+def read_mcap(path: str | Path) -> Recording:
+    """Read every complete record of an MCAP file; a cut-off tail becomes a warning."""
+    path = Path(path)
+    try:
+        stream = open(path, "rb")
+    except FileNotFoundError:
+        raise InputError(f"recording not found: {path}") from None
+    except OSError as exc:
+        raise InputError(f"cannot read {path}: {exc.strerror or exc}") from None
+    with stream:
+        if stream.read(len(MCAP_MAGIC)) != MCAP_MAGIC:
+            raise InputError(f"{path} is not an MCAP recording")
+        stream.seek(0)
+        schemas: dict[int, Schema] = {}
+        channels: dict[int, Topic] = {}
+        topics: dict[str, Topic] = {}
+        metadata: dict[str, dict[str, str]] = {}
+        attachments: dict[str, bytes] = {}
+        warnings: list[str] = []
+        complete = False
+        messages = 0
+        try:
+            for record in StreamReader(stream, validate_crcs=True).records:
+                if isinstance(record, Message):
+                    topic = channels.get(record.channel_id)
+                    if topic is not None:
+                        topic.raw.append((record.log_time, record.data))
+                        messages += 1
+                elif isinstance(record, Schema):
+                    schemas[record.id] = record
+                elif isinstance(record, Channel):
+                    if record.id not in channels:
+                        schema = schemas.get(record.schema_id)
+                        typename = schema.name if schema is not None else ""
+                        if schema is not None and record.message_encoding == "cdr":
+                            _register_schema(schema)
+                        topic = topics.setdefault(record.topic, Topic(record.topic, typename))
+                        channels[record.id] = topic
+                elif isinstance(record, Metadata):
+                    metadata[record.name] = dict(record.metadata)
+                elif isinstance(record, Attachment):
+                    attachments[record.name] = bytes(record.data)
+            complete = True
+        except (McapError, EOFError, struct.error, ValueError, OSError):
+            warnings.append(f"{path} ends early (cut off, e.g. by a crash): read the {messages} messages before the cut")
+    return Recording(path, topics, metadata, attachments, warnings, complete)
+
+
+def read_recording(path: str | Path) -> Recording:
+    """Any supported recording; today MCAP files."""
+    path = Path(path)
+    if path.is_dir():
+        raise InputError(f"{path} is a folder, not a recording")
+    return read_mcap(path)

@@ -1,0 +1,108 @@
+"""ROS 2 message construction and CDR (de)serialisation, through the rosbags typestore."""
+
+from __future__ import annotations
+
+import math
+from functools import lru_cache
+from typing import Any
+
+import numpy as np
+from rosbags.typesys import Stores, get_typestore
+from rosbags.typesys.store import Typestore
+
+from .constants import TYPE_JOINT_STATE, TYPE_ODOMETRY, TYPE_RANGE, TYPE_TF
+
+ULTRASOUND = 0
+_ZERO_COVARIANCE = np.zeros(36, dtype=np.float64)
+
+
+@lru_cache(maxsize=1)
+def typestore() -> Typestore:
+    return get_typestore(Stores.ROS2_HUMBLE)
+
+
+def msgdef(typename: str) -> str:
+    """The concatenated ``ros2msg`` definition that MCAP stores as a channel's schema."""
+    text, _ = typestore().generate_msgdef(typename, ros_version=2)
+    return text
+
+
+def serialize(message: Any, typename: str) -> bytes:
+    return bytes(typestore().serialize_cdr(message, typename))
+
+
+def stamp_ns(t: float) -> int:
+    return int(round(t * 1e9))
+
+
+def _time(t: float) -> Any:
+    ns = stamp_ns(t)
+    return typestore().types["builtin_interfaces/msg/Time"](sec=ns // 1_000_000_000, nanosec=ns % 1_000_000_000)
+
+
+def _header(t: float, frame_id: str) -> Any:
+    return typestore().types["std_msgs/msg/Header"](stamp=_time(t), frame_id=frame_id)
+
+
+def _quaternion(yaw: float) -> Any:
+    return typestore().types["geometry_msgs/msg/Quaternion"](x=0.0, y=0.0, z=math.sin(yaw / 2), w=math.cos(yaw / 2))
+
+
+def yaw_of(q: Any) -> float:
+    """Heading (radians) of a quaternion message, for a robot on the floor."""
+    return math.atan2(2.0 * (q.w * q.z + q.x * q.y), 1.0 - 2.0 * (q.y * q.y + q.z * q.z))
+
+
+def stamp_of(header: Any) -> float:
+    return header.stamp.sec + header.stamp.nanosec * 1e-9
+
+
+def range_msg(t: float, frame_id: str, fov: float, min_range: float, max_range: float, value: float) -> Any:
+    return typestore().types[TYPE_RANGE](
+        header=_header(t, frame_id), radiation_type=ULTRASOUND, field_of_view=fov,
+        min_range=min_range, max_range=max_range, range=value,
+    )
+
+
+def odometry_msg(t: float, frame_id: str, child: str, pose: tuple[float, float, float], twist: tuple[float, float]) -> Any:
+    types = typestore().types
+    vec = types["geometry_msgs/msg/Vector3"]
+    return types[TYPE_ODOMETRY](
+        header=_header(t, frame_id),
+        child_frame_id=child,
+        pose=types["geometry_msgs/msg/PoseWithCovariance"](
+            pose=types["geometry_msgs/msg/Pose"](
+                position=types["geometry_msgs/msg/Point"](x=pose[0], y=pose[1], z=0.0),
+                orientation=_quaternion(pose[2]),
+            ),
+            covariance=_ZERO_COVARIANCE,
+        ),
+        twist=types["geometry_msgs/msg/TwistWithCovariance"](
+            twist=types["geometry_msgs/msg/Twist"](linear=vec(x=twist[0], y=0.0, z=0.0), angular=vec(x=0.0, y=0.0, z=twist[1])),
+            covariance=_ZERO_COVARIANCE,
+        ),
+    )
+
+
+def transform_stamped(t: float, parent: str, child: str, x: float, y: float, yaw: float, z: float = 0.0) -> Any:
+    types = typestore().types
+    return types["geometry_msgs/msg/TransformStamped"](
+        header=_header(t, parent),
+        child_frame_id=child,
+        transform=types["geometry_msgs/msg/Transform"](
+            translation=types["geometry_msgs/msg/Vector3"](x=x, y=y, z=z), rotation=_quaternion(yaw),
+        ),
+    )
+
+
+def tf_msg(transforms: list[Any]) -> Any:
+    return typestore().types[TYPE_TF](transforms=transforms)
+
+
+def joint_state_msg(t: float, names: list[str], positions: list[float], velocities: list[float]) -> Any:
+    return typestore().types[TYPE_JOINT_STATE](
+        header=_header(t, ""), name=names,
+        position=np.array(positions, dtype=np.float64),
+        velocity=np.array(velocities, dtype=np.float64),
+        effort=np.zeros(0, dtype=np.float64),
+    )

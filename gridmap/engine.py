@@ -1,0 +1,195 @@
+"""The mapping engine: readings + grid + model -> layers, vectorised over chunks of readings.
+
+Each reading touches only the cells of its cone up to ``min(r + delta, max_range)``
+(DESIGN section 7). For a chunk of readings the engine lays out the bounding
+box of every cone as one flat array of candidate cells, keeps those in the cone
+and folds their supports into the grid in the fusion's encoded space.
+"""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Callable
+from dataclasses import dataclass
+
+import numpy as np
+
+from .grid import GridSpec
+from .models.base import SensorModel
+from .poses import wrap
+from .readings import Readings
+
+CHUNK_CELLS = 1 << 20  # candidate cells per chunk: the engine's memory beyond the grid
+BOX_STEP = 4  # cone boxes are padded to multiples of this many cells
+
+
+@dataclass
+class MapResult:
+    grid: GridSpec
+    layers: dict[str, np.ndarray]  # (rows, cols) float64, row 0 at the bottom
+    observed: np.ndarray  # (rows, cols) bool: some reading's cone reached the cell
+    readings_used: int
+    skipped_invalid: int
+    skipped_max_range: int
+    cells_touched: int
+    seconds: float
+
+    @property
+    def readings_skipped(self) -> int:
+        return self.skipped_invalid + self.skipped_max_range
+
+
+@dataclass(frozen=True)
+class _Prepared:
+    """Per-reading quantities the chunks need, for the readings that take part."""
+
+    x: np.ndarray
+    y: np.ndarray
+    theta: np.ndarray
+    r: np.ndarray
+    half: np.ndarray
+    reach: np.ndarray
+    band_allowed: np.ndarray
+    row0: np.ndarray
+    col0: np.ndarray
+    height: np.ndarray
+    width: np.ndarray
+
+
+def usable(readings: Readings, model: SensorModel) -> tuple[np.ndarray, int, int]:
+    """Mask of readings the engine uses, and the counts skipped as invalid and as max-range."""
+    valid = (
+        readings.valid_mask() & np.isfinite(readings.x) & np.isfinite(readings.y) & np.isfinite(readings.theta)
+        & np.isfinite(readings.fov) & (readings.fov > 0) & np.isfinite(readings.max_range) & (readings.max_range > 0)
+    )
+    keep = valid.copy()
+    skipped_max = 0
+    if model.params.max_range == "skip":
+        at_max = valid & readings.max_range_mask()
+        skipped_max = int(at_max.sum())
+        keep &= ~at_max
+    return keep, int((~valid).sum()), skipped_max
+
+
+def cone_boxes(x: np.ndarray, y: np.ndarray, theta: np.ndarray, half: np.ndarray, reach: np.ndarray,
+               grid: GridSpec) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """Inclusive cell-index bounds (row0, row1, col0, col1) of each cone sector, one cell of margin."""
+    arc = np.stack([theta - half, theta + half], axis=1)
+    cardinal = np.arange(4) * (np.pi / 2)
+    inside = np.abs(wrap(cardinal[None, :] - theta[:, None])) <= half[:, None]
+    angles = np.concatenate([arc, np.where(inside, cardinal[None, :], arc[:, :1])], axis=1)
+    px = np.concatenate([x[:, None], x[:, None] + reach[:, None] * np.cos(angles)], axis=1)
+    py = np.concatenate([y[:, None], y[:, None] + reach[:, None] * np.sin(angles)], axis=1)
+    res = grid.resolution
+    col0 = np.ceil((px.min(axis=1) - grid.origin_x) / res - 0.5).astype(np.int64) - 1
+    col1 = np.floor((px.max(axis=1) - grid.origin_x) / res - 0.5).astype(np.int64) + 1
+    row0 = np.ceil((py.min(axis=1) - grid.origin_y) / res - 0.5).astype(np.int64) - 1
+    row1 = np.floor((py.max(axis=1) - grid.origin_y) / res - 0.5).astype(np.int64) + 1
+    return (np.clip(row0, 0, grid.rows - 1), np.minimum(row1, grid.rows - 1),
+            np.clip(col0, 0, grid.cols - 1), np.minimum(col1, grid.cols - 1))
+
+
+def _prepare(readings: Readings, keep: np.ndarray, model: SensorModel, grid: GridSpec) -> _Prepared:
+    delta = model.params.delta
+    r = readings.range[keep]
+    max_range = readings.max_range[keep]
+    x, y, theta = readings.x[keep], readings.y[keep], readings.theta[keep]
+    half = readings.fov[keep] / 2
+    reach = np.minimum(r + delta, max_range)
+    band_allowed = ~((r >= max_range) & (model.params.max_range == "skip-occupied"))
+    row0, row1, col0, col1 = cone_boxes(x, y, theta, half, reach, grid)
+    height = np.maximum(row1 - row0 + 1, 0)
+    width = np.maximum(col1 - col0 + 1, 0)
+    # A cone entirely off the grid gives an inverted box; clipping turns it into zero cells.
+    off = (row1 < 0) | (col1 < 0) | (row0 > grid.rows - 1) | (col0 > grid.cols - 1)
+    height[off] = 0
+    width[off] = 0
+    return _Prepared(x, y, theta, r, half, reach, band_allowed, row0, col0, height, width)
+
+
+def _groups(height: np.ndarray, width: np.ndarray, limit: int) -> list[tuple[int, int, np.ndarray]]:
+    """Readings grouped by box size rounded up to ``BOX_STEP`` cells, in chunks of at most ``limit`` cells.
+
+    Every reading of a group is laid out on the same padded ``(H, W)`` box, so a
+    chunk is a dense ``(K, H, W)`` block computed by broadcasting.
+    """
+    h = -(-height // BOX_STEP) * BOX_STEP
+    w = -(-width // BOX_STEP) * BOX_STEP
+    live = (height > 0) & (width > 0)
+    groups = []
+    keys = h * (int(w.max(initial=0)) + 1) + w
+    for key in np.unique(keys[live]):
+        members = np.flatnonzero(live & (keys == key))
+        hh, ww = int(h[members[0]]), int(w[members[0]])
+        per_chunk = max(1, limit // (hh * ww))
+        for lo in range(0, len(members), per_chunk):
+            groups.append((hh, ww, members[lo:lo + per_chunk]))
+    return groups
+
+
+def build_map(
+    readings: Readings,
+    grid: GridSpec,
+    model: SensorModel,
+    *,
+    chunk_cells: int = CHUNK_CELLS,
+    on_chunk: Callable[[int], None] | None = None,
+) -> MapResult:
+    """Fold every usable reading into a map on ``grid`` with ``model``."""
+    started = time.perf_counter()
+    keep, skipped_invalid, skipped_max = usable(readings, model)
+    prep = _prepare(readings, keep, model, grid)
+    fusion = model.fusion
+    acc = {name: np.full(grid.size, fusion.identity) for name in model.fused_layers}
+    hits = np.zeros(grid.size, dtype=bool)
+    delta = model.params.delta
+    res = grid.resolution
+    cos_t, sin_t = np.cos(prep.theta), np.sin(prep.theta)
+    # The dense pass only pre-selects cells, with a little slack; the exact
+    # rho and phi of the survivors decide, as in the reference.
+    reach2 = (prep.reach * (1 + 1e-9) + 1e-12) ** 2
+    wide = prep.half >= np.pi / 2 - 1e-3
+    tan_half = np.tan(np.where(wide, 0.0, prep.half + 1e-7))
+    for hh, ww, idx in _groups(prep.height, prep.width, chunk_cells):
+        cols = prep.col0[idx, None] + np.arange(ww)
+        rows = prep.row0[idx, None] + np.arange(hh)
+        dx = grid.origin_x + (cols + 0.5) * res - prep.x[idx, None]  # (K, W)
+        dy = grid.origin_y + (rows + 0.5) * res - prep.y[idx, None]  # (K, H)
+        c, s = cos_t[idx, None], sin_t[idx, None]
+        along = (dx * c)[:, None, :] + (dy * s)[:, :, None]  # (K, H, W)
+        across = (dy * c)[:, :, None] - (dx * s)[:, None, :]
+        candidate = (dx * dx)[:, None, :] + (dy * dy)[:, :, None] <= reach2[idx, None, None]
+        candidate &= (np.abs(across) <= along * tan_half[idx, None, None]) | wide[idx, None, None]
+        candidate &= (rows < grid.rows)[:, :, None] & (cols < grid.cols)[:, None, :]
+        k, h, w = np.nonzero(candidate)
+        which = idx[k]
+        cdx, cdy = dx[k, w], dy[k, h]
+        rho = np.hypot(cdx, cdy)
+        phi = wrap(np.arctan2(cdy, cdx) - prep.theta[which])
+        r = prep.r[which]
+        half = prep.half[which]
+        free = rho < r - delta
+        band = (np.abs(rho - r) <= delta) & prep.band_allowed[which]
+        active = (np.abs(phi) <= half) & (rho <= prep.reach[which]) & (free | band)
+        flat = (rows[k, h] * grid.cols + cols[k, w])[active]
+        supports = model.support(rho[active], phi[active], r[active], half[active], free[active])
+        for name, support in supports.items():
+            term = fusion.encode(support)
+            if fusion.reduce == "add":
+                acc[name] += np.bincount(flat, weights=term, minlength=grid.size)
+            else:
+                np.minimum.at(acc[name], flat, term)
+        hits[flat] = True
+        if on_chunk is not None:
+            on_chunk(len(idx))
+    fused = {name: fusion.decode(a).reshape(grid.shape) for name, a in acc.items()}
+    return MapResult(
+        grid=grid,
+        layers=model.outputs(fused),
+        observed=hits.reshape(grid.shape),
+        readings_used=int(keep.sum()),
+        skipped_invalid=skipped_invalid,
+        skipped_max_range=skipped_max,
+        cells_touched=int(hits.sum()),
+        seconds=time.perf_counter() - started,
+    )

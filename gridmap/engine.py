@@ -20,7 +20,7 @@ from .poses import wrap
 from .readings import Readings
 
 CHUNK_CELLS = 1 << 20  # candidate cells per chunk: the engine's memory beyond the grid
-BOX_STEP = 4  # cone boxes are padded to multiples of this many cells
+BOX_STEP = 8  # cone boxes are padded to multiples of this many cells
 
 
 @dataclass
@@ -32,6 +32,7 @@ class MapResult:
     skipped_invalid: int
     skipped_max_range: int
     cells_touched: int
+    cell_updates: int  # (reading, cell) pairs folded in
     seconds: float
 
     @property
@@ -73,7 +74,7 @@ def usable(readings: Readings, model: SensorModel) -> tuple[np.ndarray, int, int
 
 def cone_boxes(x: np.ndarray, y: np.ndarray, theta: np.ndarray, half: np.ndarray, reach: np.ndarray,
                grid: GridSpec) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-    """Inclusive cell-index bounds (row0, row1, col0, col1) of each cone sector, one cell of margin."""
+    """Inclusive cell-index bounds (row0, row1, col0, col1) of the cells whose centres lie in each sector's box."""
     arc = np.stack([theta - half, theta + half], axis=1)
     cardinal = np.arange(4) * (np.pi / 2)
     inside = np.abs(wrap(cardinal[None, :] - theta[:, None])) <= half[:, None]
@@ -81,10 +82,12 @@ def cone_boxes(x: np.ndarray, y: np.ndarray, theta: np.ndarray, half: np.ndarray
     px = np.concatenate([x[:, None], x[:, None] + reach[:, None] * np.cos(angles)], axis=1)
     py = np.concatenate([y[:, None], y[:, None] + reach[:, None] * np.sin(angles)], axis=1)
     res = grid.resolution
-    col0 = np.ceil((px.min(axis=1) - grid.origin_x) / res - 0.5).astype(np.int64) - 1
-    col1 = np.floor((px.max(axis=1) - grid.origin_x) / res - 0.5).astype(np.int64) + 1
-    row0 = np.ceil((py.min(axis=1) - grid.origin_y) / res - 0.5).astype(np.int64) - 1
-    row1 = np.floor((py.max(axis=1) - grid.origin_y) / res - 0.5).astype(np.int64) + 1
+    # A hair of slack so that rounding never drops a cell whose centre lies on the box edge.
+    slack = 1e-9
+    col0 = np.ceil((px.min(axis=1) - slack - grid.origin_x) / res - 0.5).astype(np.int64)
+    col1 = np.floor((px.max(axis=1) + slack - grid.origin_x) / res - 0.5).astype(np.int64)
+    row0 = np.ceil((py.min(axis=1) - slack - grid.origin_y) / res - 0.5).astype(np.int64)
+    row1 = np.floor((py.max(axis=1) + slack - grid.origin_y) / res - 0.5).astype(np.int64)
     return (np.clip(row0, 0, grid.rows - 1), np.minimum(row1, grid.rows - 1),
             np.clip(col0, 0, grid.cols - 1), np.minimum(col1, grid.cols - 1))
 
@@ -113,17 +116,19 @@ def _groups(height: np.ndarray, width: np.ndarray, limit: int) -> list[tuple[int
     Every reading of a group is laid out on the same padded ``(H, W)`` box, so a
     chunk is a dense ``(K, H, W)`` block computed by broadcasting.
     """
-    h = -(-height // BOX_STEP) * BOX_STEP
-    w = -(-width // BOX_STEP) * BOX_STEP
-    live = (height > 0) & (width > 0)
+    live = np.flatnonzero((height > 0) & (width > 0))
+    h = -(-height[live] // BOX_STEP) * BOX_STEP
+    w = -(-width[live] // BOX_STEP) * BOX_STEP
+    order = np.lexsort((w, h))
+    live, h, w = live[order], h[order], w[order]
+    starts = np.flatnonzero(np.diff(h, prepend=-1) | np.diff(w, prepend=-1))
+    ends = np.append(starts[1:], len(live))
     groups = []
-    keys = h * (int(w.max(initial=0)) + 1) + w
-    for key in np.unique(keys[live]):
-        members = np.flatnonzero(live & (keys == key))
-        hh, ww = int(h[members[0]]), int(w[members[0]])
+    for start, end in zip(starts.tolist(), ends.tolist()):
+        hh, ww = int(h[start]), int(w[start])
         per_chunk = max(1, limit // (hh * ww))
-        for lo in range(0, len(members), per_chunk):
-            groups.append((hh, ww, members[lo:lo + per_chunk]))
+        for lo in range(start, end, per_chunk):
+            groups.append((hh, ww, live[lo:min(end, lo + per_chunk)]))
     return groups
 
 
@@ -142,6 +147,7 @@ def build_map(
     fusion = model.fusion
     acc = {name: np.full(grid.size, fusion.identity) for name in model.fused_layers}
     hits = np.zeros(grid.size, dtype=bool)
+    updates = 0
     delta = model.params.delta
     res = grid.resolution
     cos_t, sin_t = np.cos(prep.theta), np.sin(prep.theta)
@@ -151,27 +157,35 @@ def build_map(
     wide = prep.half >= np.pi / 2 - 1e-3
     tan_half = np.tan(np.where(wide, 0.0, prep.half + 1e-7))
     for hh, ww, idx in _groups(prep.height, prep.width, chunk_cells):
-        cols = prep.col0[idx, None] + np.arange(ww)
-        rows = prep.row0[idx, None] + np.arange(hh)
+        # Boxes are padded past the cone; keep them inside the grid by sliding
+        # them back, so that every box cell is a real cell.
+        hh, ww = min(hh, grid.rows), min(ww, grid.cols)
+        row0 = np.minimum(prep.row0[idx], grid.rows - hh)
+        col0 = np.minimum(prep.col0[idx], grid.cols - ww)
+        cols = col0[:, None] + np.arange(ww)
+        rows = row0[:, None] + np.arange(hh)
         dx = grid.origin_x + (cols + 0.5) * res - prep.x[idx, None]  # (K, W)
         dy = grid.origin_y + (rows + 0.5) * res - prep.y[idx, None]  # (K, H)
         c, s = cos_t[idx, None], sin_t[idx, None]
         along = (dx * c)[:, None, :] + (dy * s)[:, :, None]  # (K, H, W)
         across = (dy * c)[:, :, None] - (dx * s)[:, None, :]
-        candidate = (dx * dx)[:, None, :] + (dy * dy)[:, :, None] <= reach2[idx, None, None]
+        rho2 = (dx * dx)[:, None, :] + (dy * dy)[:, :, None]
+        candidate = rho2 <= reach2[idx, None, None]
         candidate &= (np.abs(across) <= along * tan_half[idx, None, None]) | wide[idx, None, None]
-        candidate &= (rows < grid.rows)[:, :, None] & (cols < grid.cols)[:, None, :]
-        k, h, w = np.nonzero(candidate)
+        picked = np.flatnonzero(candidate)
+        k, rest = np.divmod(picked, hh * ww)
+        h, w = np.divmod(rest, ww)
         which = idx[k]
-        cdx, cdy = dx[k, w], dy[k, h]
-        rho = np.hypot(cdx, cdy)
-        phi = wrap(np.arctan2(cdy, cdx) - prep.theta[which])
+        rho = np.sqrt(rho2.ravel()[picked])
+        # |phi| straight from the cell's coordinates along and across the axis:
+        # the same angle as wrap(atan2(dy, dx) - theta), without the wrap.
+        phi = np.arctan2(np.abs(across.ravel()[picked]), along.ravel()[picked])
         r = prep.r[which]
         half = prep.half[which]
         free = rho < r - delta
         band = (np.abs(rho - r) <= delta) & prep.band_allowed[which]
-        active = (np.abs(phi) <= half) & (rho <= prep.reach[which]) & (free | band)
-        flat = (rows[k, h] * grid.cols + cols[k, w])[active]
+        active = (phi <= half) & (rho <= prep.reach[which]) & (free | band)
+        flat = ((row0[k] + h) * grid.cols + col0[k] + w)[active]
         supports = model.support(rho[active], phi[active], r[active], half[active], free[active])
         for name, support in supports.items():
             term = fusion.encode(support)
@@ -180,6 +194,7 @@ def build_map(
             else:
                 np.minimum.at(acc[name], flat, term)
         hits[flat] = True
+        updates += len(flat)
         if on_chunk is not None:
             on_chunk(len(idx))
     fused = {name: fusion.decode(a).reshape(grid.shape) for name, a in acc.items()}
@@ -191,5 +206,6 @@ def build_map(
         skipped_invalid=skipped_invalid,
         skipped_max_range=skipped_max,
         cells_touched=int(hits.sum()),
+        cell_updates=updates,
         seconds=time.perf_counter() - started,
     )

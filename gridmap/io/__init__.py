@@ -1,0 +1,1 @@
+"""Writers (and readers, for round trips and evaluation) of map files."""

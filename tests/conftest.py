@@ -1,0 +1,35 @@
+from __future__ import annotations
+
+from pathlib import Path
+
+import pytest
+from hypothesis import settings
+
+from gridmap.compute import bundled_recording
+from gridmap.recorder import record
+from gridmap.rig import default_rig
+from gridmap.sim.motion import Tour
+from gridmap.sim.simulator import BODY_RADIUS, SimConfig, Simulator, world_start
+from gridmap.world import load_world
+
+settings.register_profile("ci", max_examples=40, deadline=None)
+settings.load_profile("ci")
+
+
+def simulate(steps: int, path: Path, seed: int = 0) -> Path:
+    world = load_world("default")
+    start = world_start(world, BODY_RADIUS)
+    sim = Simulator(world, default_rig(), Tour(world, start[:2], BODY_RADIUS + 0.13), SimConfig(seed=seed), start=start)
+    record(path, sim, steps, world_name="default", motion="tour")
+    return path
+
+
+@pytest.fixture(scope="session")
+def small_recording(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    """40 steps of the default tour, seed 0."""
+    return simulate(40, tmp_path_factory.mktemp("rec") / "small.mcap")
+
+
+@pytest.fixture(scope="session")
+def bundled() -> Path:
+    return bundled_recording()

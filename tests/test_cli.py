@@ -1,0 +1,123 @@
+import json
+
+import numpy as np
+import pytest
+from click.testing import CliRunner
+
+from gridmap.cli import main
+from gridmap.io.pgm import decode_pgm
+from tests.bagtools import write_mcap
+from tests.test_extract import straight_line_messages
+
+
+def run(*args):
+    return CliRunner().invoke(main, [str(a) for a in args])
+
+
+def test_compute_writes_every_output(small_recording, tmp_path):
+    result = run("compute", small_recording, "-o", tmp_path, "--model", "p2")
+    assert result.exit_code == 0, result.output
+    line = result.output.strip().splitlines()[-1]
+    assert line.startswith("small.mcap: p2/bayes eps 0.1 delta 0.15 pose ground-truth: 480 readings used, 0 skipped")
+    assert "cells touched" in line and line.endswith(f"-> {tmp_path / 'small'}.*")
+    manifest = json.loads((tmp_path / "small.json").read_text())
+    assert manifest["readings"]["used"] == 480 and manifest["fuse"] == "bayes" and manifest["eps"] == 0.1
+    assert set(manifest["files"]) == {"occ", "ept", "yaml", "png", "manifest"}
+
+
+def test_fuzzy_maps_write_mu_layers_and_a_score_for_map_server(small_recording, tmp_path):
+    result = run("compute-grid", small_recording, "-o", tmp_path, "--model", "fuzzy", "--fuse", "min", "--ascii")
+    assert result.exit_code == 0, result.output
+    assert sorted(p.name for p in tmp_path.iterdir()) == [
+        "small.ept.pgm", "small.json", "small.occ.pgm", "small.png", "small.score.pgm", "small.yaml"]
+    assert (tmp_path / "small.occ.pgm").read_bytes().startswith(b"P2")
+    assert "image: small.score.pgm" in (tmp_path / "small.yaml").read_text()
+
+
+def test_layers_option_limits_the_images(small_recording, tmp_path):
+    result = run("compute", small_recording, "-o", tmp_path, "--layers", "ept")
+    assert result.exit_code == 0
+    assert (tmp_path / "small.ept.pgm").exists() and (tmp_path / "small.occ.pgm").exists()  # occ feeds the YAML
+
+
+def test_compute_without_a_path_maps_the_bundled_recording(tmp_path):
+    result = run("compute", "-o", tmp_path)
+    assert result.exit_code == 0, result.output
+    assert "tour-default-seed0.mcap: p1/bayes" in result.output and "6000 readings used" in result.output
+
+
+def test_compute_a_folder_recursively(small_recording, tmp_path):
+    nested = tmp_path / "in" / "deep"
+    nested.mkdir(parents=True)
+    (nested / "a.mcap").write_bytes(small_recording.read_bytes())
+    (tmp_path / "in" / "b.mcap").write_bytes(small_recording.read_bytes())
+    result = run("compute", tmp_path / "in", "-o", tmp_path / "out")
+    assert result.exit_code == 0, result.output
+    assert (tmp_path / "out" / "a.occ.pgm").exists() and (tmp_path / "out" / "b.occ.pgm").exists()
+
+
+def test_grid_options(small_recording, tmp_path):
+    result = run("compute", small_recording, "-o", tmp_path, "--resolution", "0.2", "--origin", "-1", "-2", "--size", "30", "40")
+    assert result.exit_code == 0, result.output
+    levels, _ = decode_pgm((tmp_path / "small.occ.pgm").read_bytes())
+    assert levels.shape == (30, 40)
+    assert json.loads((tmp_path / "small.json").read_text())["grid"] == {"origin": [-1.0, -2.0], "resolution": 0.2, "rows": 30, "cols": 40}
+
+
+def test_odometry_poses_smear_the_map(bundled, tmp_path):
+    from gridmap.compute import ComputeOptions, map_recording
+    from gridmap.world import load_world
+
+    def wall_precision(pose):
+        mapped = map_recording(bundled, ComputeOptions(pose=pose))
+        truth = load_world("default").rasterise(mapped.result.grid)
+        near = truth.copy()
+        for axis in (0, 1):
+            near |= np.roll(near, 1, axis) | np.roll(near, -1, axis)
+        dark = mapped.result.layers["occ"] > 0.65
+        return (dark & near).sum() / dark.sum()
+
+    assert wall_precision("ground-truth") > wall_precision("odom") + 0.2
+
+
+@pytest.mark.parametrize(
+    "args, message, code",
+    [
+        (["--model", "p9"], "Invalid value for '--model'", 2),
+        (["--model", "fuzzy", "--fuse", "bayes"], "cannot use --fuse bayes", 1),
+        (["--eps", "0"], "--eps for p1/bayes must be in (0, 1)", 1),
+        (["--fuse", "min", "--eps", "2"], "must be in [0, 1]", 1),
+        (["--delta", "-1"], "--delta must be", 1),
+        (["--resolution", "0.0005"], "use a coarser --resolution", 1),
+        (["--layers", "nope"], "--layers: nope not made by p1/bayes", 1),
+    ],
+)
+def test_bad_options_are_one_line_and_write_nothing(small_recording, tmp_path, args, message, code):
+    out = tmp_path / "out"
+    result = run("compute", small_recording, "-o", out, *args)
+    assert result.exit_code == code
+    lines = result.output.strip().splitlines()
+    assert len(lines) == 1 and message in lines[0] and lines[0].startswith("gridmap: error:")
+    assert not out.exists() or not any(out.iterdir())
+
+
+def test_bad_inputs_are_one_line(tmp_path):
+    (tmp_path / "empty").mkdir()
+    gt_only = write_mcap(tmp_path / "gt.mcap", straight_line_messages([1.0, 2.0]))
+    no_sonar = write_mcap(tmp_path / "ns.mcap", [m for m in straight_line_messages([1.0]) if m[0] != "/sonar_base"])
+    junk = tmp_path / "junk.mcap"
+    junk.write_bytes(b"\x89MCAP0\r\n" + b"\x01" * 20)
+    cases = [
+        ([tmp_path / "empty"], "no recordings (*.mcap) in folder"),
+        ([tmp_path / "missing.mcap"], "recording not found"),
+        ([gt_only, "--pose", "odom"], "no /mobile_base_controller/odom for --pose odom; pose sources present: ground-truth"),
+        ([no_sonar], "no sensor_msgs/Range messages"),
+        ([junk], "no sensor_msgs/Range messages"),
+    ]
+    for args, message in cases:
+        out = tmp_path / "out"
+        result = run("compute", *args, "-o", out)
+        assert result.exit_code == 1, result.output
+        errors = [line for line in result.output.splitlines() if line.startswith("gridmap: error:")]
+        assert len(errors) == 1 and message in errors[0] and "Traceback" not in result.output
+        assert not out.exists()

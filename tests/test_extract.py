@@ -1,0 +1,128 @@
+import math
+
+import numpy as np
+import pytest
+from hypothesis import given
+from hypothesis import strategies as st
+
+from gridmap import rosmsg
+from gridmap.constants import TYPE_JOINT_STATE, TYPE_ODOMETRY, TYPE_RANGE, TYPE_TF
+from gridmap.errors import RecordingError
+from gridmap.extract import extract_readings
+from gridmap.poses import PoseTrack, integrate_wheels
+from gridmap.recording import read_recording
+from gridmap.rig import parse_rig
+from tests.bagtools import write_mcap
+
+MOUNT = (0.2, 0.1, math.pi / 2)
+
+
+def straight_line_messages(stamps, vx=0.5, vy=-0.25, theta=0.3, topics=("/sonar_base",)):
+    """Ground truth along x = 1 + vx t, y = 2 + vy t at 10 Hz; an echo at each stamp."""
+    msgs = [("/tf_static", TYPE_TF, 0.0, rosmsg.tf_msg([
+        rosmsg.transform_stamped(0.0, "base_footprint", f"sonar_{i}", *MOUNT) for i in range(len(topics))]))]
+    for k in range(101):
+        t = k * 0.1
+        msgs.append(("/ground_truth_odom", TYPE_ODOMETRY, t,
+                     rosmsg.odometry_msg(t, "map", "base_footprint", (1 + vx * t, 2 + vy * t, theta), (0.0, 0.0))))
+    for j, t in enumerate(stamps):
+        topic = topics[j % len(topics)]
+        i = topics.index(topic)
+        msgs.append((topic, TYPE_RANGE, t, rosmsg.range_msg(t, f"sonar_{i}", 0.4, 0.05, 3.0, 1.0 + j * 0.01)))
+    return msgs
+
+
+@given(st.lists(st.floats(0.0, 10.0), min_size=1, max_size=20))
+def test_interpolation_is_exact_on_straight_line_motion(tmp_path_factory, stamps):
+    stamps = [round(t, 6) for t in stamps]
+    path = write_mcap(tmp_path_factory.mktemp("line") / "l.mcap", straight_line_messages(stamps))
+    readings = extract_readings(read_recording(path)).readings
+    t = readings.t
+    assert len(t) == len(stamps)
+    theta = 0.3
+    mx, my, myaw = MOUNT
+    np.testing.assert_allclose(readings.x, 1 + 0.5 * t + math.cos(theta) * mx - math.sin(theta) * my, atol=1e-9)
+    np.testing.assert_allclose(readings.y, 2 - 0.25 * t + math.sin(theta) * mx + math.cos(theta) * my, atol=1e-9)
+    np.testing.assert_allclose(readings.theta, theta + myaw, atol=1e-9)
+    np.testing.assert_allclose(readings.fov, 0.4, atol=1e-6)
+
+
+def test_heading_interpolates_the_short_way_across_pi():
+    track = PoseTrack.from_samples(np.array([0.0, 1.0]), np.zeros(2), np.zeros(2), np.array([3.1, -3.1]))
+    _, _, theta = track.at(np.array([0.5, 0.25]))
+    assert abs(abs(theta[0]) - math.pi) < 1e-12
+    assert theta[1] == pytest.approx(3.1 + (2 * math.pi - 6.2) / 4)
+
+
+def test_sonars_on_several_topics_are_all_read(tmp_path):
+    topics = ("/sonar_front", "/sonar_left", "/sonar_back")
+    path = write_mcap(tmp_path / "m.mcap", straight_line_messages([1.0, 2.0, 3.0, 4.0, 5.0, 6.0], topics=topics))
+    extraction = extract_readings(read_recording(path))
+    assert sorted(extraction.sonar_topics) == sorted(topics)
+    assert len(extraction.readings) == 6 and list(extraction.readings.t) == [1, 2, 3, 4, 5, 6]
+
+
+def test_rig_file_gives_the_mounts_when_there_is_no_tf(tmp_path):
+    msgs = [m for m in straight_line_messages([1.0, 2.0]) if m[0] != "/tf_static"]
+    path = write_mcap(tmp_path / "notf.mcap", msgs)
+    with pytest.raises(RecordingError, match="no transform from sonar_0 to base_footprint.*--rig"):
+        extract_readings(read_recording(path))
+    rig = parse_rig("sonars:\n  - {name: sonar_0, x: 0.3, y: 0.0, yaw_deg: 0}\n")
+    readings = extract_readings(read_recording(path), rig=rig).readings
+    assert readings.x[0] == pytest.approx(1.5 + 0.3 * math.cos(0.3))
+    assert readings.theta[0] == pytest.approx(0.3)
+    wrong = parse_rig("sonars:\n  - {name: other, x: 0.3, y: 0.0, yaw: 0}\n")
+    with pytest.raises(RecordingError, match="--rig has no sonar named sonar_0"):
+        extract_readings(read_recording(path), rig=wrong)
+
+
+def test_chained_transforms_reach_the_base(tmp_path):
+    msgs = [m for m in straight_line_messages([1.0]) if m[0] != "/tf_static"]
+    msgs.insert(0, ("/tf_static", TYPE_TF, 0.0, rosmsg.tf_msg([
+        rosmsg.transform_stamped(0.0, "base_footprint", "base_link", 0.1, 0.0, math.pi / 2),
+        rosmsg.transform_stamped(0.0, "base_link", "sonar_0", 0.2, 0.0, 0.0),
+    ])))
+    path = write_mcap(tmp_path / "chain.mcap", msgs)
+    assert extract_readings(read_recording(path)).mounts["sonar_0"] == pytest.approx((0.1, 0.2, math.pi / 2))
+
+
+def test_missing_pose_source_and_missing_sonar(tmp_path):
+    path = write_mcap(tmp_path / "gt.mcap", straight_line_messages([1.0]))
+    with pytest.raises(RecordingError, match="no /mobile_base_controller/odom for --pose odom; pose sources present: ground-truth"):
+        extract_readings(read_recording(path), pose="odom")
+    no_sonar = write_mcap(tmp_path / "ns.mcap", [m for m in straight_line_messages([1.0]) if m[2] is not None and m[1] != TYPE_RANGE])
+    with pytest.raises(RecordingError, match="no sensor_msgs/Range messages; topics seen: /tf_static"):
+        extract_readings(read_recording(no_sonar))
+
+
+def test_echoes_outside_the_pose_track_are_dropped_and_counted(tmp_path):
+    path = write_mcap(tmp_path / "o.mcap", straight_line_messages([5.0, 11.0, 12.0]))
+    extraction = extract_readings(read_recording(path))
+    assert len(extraction.readings) == 1 and extraction.outside_pose_span == 2
+    assert "2 echoes stamped outside" in extraction.warnings[-1]
+
+
+def test_encoder_integration_straight_and_turning():
+    t = np.arange(11) * 0.1
+    straight = integrate_wheels(t, t * 2.0, t * 2.0, wheel_radius=0.1, wheel_separation=0.4, start=(1.0, 1.0, 0.5))
+    assert straight.x[-1] == pytest.approx(1.0 + 0.2 * math.cos(0.5))
+    assert straight.theta[-1] == pytest.approx(0.5)
+    spin = integrate_wheels(t, -t, t, wheel_radius=0.1, wheel_separation=0.4)
+    assert spin.x[-1] == pytest.approx(0.0, abs=1e-12)
+    assert spin.theta[-1] == pytest.approx(2 * 0.1 / 0.4)
+
+
+def test_encoders_reproduce_the_recorded_odometry(small_recording):
+    recording = read_recording(small_recording)
+    odom = extract_readings(recording, pose="odom").readings
+    enc = extract_readings(recording, pose="encoders").readings
+    # Only the float32 rounding of the published wheel angles separates them.
+    assert np.abs(odom.x - enc.x).max() < 1e-3 and np.abs(odom.y - enc.y).max() < 1e-3
+
+
+def test_joint_states_without_wheels(tmp_path):
+    msgs = straight_line_messages([1.0])
+    msgs += [("/joint_states", TYPE_JOINT_STATE, t, rosmsg.joint_state_msg(t, ["arm"], [0.0], [0.0])) for t in (0.0, 1.0, 2.0)]
+    path = write_mcap(tmp_path / "j.mcap", msgs)
+    with pytest.raises(RecordingError, match="no wheel_left_joint/wheel_right_joint"):
+        extract_readings(read_recording(path), pose="encoders")

@@ -1,0 +1,63 @@
+import io
+
+import numpy as np
+import yaml
+from hypothesis import given
+from hypothesis import strategies as st
+from hypothesis.extra.numpy import arrays
+from PIL import Image
+
+from gridmap.compute import ComputeOptions, map_recording, write_maps
+from gridmap.grid import GridSpec
+from gridmap.io.mapyaml import map_yaml, read_map_yaml
+from gridmap.io.pgm import decode_pgm, encode_pgm
+from gridmap.world import load_world
+
+layers = arrays(np.float64, st.tuples(st.integers(1, 12), st.integers(1, 12)), elements=st.floats(0.0, 1.0))
+
+
+@given(values=layers, ascii=st.booleans())
+def test_pgm_round_trips_100_levels(values, ascii):
+    data = encode_pgm(values, ascii=ascii)
+    levels, maxval = decode_pgm(data)
+    assert maxval == 100
+    # Stored top row first: row 0 of the map is the last image row.
+    assert np.array_equal(levels[::-1], np.rint(values * 100).astype(int))
+    image = Image.open(io.BytesIO(data))
+    assert image.mode == "L" and image.size == (values.shape[1], values.shape[0])
+    # pillow stretches maxval 100 to 255; the 100 levels still come back exactly.
+    assert np.array_equal(np.rint(np.asarray(image, dtype=float) * 100 / 255).astype(int), levels)
+
+
+def test_map_yaml_is_a_map_server_map():
+    grid = GridSpec(-2.5, -1.0, 0.05, 40, 60)
+    doc = yaml.safe_load(map_yaml("m.occ.pgm", grid))
+    assert doc == {"image": "m.occ.pgm", "mode": "trinary", "resolution": 0.05, "origin": [-2.5, -1.0, 0.0],
+                   "negate": 1, "occupied_thresh": 0.65, "free_thresh": 0.196}
+
+
+def test_compute_outputs_show_the_walls(bundled, tmp_path):
+    mapped = map_recording(bundled, ComputeOptions())
+    written = write_maps(mapped, ComputeOptions(), tmp_path, "m")
+    names = sorted(p.name for p in tmp_path.iterdir())
+    assert names == ["m.ept.pgm", "m.json", "m.occ.pgm", "m.png", "m.yaml"]
+    doc = read_map_yaml(tmp_path / "m.yaml")
+    grid = mapped.result.grid
+    assert doc["origin"][:2] == [grid.origin_x, grid.origin_y] and doc["image"] == "m.occ.pgm"
+    levels, maxval = decode_pgm((tmp_path / "m.occ.pgm").read_bytes())
+    assert maxval == 100 and levels.shape == grid.shape
+    # The lower-left pixel of the image is the cell at the YAML's origin.
+    assert levels[-1, 0] == round(100 * mapped.result.layers["occ"][0, 0])
+    truth = load_world("default").rasterise(grid)
+    png = np.asarray(Image.open(tmp_path / "m.png").convert("L"), dtype=float)
+    scale = png.shape[0] // grid.rows
+    cells = png[::scale, ::scale][::-1][: grid.rows, : grid.cols]
+    observed = mapped.result.observed
+    near_wall = truth.copy()
+    for axis in (0, 1):
+        near_wall |= np.roll(near_wall, 1, axis) | np.roll(near_wall, -1, axis)
+    dark = cells < 90
+    assert dark.sum() > 300 and (dark & near_wall).sum() / dark.sum() > 0.6  # what is dark is wall
+    assert cells[~near_wall & observed].mean() > cells[truth & observed].mean() + 40
+    assert (cells[~observed] != cells[~near_wall & observed].mean()).all()  # unknown looks different
+    assert written.manifest["readings"]["used"] == 6000 and written.manifest["model"] == "p1"

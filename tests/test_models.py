@@ -1,0 +1,131 @@
+import math
+
+import numpy as np
+import pytest
+
+from gridmap.engine import build_map
+from gridmap.errors import ParameterError
+from gridmap.grid import GridSpec
+from gridmap.models import build_model, default_params
+from gridmap.readings import Readings
+
+# One reading from (0, 0) along +x, r = 2 m, aperture 0.4 rad. The grid's cell
+# centres sit on the axis at x = 0.1 * col, so rho = 0.1 * col and phi = 0 on row 1.
+GRID = GridSpec(-0.05, -0.15, 0.1, 3, 40)
+ON_AXIS_ROW = 1
+
+
+def one_reading(r=2.0, max_range=3.0, n=1):
+    return Readings(t=np.arange(n, dtype=float), x=np.zeros(n), y=np.zeros(n), theta=np.zeros(n),
+                    range=np.full(n, r), fov=np.full(n, 0.4), max_range=np.full(n, max_range))
+
+
+def axis(model, layer="occ", **kw):
+    return build_map(one_reading(**kw), GRID, model).layers[layer][ON_AXIS_ROW]
+
+
+def test_p1_regions():
+    occ = axis(build_model("p1", "bayes", eps=0.1, delta=0.05))
+    assert occ[10] == pytest.approx(0.1)  # free: rho 1.0 < r - delta
+    assert occ[19] == pytest.approx(0.1)  # rho 1.9 < 1.95
+    assert occ[20] == pytest.approx(0.9)  # echo band: |rho - r| <= delta
+    assert occ[21] == 0.5  # beyond r + delta
+
+
+def test_p2_is_scaled_by_f():
+    occ = axis(build_model("p2", "bayes", eps=0.1, delta=0.15))
+    # f = (|r - rho| / r + 1) / 2 on the axis.
+    assert occ[10] == pytest.approx(0.5 - 0.75 * 0.4)  # free, f = 0.75
+    assert occ[18] == pytest.approx(0.5 - 0.55 * 0.4)  # free, f = 0.55
+    assert occ[19] == pytest.approx(0.5 + 0.525 * 0.4)  # band (1.9 >= 1.85), f = 0.525
+    assert occ[20] == pytest.approx(0.5 + 0.5 * 0.4)  # band, f = 0.5
+    assert occ[22] == 0.5
+
+
+def test_p2_literal_as_typed():
+    occ = axis(build_model("p2-literal", "bayes", eps=0.1, delta=0.15))
+    assert occ[10] == pytest.approx(0.75 * 0.1)
+    assert occ[20] == pytest.approx(0.5 * 0.9)  # below 0.5: the typed model cannot show walls
+
+
+def test_off_axis_cell_and_outside_the_cone():
+    model = build_model("p2", "bayes", eps=0.1, delta=0.15)
+    layers = build_map(one_reading(), GRID, model).layers["occ"]
+    rho, phi = math.hypot(1.0, 0.1), math.atan2(0.1, 1.0)  # cell (row 2, col 10)
+    f = (abs(2.0 - rho) / 2.0 + (0.2 - phi) / 0.2) / 2
+    assert layers[2, 10] == pytest.approx(0.5 - f * 0.4)
+    assert layers[2, 3] == 0.5  # phi = atan(0.1 / 0.3) = 0.32 > 0.2: outside the cone
+    assert layers[0, 3] == 0.5
+
+
+def test_fuzzy_product_and_min():
+    product = build_model("fuzzy", "product", eps=0.8, delta=0.02)
+    occ, ept = axis(product, "occ"), axis(product, "ept")
+    assert ept[10] == pytest.approx(1 - 0.75 * 0.2) and occ[10] == 1.0  # free: g = f (1 - eps)
+    assert occ[20] == pytest.approx(1 - 0.5 * 0.2) and ept[20] == 1.0  # echo band
+    assert occ[25] == 1.0 and ept[25] == 1.0
+    minimum = build_model("fuzzy", "min", eps=0.02, delta=0.02)
+    assert axis(minimum, "ept")[10] == pytest.approx(1 - 0.75 * 0.98)
+    uniform = build_model("p1", "min", eps=0.02, delta=0.02)
+    assert axis(uniform, "ept")[10] == pytest.approx(0.02) and axis(uniform, "occ")[20] == pytest.approx(0.02)
+
+
+def test_fusion_of_two_readings():
+    bayes = axis(build_model("p1", "bayes", eps=0.1, delta=0.05), n=2)
+    assert bayes[10] == pytest.approx(0.01 / (0.01 + 0.81))
+    assert bayes[20] == pytest.approx(0.81 / (0.81 + 0.01))
+    product = axis(build_model("fuzzy", "product", eps=0.8, delta=0.02), "ept", n=2)
+    assert product[10] == pytest.approx(0.85**2)
+    minimum = axis(build_model("fuzzy", "min", eps=0.02, delta=0.02), "ept", n=2)
+    assert minimum[10] == pytest.approx(1 - 0.75 * 0.98)
+
+
+def test_max_range_modes():
+    use = axis(build_model("p1", "bayes", delta=0.15, max_range="use"), r=3.0)
+    skip_occ = axis(build_model("p1", "bayes", delta=0.15, max_range="skip-occupied"), r=3.0)
+    skip = build_map(one_reading(r=3.0), GRID, build_model("p1", "bayes", max_range="skip"))
+    assert use[29] == pytest.approx(0.9) and use[20] == pytest.approx(0.1)
+    assert skip_occ[29] == 0.5 and skip_occ[20] == pytest.approx(0.1)
+    assert skip.readings_used == 0 and skip.skipped_max_range == 1 and (skip.layers["occ"] == 0.5).all()
+    assert use[30] == 0.5  # rho just over 3.0: nothing beyond max range, even inside r + delta
+
+
+def test_invalid_ranges_are_counted_and_skipped():
+    readings = Readings(t=np.zeros(4), x=np.zeros(4), y=np.zeros(4), theta=np.zeros(4),
+                        range=np.array([np.nan, 0.0, -1.0, np.inf]), fov=np.full(4, 0.4), max_range=np.full(4, 3.0))
+    result = build_map(readings, GRID, build_model("p1"))
+    assert result.readings_used == 0 and result.skipped_invalid == 4 and result.cells_touched == 0
+
+
+def test_defaults_are_the_reports():
+    assert default_params("p1", "bayes") == (0.10, 0.05)
+    assert default_params("p2", "bayes") == (0.10, 0.15)
+    assert default_params("fuzzy", "min") == (0.02, 0.02)
+    assert default_params("fuzzy", "product") == (0.80, 0.02)
+    assert build_model("fuzzy").fusion.name == "product"
+
+
+def test_p2_product_is_the_fuzzy_model():
+    a = build_map(one_reading(), GRID, build_model("p2", "product")).layers
+    b = build_map(one_reading(), GRID, build_model("fuzzy", "product")).layers
+    assert all(np.array_equal(a[k], b[k]) for k in a)
+
+
+@pytest.mark.parametrize(
+    "kwargs, message",
+    [
+        ({"model": "fuzzy", "fuse": "bayes"}, "cannot use --fuse bayes"),
+        ({"model": "p1", "fuse": "bayes", "eps": 0.0}, r"must be in \(0, 1\)"),
+        ({"model": "p2", "fuse": "bayes", "eps": 1.0}, r"must be in \(0, 1\)"),
+        ({"model": "fuzzy", "fuse": "min", "eps": 1.5}, r"must be in \[0, 1\]"),
+        ({"model": "p1", "delta": -0.1}, "--delta must be"),
+        ({"model": "p7"}, "unknown model"),
+        ({"model": "p1", "fuse": "sum"}, "unknown fusion"),
+        ({"model": "p1", "max_range": "drop"}, "unknown --max-range"),
+    ],
+)
+def test_parameter_checks_name_the_bound(kwargs, message):
+    model = kwargs.pop("model")
+    fuse = kwargs.pop("fuse", None)
+    with pytest.raises(ParameterError, match=message):
+        build_model(model, fuse, **kwargs)

@@ -1,0 +1,183 @@
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+from click.testing import CliRunner
+from hypothesis import given, settings
+from hypothesis import strategies as st
+from mcap.reader import make_reader
+from rosbags.highlevel import AnyReader
+from rosbags.typesys import Stores, get_typestore
+
+from gridmap.cli import main
+from gridmap.extract import extract_readings
+from gridmap.recorder import record
+from gridmap.recording import read_recording
+from gridmap.rig import default_rig
+from gridmap.sim.motion import Script
+from gridmap.sim.simulator import Simulator
+from gridmap.world import load_world
+from tests.conftest import simulate
+
+
+def test_record_cli_writes_ros2_mcap_that_rosbags_reads(tmp_path):
+    out = tmp_path / "r.mcap"
+    result = CliRunner().invoke(main, ["record", "--steps", "40", "-o", str(out)])
+    assert result.exit_code == 0, result.output
+    assert "recorded 40 steps" in result.output and str(out) in result.output
+    with AnyReader([out], default_typestore=get_typestore(Stores.ROS2_HUMBLE)) as reader:
+        counts = {c.topic: (c.msgtype, c.msgcount) for c in reader.connections}
+        assert counts["/sonar_base"] == ("sensor_msgs/msg/Range", 480)
+        assert counts["/ground_truth_odom"][0] == counts["/mobile_base_controller/odom"][0] == "nav_msgs/msg/Odometry"
+        assert counts["/joint_states"][0] == "sensor_msgs/msg/JointState"
+        # 20 Hz or more of simulated time for odometry and joint states.
+        assert counts["/ground_truth_odom"][1] >= 20 * 40 and counts["/joint_states"][1] >= 20 * 40
+        tf = [c for c in reader.connections if c.topic == "/tf_static"]
+        frames = set()
+        for connection, _, raw in reader.messages(connections=tf):
+            message = reader.deserialize(raw, connection.msgtype)
+            frames |= {t.child_frame_id for t in message.transforms}
+        assert frames == {f"base_sonar_{i:02d}_link" for i in range(1, 13)}
+        sonar = [c for c in reader.connections if c.topic == "/sonar_base"]
+        stamps = [reader.deserialize(raw, c.msgtype).header.stamp for c, _, raw in reader.messages(connections=sonar)]
+        assert len({(s.sec, s.nanosec) for s in stamps}) == 480  # every echo has its own stamp
+    with open(out, "rb") as f:
+        reader = make_reader(f)
+        summary = reader.get_summary()
+        assert {s.name for s in summary.schemas.values()} == {
+            "sensor_msgs/msg/Range", "nav_msgs/msg/Odometry", "tf2_msgs/msg/TFMessage", "sensor_msgs/msg/JointState"}
+        assert all(c.compression == "zstd" for c in summary.chunk_indexes)
+        meta = {m.name: m for m in reader.iter_metadata()}
+        assert meta["gridmap"].metadata["wheel_radius"] == "0.0985"
+        assert meta["gridmap"].metadata["wheel_separation"] == "0.4044"
+        assert [a.name for a in reader.iter_attachments()] == ["world.yaml"]
+
+
+def test_save_data_is_an_alias(tmp_path):
+    out = tmp_path / "a.mcap"
+    result = CliRunner().invoke(main, ["save-data", "--steps", "3", "-o", str(out)])
+    assert result.exit_code == 0 and out.exists()
+
+
+def _raw(path):
+    return {name: topic.raw for name, topic in read_recording(path).topics.items()}
+
+
+def test_same_seed_same_messages_other_seed_other_noise(tmp_path):
+    a = _raw(simulate(8, tmp_path / "a.mcap", seed=5))
+    b = _raw(simulate(8, tmp_path / "b.mcap", seed=5))
+    c = _raw(simulate(8, tmp_path / "c.mcap", seed=6))
+    assert a == b
+    assert a["/sonar_base"] != c["/sonar_base"] and a["/mobile_base_controller/odom"] != c["/mobile_base_controller/odom"]
+
+
+@settings(max_examples=12)
+@given(fraction=st.floats(0.02, 0.98))
+def test_a_cut_recording_yields_every_complete_chunk(small_recording, tmp_path_factory, fraction):
+    data = small_recording.read_bytes()
+    cut = tmp_path_factory.mktemp("cut") / "cut.mcap"
+    cut.write_bytes(data[: int(len(data) * fraction)])
+    full, part = read_recording(small_recording), read_recording(cut)
+    assert not part.complete and part.warnings and "ends early" in part.warnings[0]
+    echoes = part.topics.get("/sonar_base")
+    # Chunks close at step ends, so a cut loses at most the step in progress.
+    if echoes is not None:
+        assert echoes.raw == full.topics["/sonar_base"].raw[: len(echoes.raw)]
+        assert len(echoes.raw) % 12 == 0
+        expected = len(data) * fraction / len(data) * 480
+        assert len(echoes.raw) >= expected - 2 * 12 - 60
+    result = CliRunner().invoke(main, ["info", str(cut)])
+    assert result.exit_code == 0 and "ends early" in result.output
+
+
+def test_a_cut_recording_still_maps(small_recording, tmp_path):
+    data = small_recording.read_bytes()
+    cut = tmp_path / "cut.mcap"
+    cut.write_bytes(data[: len(data) * 2 // 3])
+    readings = extract_readings(read_recording(cut)).readings
+    assert 0 < len(readings) < 480
+
+
+def test_ctrl_c_closes_the_file_with_its_index(tmp_path):
+    world = load_world("default")
+    sim = Simulator(world, default_rig(), Script([(100.0, 0.1, 0.1)]))
+
+    def interrupt(step):
+        if step.index == 4:
+            raise KeyboardInterrupt
+
+    summary = record(tmp_path / "i.mcap", sim, 50, world_name="default", motion="script", on_step=interrupt)
+    assert summary.interrupted and summary.steps == 5
+    recording = read_recording(tmp_path / "i.mcap")
+    assert recording.complete and len(recording.topics["/sonar_base"]) == 5 * 12
+
+
+def test_kill_9_loses_at_most_the_step_in_progress(tmp_path):
+    out = tmp_path / "k.mcap"
+    proc = subprocess.Popen([sys.executable, "-m", "gridmap.cli", "record", "--steps", "100000", "-o", str(out)],
+                            stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    deadline = time.time() + 30
+    while time.time() < deadline and (not out.exists() or out.stat().st_size < 60_000):
+        time.sleep(0.1)
+    os.kill(proc.pid, signal.SIGKILL)
+    proc.wait()
+    recording = read_recording(out)
+    assert not recording.complete
+    echoes = len(recording.topics["/sonar_base"])
+    assert echoes > 0 and echoes % 12 == 0
+
+
+def test_sigterm_finishes_the_file(tmp_path):
+    out = tmp_path / "t.mcap"
+    proc = subprocess.Popen([sys.executable, "-m", "gridmap.cli", "record", "--steps", "100000", "-o", str(out)],
+                            stdout=subprocess.PIPE, stderr=subprocess.DEVNULL)
+    deadline = time.time() + 30
+    while time.time() < deadline and (not out.exists() or out.stat().st_size < 30_000):
+        time.sleep(0.1)
+    proc.send_signal(signal.SIGTERM)
+    output, _ = proc.communicate(timeout=30)
+    assert proc.returncode == 130 and b"closed cleanly" in output
+    assert read_recording(out).complete
+
+
+@pytest.mark.parametrize(
+    "args, message",
+    [
+        (["--world", "nope.yaml"], "world file not found: nope.yaml"),
+        (["--rig", "nope.yaml"], "rig file not found"),
+        (["-o", "/nonexistent-dir/r.mcap"], "cannot write /nonexistent-dir/r.mcap"),
+        (["--motion", "script"], "--motion script needs --script PATH"),
+        (["--motion", "teleop"], "needs an interactive terminal"),
+    ],
+)
+def test_record_bad_input_is_one_line(args, message, tmp_path):
+    result = CliRunner().invoke(main, ["record", "--steps", "2", *args])
+    assert result.exit_code == 1
+    lines = result.output.strip().splitlines()
+    assert len(lines) == 1 and message in lines[0] and "Traceback" not in result.output
+
+
+def test_malformed_world_file_is_one_line(tmp_path):
+    bad = tmp_path / "w.yaml"
+    bad.write_text("walls: [{from: [0, 0], to: [1]}]\n")
+    result = CliRunner().invoke(main, ["record", "--steps", "2", "--world", str(bad), "-o", str(tmp_path / "r.mcap")])
+    assert result.exit_code == 1 and "walls[0]" in result.output and len(result.output.strip().splitlines()) == 1
+
+
+def test_info_reports_the_recording(small_recording):
+    result = CliRunner().invoke(main, ["info", str(small_recording)])
+    assert result.exit_code == 0
+    out = result.output
+    assert "/sonar_base" in out and "12 sonars" in out
+    assert "ground-truth" in out and "encoders" in out and "world 'apartment' attached" in out
+
+
+def test_info_on_a_file_that_is_not_mcap(tmp_path):
+    junk = tmp_path / "junk.mcap"
+    junk.write_text("hello")
+    result = CliRunner().invoke(main, ["info", str(junk)])
+    assert result.exit_code == 1 and "not an MCAP recording" in result.output

@@ -1,0 +1,115 @@
+import math
+
+import numpy as np
+import pytest
+
+from gridmap.extract import extract_readings
+from gridmap.recording import read_recording
+from gridmap.rig import default_rig, parse_rig
+from gridmap.sim.motion import Script, Tour, Wander
+from gridmap.sim.simulator import BODY_RADIUS, SimConfig, Simulator, world_start
+from gridmap.sim.sonar import SonarPhysics, echo_range
+from gridmap.sim.teleop import Teleop, parse_keys
+from gridmap.world import load_world, parse_world
+
+CORRIDOR = "walls: [{from: [0, -2], to: [0, 2], thickness: 0.2}, {from: [0, -2], to: [8, -2]}, {from: [0, 2], to: [8, 2]}]"
+
+
+def ping(world, origin, heading, physics=SonarPhysics(range_noise=0.0, spurious_rate=0.0)):
+    return echo_range(world, np.array(origin), heading, math.radians(25), 0.05, 3.0, physics, np.random.default_rng(0))
+
+
+def test_sonar_facing_a_wall_sees_it():
+    world = parse_world(CORRIDOR)
+    assert ping(world, (1.5, 0.0), math.pi) == pytest.approx(1.4)
+
+
+def test_sonar_at_a_grazing_angle_loses_the_echo():
+    world = parse_world("walls: [{from: [0, -5], to: [0, 5], thickness: 0.2}]")
+    # 70 deg from the wall's normal: every ray of the cone is beyond the critical angle.
+    assert ping(world, (1.0, 0.0), math.pi - math.radians(70)) == 3.0
+
+
+def test_sonar_beyond_max_range_reports_max_range():
+    world = parse_world(CORRIDOR)
+    assert ping(world, (5.0, 0.0), 0.0) == 3.0
+
+
+def test_noise_is_seeded_and_bounded():
+    world = parse_world(CORRIDOR)
+    physics = SonarPhysics(range_noise=0.02, spurious_rate=0.0)
+    rng = np.random.default_rng(3)
+    values = [echo_range(world, np.array([1.5, 0.0]), math.pi, 0.436, 0.05, 3.0, physics, rng) for _ in range(200)]
+    assert abs(np.mean(values) - 1.4) < 0.01 and 0.01 < np.std(values) < 0.03
+
+
+def test_robot_never_passes_through_a_wall():
+    world = parse_world(CORRIDOR)
+    # Drive at full speed backwards into the wall at x = 0 for 30 s.
+    sim = Simulator(world, default_rig(), Script([(30.0, -0.5, 0.0)]), start=(1.5, 0.0, 0.0))
+    for _ in sim.steps(30):
+        assert world.clearance(np.array([sim.pose[0]]), np.array([sim.pose[1]]))[0] >= BODY_RADIUS - 1e-9
+    assert sim.collisions > 0 and sim.pose[0] > 0.1 + BODY_RADIUS - 1e-6
+
+
+def test_each_sonar_fires_at_its_own_time_within_the_step():
+    world = load_world("default")
+    start = world_start(world, BODY_RADIUS)
+    sim = Simulator(world, default_rig(), Tour(world, start[:2], 0.4), SimConfig(period=1.2), start=start)
+    step = next(sim.steps(1))
+    stamps = [e.t for e in step.echoes]
+    assert [e.sonar for e in step.echoes] == list(range(12))
+    assert stamps == sorted(stamps) and len(set(stamps)) == 12 and stamps[-1] < 1.2
+
+
+def test_tour_visits_every_room_without_collisions():
+    world = load_world("default")
+    start = world_start(world, BODY_RADIUS)
+    tour = Tour(world, start[:2], BODY_RADIUS + 0.13)
+    rooms = {"living": (0, 5, 0, 4.5), "bedroom": (0, 5, 4.5, 8), "hall": (5, 12, 0, 5), "kitchen": (8.5, 12, 5, 8)}
+    seen = {name for name, (x0, x1, y0, y1) in rooms.items() for x, y in tour.path if x0 < x < x1 and y0 < y < y1}
+    assert seen == set(rooms)
+    sim = Simulator(world, default_rig(), tour, start=start)
+    for _ in sim.steps(150):
+        pass
+    assert sim.collisions == 0 and sim.distance > 25
+
+
+def test_wander_avoids_obstacles():
+    world = load_world("default")
+    sim = Simulator(world, default_rig(), Wander(np.random.default_rng(2)))
+    for _ in sim.steps(120):
+        pass
+    assert sim.distance > 5
+
+
+def test_a_rig_file_replaces_the_ring():
+    rig = parse_rig("aperture_deg: 15\nmax_range: 2.0\nsonars:\n  - {name: front, x: 0.2, y: 0, yaw_deg: 0}\n  - {name: back, x: -0.2, y: 0, yaw: 3.14159}\n")
+    world = load_world("default")
+    sim = Simulator(world, rig, Script([(10.0, 0.1, 0.0)]))
+    step = next(sim.steps(1))
+    assert len(step.echoes) == 2 and all(e.range <= 2.0 for e in step.echoes)
+    assert rig.aperture[0] == pytest.approx(math.radians(15))
+
+
+def test_encoder_odometry_drifts_a_plausible_amount(bundled):
+    recording = read_recording(bundled)
+    truth = extract_readings(recording, pose="ground-truth").readings
+    odom = extract_readings(recording, pose="odom").readings
+    drift = np.hypot(truth.x - odom.x, truth.y - odom.y)
+    # The README states these figures for the bundled tour.
+    assert 0.3 < drift.mean() < 2.0
+    assert 0.5 < drift.max() < 4.0
+
+
+def test_teleop_keys_and_terminal_check(monkeypatch):
+    assert parse_keys("\x1b[A\x1b[A \x1b[Dxq") == ["up", "up", "stop", "left", "quit"]
+    teleop = Teleop()
+    for key in ["up", "up", "left"]:
+        teleop.apply(key)
+    assert teleop.v == pytest.approx(0.1) and teleop.w == pytest.approx(0.2)
+    teleop.apply("quit")
+    assert teleop.finished
+    monkeypatch.setattr("sys.stdin.isatty", lambda: False)
+    with pytest.raises(Exception, match="needs an interactive terminal"):
+        Teleop().__enter__()

@@ -1,0 +1,87 @@
+import math
+
+import numpy as np
+import pytest
+
+from gridmap.errors import InputError
+from gridmap.grid import GridSpec
+from gridmap.world import load_world, parse_world
+
+BOX_WORLD = """
+name: box
+walls:
+  - {from: [0, 0], to: [4, 0], thickness: 0.2}
+  - {from: [4, 0], to: [4, 3], thickness: 0.2}
+  - {from: [4, 3], to: [0, 3], thickness: 0.2}
+  - {from: [0, 3], to: [0, 0], thickness: 0.2}
+circles:
+  - {center: [2.0, 1.5], radius: 0.25}
+"""
+
+
+def test_default_world_is_an_apartment():
+    world = load_world("default")
+    xmin, ymin, xmax, ymax = world.bounds()
+    assert 11.5 < xmax - xmin < 12.5 and 7.5 < ymax - ymin < 8.5
+    assert len(world.circle_radius) == 1 and len(world.rect_half) >= 15
+
+
+def test_raycast_distance_and_incidence():
+    world = parse_world(BOX_WORLD)
+    origin = np.array([1.0, 1.5])
+    dirs = np.array([[-1.0, 0.0], [1.0, 0.0], [math.cos(1.2), math.sin(1.2)]])
+    dist, cos_inc = world.raycast(origin, dirs)
+    assert dist[0] == pytest.approx(0.9)  # inner face of the wall at x = 0 (thickness 0.2)
+    assert cos_inc[0] == pytest.approx(1.0)
+    assert dist[1] == pytest.approx(0.75)  # the circle: 2.0 - 0.25 - 1.0
+    assert cos_inc[1] == pytest.approx(1.0)
+    # Up to the wall at y = 2.9 at 1.2 rad from the x axis: incidence 90 deg - 1.2 rad from its normal.
+    assert dist[2] == pytest.approx(1.4 / math.sin(1.2))
+    assert cos_inc[2] == pytest.approx(math.cos(math.pi / 2 - 1.2))
+
+
+def test_clearance_is_zero_inside_and_distance_outside():
+    world = parse_world(BOX_WORLD)
+    c = world.clearance(np.array([0.0, 1.0, 2.0]), np.array([1.0, 1.5, 1.0]))
+    assert c[0] == 0.0
+    assert c[1] == pytest.approx(0.75)
+    assert c[2] == pytest.approx(0.25)
+
+
+def test_rasterise_marks_any_covered_part_of_a_cell():
+    world = parse_world("walls: [{from: [0.05, 0.0], to: [0.05, 1.0], thickness: 0.01}]")
+    grid = GridSpec(0.0, 0.0, 0.1, 10, 3)
+    occ = world.rasterise(grid)
+    # The thin wall at x = 0.05 lies inside column 0 only, but over all rows it spans.
+    assert occ[:, 0].all() and not occ[:, 1:].any()
+
+
+def test_rasterise_matches_the_box_walls():
+    world = parse_world(BOX_WORLD)
+    grid = GridSpec.around(-0.5, -0.5, 4.5, 3.5, 0.1)
+    occ = world.rasterise(grid)
+    row, col = grid.world_to_cell(np.array([2.0, 2.0, 1.0]), np.array([0.0, 1.5, 1.0]))
+    assert occ[row[0], col[0]] and occ[row[1], col[1]] and not occ[row[2], col[2]]
+
+
+@pytest.mark.parametrize(
+    "text, message",
+    [
+        ("walls: [{from: [0, 0]}]", "walls[0]: needs 'from' and 'to'"),
+        ("walls: [{from: [0, 0], to: [1, x]}]", "expected a number"),
+        ("boxes: [{center: [0, 0], size: [1, -1]}]", "boxes[0].size: must be positive"),
+        ("circles: [{center: [0, 0], radius: 0}]", "radius: must be positive"),
+        ("walls: [", "not valid YAML"),
+        ("- 1\n- 2", "must be a YAML mapping"),
+        ("name: empty", "no walls, boxes or circles"),
+        ("wals: []", "unknown key(s) wals"),
+    ],
+)
+def test_bad_world_files_name_the_problem(text, message):
+    with pytest.raises(InputError, match=message.replace("(", r"\(").replace(")", r"\)").replace("[", r"\[").replace("]", r"\]")):
+        parse_world(text, "w.yaml")
+
+
+def test_missing_world_file(tmp_path):
+    with pytest.raises(InputError, match="world file not found"):
+        load_world(tmp_path / "nope.yaml")

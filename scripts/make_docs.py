@@ -1,0 +1,45 @@
+"""Regenerate the README's pictures from the bundled recording.
+
+    python scripts/make_docs.py
+
+Writes docs/maps/MODEL-FUSE.png for every model the README shows, and
+docs/maps/p1-bayes-odom.png with odometry poses. Probability maps are the
+preview `gridmap compute` writes (P(occ): black = occupied); fuzzy maps show
+their two layers side by side as the report's figures do, mu(ept) left and
+mu(occ) right, brightness = membership, never-observed cells pale blue.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+
+from gridmap.compute import ComputeOptions, bundled_recording, map_recording
+from gridmap.io.atomic import write_atomic
+from gridmap.io.png import encode_png, preview_rgb
+
+SHOWN = [("p1", "bayes", "ground-truth"), ("p2", "bayes", "ground-truth"), ("p2-literal", "bayes", "ground-truth"),
+         ("fuzzy", "min", "ground-truth"), ("fuzzy", "product", "ground-truth"), ("p1", "bayes", "odom")]
+
+
+def main() -> None:
+    out = Path(__file__).resolve().parents[1] / "docs" / "maps"
+    recording = bundled_recording()
+    for model, fuse, pose in SHOWN:
+        mapped = map_recording(recording, ComputeOptions(model=model, fuse=fuse, pose=pose))
+        name = f"{model}-{fuse}" + ("-odom" if pose == "odom" else "") + ".png"
+        layers, observed = mapped.result.layers, mapped.result.observed
+        if "score" in layers:
+            # preview_rgb draws 1 - value, so pass 1 - mu to draw mu as brightness.
+            panels = [preview_rgb(1.0 - layers[name], observed) for name in ("ept", "occ")]
+            gap = np.full((panels[0].shape[0], 4, 3), 255, dtype=np.uint8)
+            rgb = np.concatenate([panels[0], gap, panels[1]], axis=1)
+        else:
+            rgb = preview_rgb(mapped.model.score(layers), observed)
+        write_atomic(out / name, encode_png(rgb, scale=3))
+        print(f"{out / name}: {mapped.result.readings_used} readings, {mapped.result.cells_touched} cells")
+
+
+if __name__ == "__main__":
+    main()

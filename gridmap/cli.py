@@ -11,7 +11,7 @@ import click
 
 from . import __version__
 from .constants import POSE_SOURCES
-from .errors import GridmapError, InputError
+from .errors import GridmapError, InputError, ParameterError
 from .grid import DEFAULT_RESOLUTION
 from .models import FUSIONS, MAX_RANGE_MODES, MODELS
 
@@ -156,8 +156,8 @@ def info(path: Path) -> None:
 
 # ---- compute ------------------------------------------------------------------
 
-def model_options(f: Any) -> Any:
-    for decorator in reversed([
+def model_options(f: Any, *, with_rig: bool = True) -> Any:
+    decorators = [
         click.option("--model", type=click.Choice(MODELS), default="p1", show_default=True, help="Support shape."),
         click.option("--fuse", type=click.Choice(tuple(FUSIONS)), help="bayes (probability) or min / product (fuzzy sets) [default: bayes; product for fuzzy]."),
         click.option("--eps", type=float, help="Support uncertainty [default: the report's for the model and fusion]."),
@@ -165,13 +165,22 @@ def model_options(f: Any) -> Any:
         click.option("--max-range", "max_range", type=click.Choice(MAX_RANGE_MODES), default="use", show_default=True,
                      help="Max-range readings: use, only clear space (skip-occupied), or skip."),
         click.option("--pose", type=click.Choice(POSE_SOURCES), default="ground-truth", show_default=True, help="Pose source."),
-        click.option("--rig", "rig_path", type=click.Path(dir_okay=False, path_type=Path), help="Sonar mounts YAML instead of TF."),
+        rig_option := click.option("--rig", "rig_path", type=click.Path(dir_okay=False, path_type=Path),
+                                   help="Sonar mounts YAML instead of TF."),
         click.option("--resolution", type=float, default=DEFAULT_RESOLUTION, show_default=True, help="Cell size, metres."),
         click.option("--origin", type=(float, float), default=None, metavar="X Y", help="Lower-left corner of the grid, metres."),
         click.option("--size", type=(int, int), default=None, metavar="ROWS COLS", help="Grid size in cells."),
-    ]):
+    ]
+    if not with_rig:
+        decorators = [d for d in decorators if d is not rig_option]
+    for decorator in reversed(decorators):
         f = decorator(f)
     return f
+
+
+def mapping_options(f: Any) -> Any:
+    """The model and grid options without --rig: in `run` the rig is the simulated one."""
+    return model_options(f, with_rig=False)
 
 
 def compute_options(model: str, fuse: str | None, eps: float | None, delta: float | None, max_range: str, pose: str,
@@ -196,26 +205,146 @@ def compute_options(model: str, fuse: str | None, eps: float | None, delta: floa
 @click.option("-o", "--outdir", type=click.Path(file_okay=False, path_type=Path), default=Path("maps"), show_default=True, help="Output folder.")
 @click.option("--ascii", is_flag=True, help="Write PGM as ASCII (P2) instead of binary (P5).")
 @click.option("--layers", help="Comma list of layers to write (occ, ept, score) [default: all of the model's].")
-def compute(paths: tuple[Path, ...], outdir: Path, **kwargs: Any) -> None:
+@click.option("-j", "--jobs", type=click.IntRange(min=1), help="Recordings mapped in parallel, in processes [default: the number of cores].")
+def compute(paths: tuple[Path, ...], outdir: Path, jobs: int | None, **kwargs: Any) -> None:
     """Map recordings (files or folders) with a sensor model (COMP_GRID_FROM_DATA).
 
-    With no PATH, maps the bundled recording.
+    With no PATH, maps the bundled recording. Folders are searched recursively
+    and their tree is mirrored under the output folder; a recording that fails
+    does not stop the others, and the exit status says whether any failed.
     """
-    from .compute import bundled_recording, find_recordings, map_recording, summary_line, write_maps
+    from .batch import default_jobs, plan, run_jobs, summary_table
+    from .compute import bundled_recording
 
     options = compute_options(**kwargs)
-    recordings = find_recordings(list(paths)) if paths else [bundled_recording()]
-    with _progress(len(recordings), "mapping") as bar:
-        for path in recordings:
-            mapped = map_recording(path, options)
-            for warning in mapped.extraction.warnings:
-                warn(warning)
-            written = write_maps(mapped, options, outdir)
+    inputs = list(paths) if paths else [bundled_recording()]
+    planned, notes = plan(inputs, outdir)
+    for note in notes:
+        click.echo(f"gridmap: note: {note}", err=True)
+    if len(planned) == 1 and not notes:
+        # One recording: its errors are the command's errors.
+        from .compute import map_recording, summary_line, write_maps
+
+        mapped = map_recording(planned[0].path, options)
+        for warning in mapped.extraction.warnings:
+            warn(warning)
+        written = write_maps(mapped, options, planned[0].outdir)
+        click.echo(f"{summary_line(written)} -> {planned[0].outdir / written.stem}.*")
+        return
+    outcomes = []
+    with _progress(len(planned), "mapping") as bar:
+        for outcome in run_jobs(planned, options, jobs or default_jobs()):
+            outcomes.append(outcome)
             bar.update(1)
-            click.echo(f"{summary_line(written)} -> {outdir / written.stem}.*")
+            if outcome.ok:
+                click.echo(outcome.line)
+            else:
+                _error(outcome.line)
+    click.echo("\n".join(summary_table(outcomes, notes)))
+    failed = sum(not o.ok for o in outcomes)
+    if failed:
+        _error(f"{failed} of {len(outcomes)} recordings failed")
+        sys.exit(1)
 
 
 main.add_command(compute, name="compute-grid")
+
+
+# ---- sweep --------------------------------------------------------------------
+
+@main.command()
+@click.argument("recording", type=click.Path(path_type=Path))
+@click.option("--model", "models", default="p1", show_default=True, help="Comma list of models.")
+@click.option("--fuse", "fuses", help="Comma list of fusions [default: each model's].")
+@click.option("--eps", "eps_list", help="Comma list of eps values [default: the report's].")
+@click.option("--delta", "delta_list", help="Comma list of delta values, metres [default: the report's].")
+@click.option("--max-range", "max_ranges", default="use", show_default=True, help="Comma list of use, skip-occupied, skip.")
+@click.option("--pose", "poses", default="ground-truth", show_default=True, help="Comma list of pose sources.")
+@click.option("--rig", "rig_path", type=click.Path(dir_okay=False, path_type=Path), help="Sonar mounts YAML instead of TF.")
+@click.option("--resolution", type=float, default=DEFAULT_RESOLUTION, show_default=True, help="Cell size, metres.")
+@click.option("--origin", type=(float, float), default=None, metavar="X Y", help="Lower-left corner of the grid, metres.")
+@click.option("--size", type=(int, int), default=None, metavar="ROWS COLS", help="Grid size in cells.")
+@click.option("-o", "--outdir", type=click.Path(file_okay=False, path_type=Path), default=Path("sweep"), show_default=True, help="Output folder.")
+@click.option("-j", "--jobs", type=click.IntRange(min=1), help="Maps computed in parallel [default: the number of cores].")
+def sweep(recording: Path, models: str, fuses: str | None, eps_list: str | None, delta_list: str | None, max_ranges: str,
+          poses: str, rig_path: Path | None, resolution: float, origin: tuple[float, float] | None,
+          size: tuple[int, int] | None, outdir: Path, jobs: int | None) -> None:
+    """Map one recording with every combination of the listed models and parameters.
+
+    Writes each map as `compute` does, plus contact-sheet.png (the maps in a
+    labelled grid) and sweep.csv (one row per combination) in the output folder.
+    """
+    from .batch import default_jobs
+    from .compute import ComputeOptions, GridOptions
+    from .rig import load_rig
+    from .sweep import combinations, parse_list, run_sweep
+
+    def choice(allowed: tuple[str, ...], option: str) -> Any:
+        def convert(item: str) -> str:
+            if item not in allowed:
+                raise ParameterError(f"{option}: {item!r} is not one of {', '.join(allowed)}")
+            return item
+        return convert
+
+    combos, refused = combinations(
+        parse_list(models, choice(MODELS, "--model"), "--model"),
+        parse_list(fuses, choice(tuple(FUSIONS), "--fuse"), "--fuse"),
+        parse_list(eps_list, float, "--eps"), parse_list(delta_list, float, "--delta"),
+        parse_list(max_ranges, choice(MAX_RANGE_MODES, "--max-range"), "--max-range"),
+        parse_list(poses, choice(POSE_SOURCES, "--pose"), "--pose"),
+    )
+    for note in refused:
+        click.echo(f"gridmap: note: skipping {note}", err=True)
+    if not combos:
+        raise ParameterError("no valid combination of the listed models and parameters")
+    base = ComputeOptions(grid=GridOptions(resolution=resolution, origin=origin, size=size),
+                          rig=load_rig(rig_path) if rig_path is not None else None)
+    with _progress(len(combos), "sweeping") as bar:
+        result = run_sweep(recording, combos, refused, base, outdir, jobs or default_jobs(), on_done=lambda _r: bar.update(1))
+    for row in result.rows:
+        click.echo(f"{row['stem']}: {row['readings_used']} readings used, {row['cells_touched']} cells touched, {row['seconds']:.2f} s")
+    click.echo(f"{len(result.rows)} maps -> {outdir}; contact sheet {result.sheet}; table {result.table}")
+
+
+# ---- run ----------------------------------------------------------------------
+
+@main.command()
+@motion_options
+@mapping_options
+@click.option("-o", "--outdir", type=click.Path(file_okay=False, path_type=Path), default=Path("maps"), show_default=True, help="Output folder.")
+@click.option("--record", "record_path", type=click.Path(dir_okay=False, path_type=Path), help="Also save the run as a recording.")
+@click.option("--snapshot-every", type=click.IntRange(min=0), default=0, help="Rewrite the PNG preview every N steps (0: only at the end).")
+@click.option("--name", help="Stem of the map files [default: the recording's stem, else 'run'].")
+@click.option("--ascii", is_flag=True, help="Write PGM as ASCII (P2) instead of binary (P5).")
+@click.option("--layers", help="Comma list of layers to write (occ, ept, score).")
+def run(world: str, rig_path: Path | None, motion: str, script_path: Path | None, steps: int, period: float, seed: int,
+        outdir: Path, record_path: Path | None, snapshot_every: int, name: str | None, **kwargs: Any) -> None:
+    """Drive the simulated robot and map online, step by step (DEFAULT mode)."""
+    from .compute import summary_line, write_maps, write_preview
+    from .online import OnlineMapper, run_online
+
+    options = compute_options(rig_path=None, **kwargs)
+    stem = name or (record_path.stem if record_path is not None else "run")
+    with ExitStack() as stack:
+        sim, motion = build_simulation(world, rig_path, motion, script_path, period, seed, stack)
+        mapper = OnlineMapper(sim, options)
+        with _progress(steps, "mapping online") as bar:
+            summary = run_online(
+                sim, steps, mapper, record_path=record_path, motion=motion,
+                world_name=world if world == "default" else Path(world).name,
+                on_step=lambda _step: bar.update(1), snapshot_every=snapshot_every,
+                snapshot=lambda m, _done: write_preview(m.result(), m.model, outdir / f"{stem}.png"),
+            )
+    written = write_maps(mapper.mapped(record_path or Path(stem)), options, outdir, stem)
+    state = "interrupted after" if summary.interrupted else "drove"
+    saved = f"; recording -> {record_path}" if record_path is not None else ""
+    click.echo(f"{state} {summary.steps} steps ({summary.duration:.1f} s simulated){saved}")
+    click.echo(f"{summary_line(written)} -> {outdir / stem}.*")
+    if summary.interrupted:
+        sys.exit(130)
+
+
+main.add_command(run, name="default")
 
 
 if __name__ == "__main__":  # pragma: no cover

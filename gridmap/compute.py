@@ -13,7 +13,7 @@ from .engine import MapResult, build_map
 from .errors import InputError, ParameterError
 from .extract import Extraction, extract_readings
 from .grid import DEFAULT_RESOLUTION, GridSpec, fit_grid
-from .io.atomic import write_all_atomic
+from .io.atomic import write_all_atomic, write_atomic
 from .io.mapyaml import map_yaml
 from .io.pgm import encode_pgm
 from .io.png import encode_png, preview_rgb
@@ -184,6 +184,10 @@ def write_maps(mapped: Mapped, options: ComputeOptions, outdir: Path, stem: str 
         raise InputError(f"cannot write maps to {outdir}: {exc.strerror or exc}") from None
     manifest["seconds"]["write"] = round(time.perf_counter() - started, 4)
     return Written(mapped, stem, list(files), manifest)
+
+
+def write_preview(result: MapResult, model: SensorModel, path: Path) -> None:
+    write_atomic(path, encode_png(preview_rgb(model.score(result.layers), result.observed)))
 
 
 def summary_line(written: Written) -> str:

@@ -132,6 +132,117 @@ def _groups(height: np.ndarray, width: np.ndarray, limit: int) -> list[tuple[int
     return groups
 
 
+class MapAccumulator:
+    """A map being built: fold readings in with :meth:`add` as they come, read it with :meth:`result`.
+
+    The fused layers are kept in the fusion's encoded space (sums of log-odds or
+    logs, or running minima), so adding readings in any batches gives the map
+    that one call with all of them gives.
+    """
+
+    def __init__(self, grid: GridSpec, model: SensorModel, *, chunk_cells: int = CHUNK_CELLS) -> None:
+        self.grid, self.model, self.chunk_cells = grid, model, chunk_cells
+        self.acc = {name: np.full(grid.size, model.fusion.identity) for name in model.fused_layers}
+        self.hits = np.zeros(grid.size, dtype=bool)
+        self.readings_used = self.skipped_invalid = self.skipped_max_range = self.cell_updates = 0
+        self.seconds = 0.0
+
+    def add(self, readings: Readings, on_chunk: Callable[[int], None] | None = None) -> MapAccumulator:
+        started = time.perf_counter()
+        grid, model, fusion = self.grid, self.model, self.model.fusion
+        keep, skipped_invalid, skipped_max = usable(readings, model)
+        self.readings_used += int(keep.sum())
+        self.skipped_invalid += skipped_invalid
+        self.skipped_max_range += skipped_max
+        prep = _prepare(readings, keep, model, grid)
+        delta = model.params.delta
+        res = grid.resolution
+        cos_t, sin_t = np.cos(prep.theta), np.sin(prep.theta)
+        # The dense pass only pre-selects cells, with a little slack; the exact
+        # rho and phi of the survivors decide, as in the reference.
+        reach2 = (prep.reach * (1 + 1e-9) + 1e-12) ** 2
+        wide = prep.half >= np.pi / 2 - 1e-3
+        tan_half = np.tan(np.where(wide, 0.0, prep.half + 1e-7))
+        for hh, ww, idx in _groups(prep.height, prep.width, self.chunk_cells):
+            # Boxes are padded past the cone; keep them inside the grid by sliding
+            # them back, so that every box cell is a real cell.
+            hh, ww = min(hh, grid.rows), min(ww, grid.cols)
+            row0 = np.minimum(prep.row0[idx], grid.rows - hh)
+            col0 = np.minimum(prep.col0[idx], grid.cols - ww)
+            cols = col0[:, None] + np.arange(ww)
+            rows = row0[:, None] + np.arange(hh)
+            dx = grid.origin_x + (cols + 0.5) * res - prep.x[idx, None]  # (K, W)
+            dy = grid.origin_y + (rows + 0.5) * res - prep.y[idx, None]  # (K, H)
+            c, s = cos_t[idx, None], sin_t[idx, None]
+            along = (dx * c)[:, None, :] + (dy * s)[:, :, None]  # (K, H, W)
+            across = (dy * c)[:, :, None] - (dx * s)[:, None, :]
+            rho2 = (dx * dx)[:, None, :] + (dy * dy)[:, :, None]
+            candidate = rho2 <= reach2[idx, None, None]
+            candidate &= (np.abs(across) <= along * tan_half[idx, None, None]) | wide[idx, None, None]
+            picked = np.flatnonzero(candidate)
+            k, rest = np.divmod(picked, hh * ww)
+            h, w = np.divmod(rest, ww)
+            which = idx[k]
+            rho = np.sqrt(rho2.ravel()[picked])
+            # |phi| straight from the cell's coordinates along and across the axis:
+            # the same angle as wrap(atan2(dy, dx) - theta), without the wrap.
+            phi = np.arctan2(np.abs(across.ravel()[picked]), along.ravel()[picked])
+            r = prep.r[which]
+            half = prep.half[which]
+            free = rho < r - delta
+            band = (np.abs(rho - r) <= delta) & prep.band_allowed[which]
+            active = (phi <= half) & (rho <= prep.reach[which]) & (free | band)
+            flat = ((row0[k] + h) * grid.cols + col0[k] + w)[active]
+            supports = model.support(rho[active], phi[active], r[active], half[active], free[active])
+            for name, support in supports.items():
+                term = fusion.encode(support)
+                if fusion.reduce == "add":
+                    self.acc[name] += np.bincount(flat, weights=term, minlength=grid.size)
+                else:
+                    np.minimum.at(self.acc[name], flat, term)
+            self.hits[flat] = True
+            self.cell_updates += len(flat)
+            if on_chunk is not None:
+                on_chunk(len(idx))
+        self.seconds += time.perf_counter() - started
+        return self
+
+    def result(self, window: GridSpec | None = None) -> MapResult:
+        """The map so far, on the whole grid or on ``window``, a block of the same cells."""
+        grid = self.grid
+        acc = {name: a.reshape(grid.shape) for name, a in self.acc.items()}
+        hits = self.hits.reshape(grid.shape)
+        if window is not None:
+            row0, col0 = _offset(grid, window)
+            block = (slice(row0, row0 + window.rows), slice(col0, col0 + window.cols))
+            acc = {name: a[block] for name, a in acc.items()}
+            hits = hits[block]
+            grid = window
+        fused = {name: self.model.fusion.decode(a) for name, a in acc.items()}
+        return MapResult(
+            grid=grid,
+            layers=self.model.outputs(fused),
+            observed=hits.copy(),
+            readings_used=self.readings_used,
+            skipped_invalid=self.skipped_invalid,
+            skipped_max_range=self.skipped_max_range,
+            cells_touched=int(hits.sum()),
+            cell_updates=self.cell_updates,
+            seconds=self.seconds,
+        )
+
+
+def _offset(grid: GridSpec, window: GridSpec) -> tuple[int, int]:
+    """Row and column of ``window``'s first cell in ``grid``; both must share cells."""
+    col = (window.origin_x - grid.origin_x) / grid.resolution
+    row = (window.origin_y - grid.origin_y) / grid.resolution
+    rc, cc = round(row), round(col)
+    if (abs(row - rc) > 1e-6 or abs(col - cc) > 1e-6 or window.resolution != grid.resolution
+            or rc < 0 or cc < 0 or rc + window.rows > grid.rows or cc + window.cols > grid.cols):
+        raise ValueError("window is not a block of the grid's cells")
+    return rc, cc
+
+
 def build_map(
     readings: Readings,
     grid: GridSpec,
@@ -141,71 +252,4 @@ def build_map(
     on_chunk: Callable[[int], None] | None = None,
 ) -> MapResult:
     """Fold every usable reading into a map on ``grid`` with ``model``."""
-    started = time.perf_counter()
-    keep, skipped_invalid, skipped_max = usable(readings, model)
-    prep = _prepare(readings, keep, model, grid)
-    fusion = model.fusion
-    acc = {name: np.full(grid.size, fusion.identity) for name in model.fused_layers}
-    hits = np.zeros(grid.size, dtype=bool)
-    updates = 0
-    delta = model.params.delta
-    res = grid.resolution
-    cos_t, sin_t = np.cos(prep.theta), np.sin(prep.theta)
-    # The dense pass only pre-selects cells, with a little slack; the exact
-    # rho and phi of the survivors decide, as in the reference.
-    reach2 = (prep.reach * (1 + 1e-9) + 1e-12) ** 2
-    wide = prep.half >= np.pi / 2 - 1e-3
-    tan_half = np.tan(np.where(wide, 0.0, prep.half + 1e-7))
-    for hh, ww, idx in _groups(prep.height, prep.width, chunk_cells):
-        # Boxes are padded past the cone; keep them inside the grid by sliding
-        # them back, so that every box cell is a real cell.
-        hh, ww = min(hh, grid.rows), min(ww, grid.cols)
-        row0 = np.minimum(prep.row0[idx], grid.rows - hh)
-        col0 = np.minimum(prep.col0[idx], grid.cols - ww)
-        cols = col0[:, None] + np.arange(ww)
-        rows = row0[:, None] + np.arange(hh)
-        dx = grid.origin_x + (cols + 0.5) * res - prep.x[idx, None]  # (K, W)
-        dy = grid.origin_y + (rows + 0.5) * res - prep.y[idx, None]  # (K, H)
-        c, s = cos_t[idx, None], sin_t[idx, None]
-        along = (dx * c)[:, None, :] + (dy * s)[:, :, None]  # (K, H, W)
-        across = (dy * c)[:, :, None] - (dx * s)[:, None, :]
-        rho2 = (dx * dx)[:, None, :] + (dy * dy)[:, :, None]
-        candidate = rho2 <= reach2[idx, None, None]
-        candidate &= (np.abs(across) <= along * tan_half[idx, None, None]) | wide[idx, None, None]
-        picked = np.flatnonzero(candidate)
-        k, rest = np.divmod(picked, hh * ww)
-        h, w = np.divmod(rest, ww)
-        which = idx[k]
-        rho = np.sqrt(rho2.ravel()[picked])
-        # |phi| straight from the cell's coordinates along and across the axis:
-        # the same angle as wrap(atan2(dy, dx) - theta), without the wrap.
-        phi = np.arctan2(np.abs(across.ravel()[picked]), along.ravel()[picked])
-        r = prep.r[which]
-        half = prep.half[which]
-        free = rho < r - delta
-        band = (np.abs(rho - r) <= delta) & prep.band_allowed[which]
-        active = (phi <= half) & (rho <= prep.reach[which]) & (free | band)
-        flat = ((row0[k] + h) * grid.cols + col0[k] + w)[active]
-        supports = model.support(rho[active], phi[active], r[active], half[active], free[active])
-        for name, support in supports.items():
-            term = fusion.encode(support)
-            if fusion.reduce == "add":
-                acc[name] += np.bincount(flat, weights=term, minlength=grid.size)
-            else:
-                np.minimum.at(acc[name], flat, term)
-        hits[flat] = True
-        updates += len(flat)
-        if on_chunk is not None:
-            on_chunk(len(idx))
-    fused = {name: fusion.decode(a).reshape(grid.shape) for name, a in acc.items()}
-    return MapResult(
-        grid=grid,
-        layers=model.outputs(fused),
-        observed=hits.reshape(grid.shape),
-        readings_used=int(keep.sum()),
-        skipped_invalid=skipped_invalid,
-        skipped_max_range=skipped_max,
-        cells_touched=int(hits.sum()),
-        cell_updates=updates,
-        seconds=time.perf_counter() - started,
-    )
+    return MapAccumulator(grid, model, chunk_cells=chunk_cells).add(readings, on_chunk).result()

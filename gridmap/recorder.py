@@ -46,6 +46,34 @@ def _f32(values: tuple[float, ...]) -> tuple[float, ...]:
     return tuple(float(v) for v in np.asarray(values, dtype=np.float32))
 
 
+EncodedMessage = tuple[str, float, bytes]  # topic, stamp (s), CDR bytes
+
+
+def mounts_message(rig: SonarRig) -> Any:
+    """The /tf_static message with every sonar's mount on the robot base."""
+    return rosmsg.tf_msg([rosmsg.transform_stamped(0.0, FRAME_BASE, name, float(x), float(y), float(yaw))
+                          for name, x, y, yaw in zip(rig.names, rig.x, rig.y, rig.yaw)])
+
+
+def encode_step(step: Step, rig: SonarRig) -> list[EncodedMessage]:
+    """Every message of one simulated step, serialised, in the order they are written."""
+    out: list[EncodedMessage] = []
+    for sample in step.samples:
+        t = sample.t
+        out.append((TOPIC_GROUND_TRUTH, t, rosmsg.serialize(rosmsg.odometry_msg(
+            t, FRAME_WORLD, FRAME_BASE, _f32(sample.true_pose), _f32(sample.true_twist)), TYPE_ODOMETRY)))
+        out.append((TOPIC_ODOM, t, rosmsg.serialize(rosmsg.odometry_msg(
+            t, FRAME_ODOM, FRAME_BASE, _f32(sample.odom_pose), _f32(sample.odom_twist)), TYPE_ODOMETRY)))
+        out.append((TOPIC_JOINT_STATES, t, rosmsg.serialize(rosmsg.joint_state_msg(
+            t, [WHEEL_LEFT_JOINT, WHEEL_RIGHT_JOINT], list(_f32(sample.wheels)), [0.0, 0.0]), TYPE_JOINT_STATE)))
+    for echo in step.echoes:
+        i = echo.sonar
+        out.append((TOPIC_SONAR, echo.t, rosmsg.serialize(rosmsg.range_msg(
+            echo.t, rig.names[i], float(rig.aperture[i]), float(rig.min_range[i]), float(rig.max_range[i]), echo.range),
+            TYPE_RANGE)))
+    return out
+
+
 class RecordingWriter:
     """Writes one recording; use as a context manager so the file is always finished."""
 
@@ -66,31 +94,25 @@ class RecordingWriter:
         self._writer.add_metadata(METADATA_NAME, metadata)
         if world_text is not None:
             self._writer.add_attachment(0, 0, WORLD_ATTACHMENT, WORLD_MEDIA_TYPE, world_text.encode())
-        mounts = [rosmsg.transform_stamped(0.0, FRAME_BASE, name, float(x), float(y), float(yaw))
-                  for name, x, y, yaw in zip(rig.names, rig.x, rig.y, rig.yaw)]
-        self.write(TOPIC_TF_STATIC, 0.0, rosmsg.tf_msg(mounts))
+        self.write(TOPIC_TF_STATIC, 0.0, mounts_message(rig))
         self.flush()
         self._finished = False
 
     def write(self, topic: str, t: float, message: Any) -> None:
-        ns = rosmsg.stamp_ns(t)
-        self._writer.add_message(self._channels[topic], ns, rosmsg.serialize(message, TOPIC_TYPES[topic]), ns)
-        self.counts[topic] += 1
+        self.write_encoded([(topic, t, rosmsg.serialize(message, TOPIC_TYPES[topic]))])
 
-    def write_step(self, step: Step) -> None:
-        rig = self.rig
-        for sample in step.samples:
-            self.write(TOPIC_GROUND_TRUTH, sample.t, rosmsg.odometry_msg(
-                sample.t, FRAME_WORLD, FRAME_BASE, _f32(sample.true_pose), _f32(sample.true_twist)))
-            self.write(TOPIC_ODOM, sample.t, rosmsg.odometry_msg(
-                sample.t, FRAME_ODOM, FRAME_BASE, _f32(sample.odom_pose), _f32(sample.odom_twist)))
-            self.write(TOPIC_JOINT_STATES, sample.t, rosmsg.joint_state_msg(
-                sample.t, [WHEEL_LEFT_JOINT, WHEEL_RIGHT_JOINT], list(_f32(sample.wheels)), [0.0, 0.0]))
-        for echo in step.echoes:
-            i = echo.sonar
-            self.write(TOPIC_SONAR, echo.t, rosmsg.range_msg(
-                echo.t, rig.names[i], float(rig.aperture[i]), float(rig.min_range[i]), float(rig.max_range[i]), echo.range))
+    def write_encoded(self, messages: list[EncodedMessage]) -> None:
+        for topic, t, data in messages:
+            ns = rosmsg.stamp_ns(t)
+            self._writer.add_message(self._channels[topic], ns, data, ns)
+            self.counts[topic] += 1
+
+    def write_step(self, step: Step) -> list[EncodedMessage]:
+        """Write one step, closing its chunk; returns the step's messages for other consumers."""
+        messages = encode_step(step, self.rig)
+        self.write_encoded(messages)
         self.flush()
+        return messages
 
     def flush(self) -> None:
         self._writer.flush()

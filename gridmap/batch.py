@@ -1,0 +1,117 @@
+"""Many recordings at once: folder trees mirrored under the output folder, in parallel processes."""
+
+from __future__ import annotations
+
+import multiprocessing
+import os
+from collections.abc import Callable, Iterator
+from concurrent.futures import ProcessPoolExecutor
+from dataclasses import dataclass
+from pathlib import Path
+
+from .compute import RECORDING_SUFFIXES, ComputeOptions, map_recording, summary_line, write_maps
+from .errors import GridmapError, InputError
+
+
+@dataclass(frozen=True)
+class Job:
+    path: Path
+    outdir: Path
+    label: str  # how the summary names it: the path relative to the folder given
+
+
+@dataclass
+class Outcome:
+    job: Job
+    ok: bool
+    line: str  # the summary line, or the error
+    readings: int = 0
+    cells: int = 0
+    seconds: float = 0.0
+
+
+def is_recording(path: Path) -> bool:
+    return path.is_file() and path.suffix.lower() in RECORDING_SUFFIXES
+
+
+def plan(paths: list[Path], outdir: Path) -> tuple[list[Job], list[str]]:
+    """Jobs for every recording named or found in folders, and a note for each file skipped.
+
+    A single folder's tree is mirrored directly under ``outdir``; with several
+    paths, each folder's tree goes under ``outdir/FOLDER_NAME``.
+    """
+    jobs: list[Job] = []
+    notes: list[str] = []
+    for path in paths:
+        if path.is_dir():
+            base = outdir if len(paths) == 1 else outdir / path.resolve().name
+            found = 0
+            for file in sorted(p for p in path.rglob("*") if p.is_file()):
+                rel = file.relative_to(path)
+                if any(part.startswith(".") for part in rel.parts):
+                    continue  # hidden files: editor and OS leftovers
+                if is_recording(file):
+                    jobs.append(Job(file, base / rel.parent, str(path / rel)))
+                    found += 1
+                else:
+                    notes.append(f"skipping {path / rel}: not a recording")
+            if not found:
+                raise InputError(f"no recordings (*.mcap) in folder {path}")
+        elif path.exists():
+            jobs.append(Job(path, outdir, str(path)))
+        else:
+            raise InputError(f"recording not found: {path}")
+    return jobs, notes
+
+
+def run_job(job: Job, options: ComputeOptions) -> Outcome:
+    """Map and write one recording; any failure becomes an outcome, never an exception."""
+    try:
+        mapped = map_recording(job.path, options)
+        written = write_maps(mapped, options, job.outdir)
+    except GridmapError as exc:
+        return Outcome(job, False, str(exc))
+    except Exception as exc:  # one broken recording must not stop the batch
+        return Outcome(job, False, f"{job.path}: cannot be mapped ({type(exc).__name__}: {exc})")
+    lines = [f"warning: {w}" for w in mapped.extraction.warnings]
+    lines.append(f"{summary_line(written)} -> {job.outdir / written.stem}.*")
+    r = mapped.result
+    return Outcome(job, True, "\n".join(lines), r.readings_used, r.cells_touched, mapped.seconds_read + r.seconds)
+
+
+def default_jobs() -> int:
+    return len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else (os.cpu_count() or 1)
+
+
+def run_jobs(jobs: list[Job], options: ComputeOptions, workers: int) -> Iterator[Outcome]:
+    """Outcomes in the order of ``jobs``; ``workers`` processes when more than one is useful."""
+    if workers <= 1 or len(jobs) <= 1:
+        for job in jobs:
+            yield run_job(job, options)
+        return
+    context = multiprocessing.get_context("fork" if "fork" in multiprocessing.get_all_start_methods() else "spawn")
+    with ProcessPoolExecutor(max_workers=min(workers, len(jobs)), mp_context=context) as pool:
+        yield from pool.map(run_job, jobs, [options] * len(jobs))
+
+
+def summary_table(outcomes: list[Outcome], notes: list[str]) -> list[str]:
+    width = max([len(o.job.label) for o in outcomes] + [9])
+    lines = [f"{'recording':{width}s}  {'status':7s} {'readings':>8s} {'cells':>7s} {'seconds':>7s}"]
+    for o in outcomes:
+        if o.ok:
+            lines.append(f"{o.job.label:{width}s}  {'ok':7s} {o.readings:8d} {o.cells:7d} {o.seconds:7.2f}")
+        else:
+            lines.append(f"{o.job.label:{width}s}  {'FAILED':7s} {o.line}")
+    for note in notes:
+        lines.append(f"{note.removeprefix('skipping ').split(': ')[0]:{width}s}  {'skipped':7s} not a recording")
+    return lines
+
+
+def map_all(paths: list[Path], outdir: Path, options: ComputeOptions, workers: int,
+            report: Callable[[Outcome], None]) -> tuple[list[Outcome], list[str]]:
+    jobs, notes = plan(paths, outdir)
+    outcomes = []
+    for outcome in run_jobs(jobs, options, workers):
+        report(outcome)
+        outcomes.append(outcome)
+    return outcomes, notes

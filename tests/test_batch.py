@@ -1,0 +1,134 @@
+import csv
+import json
+
+import pytest
+from click.testing import CliRunner
+
+import gridmap.sweep as sweep_module
+from gridmap.cli import main
+from gridmap.compute import ComputeOptions
+from gridmap.sweep import combinations, run_sweep
+
+MAP_FILES = ("occ.pgm", "ept.pgm", "yaml", "png")
+
+
+def run(*args):
+    return CliRunner().invoke(main, [str(a) for a in args])
+
+
+def test_run_maps_online_and_its_recording_computes_to_the_same_map(tmp_path):
+    out = tmp_path / "online"
+    out.mkdir()
+    result = run("run", "--steps", "30", "-o", out, "--record", out / "r.mcap", "--model", "p2", "--snapshot-every", "10")
+    assert result.exit_code == 0, result.output
+    assert "drove 30 steps" in result.output and "360 readings used" in result.output
+    offline = run("compute", out / "r.mcap", "-o", tmp_path / "offline", "--model", "p2")
+    assert offline.exit_code == 0, offline.output
+    for suffix in MAP_FILES:
+        assert (out / f"r.{suffix}").read_bytes() == (tmp_path / "offline" / f"r.{suffix}").read_bytes(), suffix
+
+
+@pytest.mark.parametrize("pose, model", [("encoders", "fuzzy"), ("odom", "p1")])
+def test_online_equals_offline_for_other_pose_sources(tmp_path, pose, model):
+    result = run("default", "--steps", "12", "--seed", "3", "-o", tmp_path / "on", "--record", tmp_path / "s.mcap",
+                 "--pose", pose, "--model", model)
+    assert result.exit_code == 0, result.output
+    assert run("compute", tmp_path / "s.mcap", "-o", tmp_path / "off", "--pose", pose, "--model", model).exit_code == 0
+    for suffix in MAP_FILES:
+        assert (tmp_path / "on" / f"s.{suffix}").read_bytes() == (tmp_path / "off" / f"s.{suffix}").read_bytes()
+
+
+def test_run_without_recording_writes_maps(tmp_path):
+    result = run("run", "--steps", "5", "-o", tmp_path)
+    assert result.exit_code == 0, result.output
+    assert all((tmp_path / f"run.{suffix}").exists() for suffix in MAP_FILES)
+    assert json.loads((tmp_path / "run.json").read_text())["readings"]["used"] == 60
+
+
+@pytest.fixture
+def tree(tmp_path, small_recording):
+    root = tmp_path / "tree"
+    for rel in ("a/one.mcap", "a/b/two.mcap", "c/three.mcap"):
+        (root / rel).parent.mkdir(parents=True, exist_ok=True)
+        (root / rel).write_bytes(small_recording.read_bytes())
+    (root / "c" / "notes.txt").write_text("not a recording")
+    return root
+
+
+def test_compute_over_a_tree_mirrors_it_and_reports_junk(tree, tmp_path):
+    out = tmp_path / "out"
+    result = run("compute", tree, "-o", out, "--jobs", "2")
+    assert result.exit_code == 0, result.output
+    for rel in ("a/one", "a/b/two", "c/three"):
+        assert all((out / f"{rel}.{suffix}").exists() for suffix in MAP_FILES), rel
+    assert "skipping" in result.output and "notes.txt: not a recording" in result.output
+    table = result.output[result.output.index("recording "):]
+    assert table.count(" ok ") == 3 and "skipped" in table
+
+
+def test_a_corrupt_recording_does_not_stop_the_others(tree, tmp_path):
+    (tree / "a" / "bad.mcap").write_bytes(b"\x89MCAP0\r\n" + b"\x00" * 50)
+    out = tmp_path / "out"
+    result = run("compute", tree, "-o", out)
+    assert result.exit_code == 1
+    assert (out / "a" / "one.occ.pgm").exists() and (out / "c" / "three.occ.pgm").exists()
+    assert not list(out.rglob("bad.*"))
+    assert "FAILED" in result.output and "1 of 4 recordings failed" in result.output
+
+
+def test_jobs_1_and_2_give_identical_maps(tree, tmp_path):
+    assert run("compute", tree, "-o", tmp_path / "j1", "--jobs", "1").exit_code == 0
+    assert run("compute", tree, "-o", tmp_path / "j2", "--jobs", "2").exit_code == 0
+    files = sorted(p.relative_to(tmp_path / "j1") for p in (tmp_path / "j1").rglob("*") if p.suffix in (".pgm", ".png", ".yaml"))
+    assert len(files) == 12
+    for rel in files:
+        assert (tmp_path / "j1" / rel).read_bytes() == (tmp_path / "j2" / rel).read_bytes()
+
+
+def test_sweep_writes_every_map_a_contact_sheet_and_a_table(bundled, tmp_path):
+    out = tmp_path / "sweep"
+    result = run("sweep", bundled, "--model", "p1", "--eps", "0.02,0.1,0.8", "--delta", "0.02,0.05,0.15", "-o", out)
+    assert result.exit_code == 0, result.output
+    assert len(list(out.glob("*.occ.pgm"))) == 9
+    rows = list(csv.DictReader((out / "sweep.csv").open()))
+    assert len(rows) == 9 and {r["eps"] for r in rows} == {"0.02", "0.1", "0.8"}
+    assert all(r["readings_used"] == "6000" for r in rows)
+    from PIL import Image
+
+    sheet = Image.open(out / "contact-sheet.png")
+    assert sheet.width > 3 * 300 and sheet.height > 3 * 200
+
+
+def test_sweep_lists_models_and_fusions_and_refuses_bad_combinations(small_recording, tmp_path):
+    result = run("sweep", small_recording, "--model", "p1,fuzzy", "--fuse", "bayes,product", "-o", tmp_path, "--jobs", "1")
+    assert result.exit_code == 0, result.output
+    assert "skipping fuzzy/bayes" in result.output
+    rows = list(csv.DictReader((tmp_path / "sweep.csv").open()))
+    assert sorted((r["model"], r["fuse"]) for r in rows) == [("fuzzy", "product"), ("p1", "bayes"), ("p1", "product")]
+    assert run("sweep", small_recording, "--model", "fuzzy", "--fuse", "bayes", "-o", tmp_path).exit_code == 1
+
+
+def test_sweep_reads_the_recording_once(small_recording, tmp_path, monkeypatch):
+    calls = {"read": 0, "extract": 0}
+    real_read, real_extract = sweep_module.read_recording, sweep_module.extract_readings
+
+    def counting_read(path):
+        calls["read"] += 1
+        return real_read(path)
+
+    def counting_extract(*args, **kwargs):
+        calls["extract"] += 1
+        return real_extract(*args, **kwargs)
+
+    monkeypatch.setattr(sweep_module, "read_recording", counting_read)
+    monkeypatch.setattr(sweep_module, "extract_readings", counting_extract)
+    combos, _ = combinations(["p1", "p2"], [None], [0.1, 0.2], [0.05], ["use"], ["ground-truth", "odom"])
+    result = run_sweep(small_recording, combos, [], ComputeOptions(), tmp_path, workers=1)
+    assert len(result.rows) == 8 and calls == {"read": 1, "extract": 2}
+
+
+def test_sweep_bad_values(small_recording, tmp_path):
+    result = run("sweep", small_recording, "--eps", "0.1,abc", "-o", tmp_path)
+    assert result.exit_code == 1 and "--eps: 'abc' is not a valid value" in result.output
+    result = run("sweep", small_recording, "--model", "p1,p9", "-o", tmp_path)
+    assert result.exit_code == 1 and "'p9' is not one of" in result.output

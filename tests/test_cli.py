@@ -53,7 +53,7 @@ def test_compute_a_folder_recursively(small_recording, tmp_path):
     (tmp_path / "in" / "b.mcap").write_bytes(small_recording.read_bytes())
     result = run("compute", tmp_path / "in", "-o", tmp_path / "out")
     assert result.exit_code == 0, result.output
-    assert (tmp_path / "out" / "a.occ.pgm").exists() and (tmp_path / "out" / "b.occ.pgm").exists()
+    assert (tmp_path / "out" / "deep" / "a.occ.pgm").exists() and (tmp_path / "out" / "b.occ.pgm").exists()
 
 
 def test_grid_options(small_recording, tmp_path):

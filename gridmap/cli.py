@@ -183,6 +183,17 @@ def mapping_options(f: Any) -> Any:
     return model_options(f, with_rig=False)
 
 
+def truth_options(f: Any) -> Any:
+    for decorator in reversed([
+        click.option("--world", "truth_world", help="Ground truth: 'default' or a world YAML [default: the world attached to the recording]."),
+        click.option("--truth", "truth_map", type=click.Path(dir_okay=False, path_type=Path), help="Ground truth: a map_server map YAML."),
+        click.option("--margin", type=click.FloatRange(0.0, 0.5, max_open=True), default=0.1, show_default=True,
+                     help="Cells are called occupied above 0.5 + margin and free below 0.5 - margin."),
+    ]):
+        f = decorator(f)
+    return f
+
+
 def compute_options(model: str, fuse: str | None, eps: float | None, delta: float | None, max_range: str, pose: str,
                     rig_path: Path | None, resolution: float, origin: tuple[float, float] | None,
                     size: tuple[int, int] | None, ascii: bool = False, layers: str | None = None) -> Any:
@@ -206,17 +217,23 @@ def compute_options(model: str, fuse: str | None, eps: float | None, delta: floa
 @click.option("--ascii", is_flag=True, help="Write PGM as ASCII (P2) instead of binary (P5).")
 @click.option("--layers", help="Comma list of layers to write (occ, ept, score) [default: all of the model's].")
 @click.option("-j", "--jobs", type=click.IntRange(min=1), help="Recordings mapped in parallel, in processes [default: the number of cores].")
-def compute(paths: tuple[Path, ...], outdir: Path, jobs: int | None, **kwargs: Any) -> None:
+@truth_options
+@click.option("--evaluate", is_flag=True, help="Score each map against ground truth (metrics in the manifest and summary, STEM.diff.png).")
+def compute(paths: tuple[Path, ...], outdir: Path, jobs: int | None, evaluate: bool, truth_world: str | None,
+            truth_map: Path | None, margin: float, **kwargs: Any) -> None:
     """Map recordings (files or folders) with a sensor model (COMP_GRID_FROM_DATA).
 
     With no PATH, maps the bundled recording. Folders are searched recursively
     and their tree is mirrored under the output folder; a recording that fails
     does not stop the others, and the exit status says whether any failed.
     """
+    from dataclasses import replace
+
     from .batch import default_jobs, plan, run_jobs, summary_table
     from .compute import bundled_recording
 
-    options = compute_options(**kwargs)
+    options = replace(compute_options(**kwargs), evaluate=evaluate or truth_world is not None or truth_map is not None,
+                      truth_world=truth_world, truth_map=truth_map, margin=margin)
     inputs = list(paths) if paths else [bundled_recording()]
     planned, notes = plan(inputs, outdir)
     for note in notes:
@@ -250,6 +267,62 @@ def compute(paths: tuple[Path, ...], outdir: Path, jobs: int | None, **kwargs: A
 main.add_command(compute, name="compute-grid")
 
 
+# ---- evaluate -----------------------------------------------------------------
+
+@main.command()
+@click.argument("maps", nargs=-1, required=True, type=click.Path(path_type=Path))
+@truth_options
+@click.option("--model", type=click.Choice(MODELS), help="How to read a map that has no manifest.")
+@click.option("--fuse", type=click.Choice(tuple(FUSIONS)), help="Fusion of a map that has no manifest.")
+def evaluate(maps: tuple[Path, ...], truth_world: str | None, truth_map: Path | None, margin: float,
+             model: str | None, fuse: str | None) -> None:
+    """Score maps already written against ground truth: a metrics table.
+
+    MAPS are manifests (STEM.json), map YAMLs or layer images, or folders of
+    them. The truth is --truth, else --world, else the world attached to each
+    map's input recording.
+    """
+    import math
+
+    from .evaluate import METRIC_NAMES, metrics, truth_from_map, truth_from_world
+    from .io.maps import load_map
+    from .recording import read_recording
+    from .world import load_world, parse_world
+
+    paths: list[Path] = []
+    for path in maps:
+        if path.is_dir():
+            found = sorted(path.rglob("*.json")) or sorted(path.rglob("*.yaml"))
+            if not found:
+                raise InputError(f"no maps (*.json manifests or *.yaml) in folder {path}")
+            paths.extend(found)
+        elif path.exists():
+            paths.append(path)
+        else:
+            raise InputError(f"map not found: {path}")
+    rows = []
+    for path in paths:
+        loaded = load_map(path, model=model, fuse=fuse)
+        if truth_map is not None:
+            truth = truth_from_map(truth_map, loaded.grid)
+        elif truth_world is not None:
+            truth = truth_from_world(load_world(truth_world), loaded.grid)
+        else:
+            source = Path(loaded.manifest["input"]) if loaded.manifest else None
+            world_text = read_recording(source).world_text if source is not None and source.is_file() else None
+            if world_text is None:
+                raise InputError(f"{path}: no ground truth (its recording has no world, or is not here); give --world or --truth")
+            truth = truth_from_world(parse_world(world_text, f"{source} (attached world)"), loaded.grid)
+        rows.append((loaded.name, loaded.label, metrics(loaded.score, loaded.observed, truth, margin=margin)))
+    width = max(len(r[0]) for r in rows)
+    header = f"{'map':{width}s}  {'model':16s} " + " ".join(f"{m:>9s}" for m in ("auc", "precision", "recall", "f1", "free_acc", "coverage", "brier", "map_score"))
+    click.echo(header)
+    for name, label, values in rows:
+        cells = [values[m] for m in METRIC_NAMES if m != "map_score_per_cell"]
+        click.echo(f"{name:{width}s}  {label:16s} " + " ".join("      n/a" if math.isnan(v) else (f"{v:9.0f}" if i == 7 else f"{v:9.3f}")
+                                                             for i, v in enumerate(cells)))
+
+
 # ---- sweep --------------------------------------------------------------------
 
 @main.command()
@@ -266,9 +339,11 @@ main.add_command(compute, name="compute-grid")
 @click.option("--size", type=(int, int), default=None, metavar="ROWS COLS", help="Grid size in cells.")
 @click.option("-o", "--outdir", type=click.Path(file_okay=False, path_type=Path), default=Path("sweep"), show_default=True, help="Output folder.")
 @click.option("-j", "--jobs", type=click.IntRange(min=1), help="Maps computed in parallel [default: the number of cores].")
+@truth_options
 def sweep(recording: Path, models: str, fuses: str | None, eps_list: str | None, delta_list: str | None, max_ranges: str,
           poses: str, rig_path: Path | None, resolution: float, origin: tuple[float, float] | None,
-          size: tuple[int, int] | None, outdir: Path, jobs: int | None) -> None:
+          size: tuple[int, int] | None, outdir: Path, jobs: int | None, truth_world: str | None, truth_map: Path | None,
+          margin: float) -> None:
     """Map one recording with every combination of the listed models and parameters.
 
     Writes each map as `compute` does, plus contact-sheet.png (the maps in a
@@ -298,11 +373,14 @@ def sweep(recording: Path, models: str, fuses: str | None, eps_list: str | None,
     if not combos:
         raise ParameterError("no valid combination of the listed models and parameters")
     base = ComputeOptions(grid=GridOptions(resolution=resolution, origin=origin, size=size),
-                          rig=load_rig(rig_path) if rig_path is not None else None)
+                          rig=load_rig(rig_path) if rig_path is not None else None,
+                          truth_world=truth_world, truth_map=truth_map, margin=margin)
     with _progress(len(combos), "sweeping") as bar:
         result = run_sweep(recording, combos, refused, base, outdir, jobs or default_jobs(), on_done=lambda _r: bar.update(1))
     for row in result.rows:
-        click.echo(f"{row['stem']}: {row['readings_used']} readings used, {row['cells_touched']} cells touched, {row['seconds']:.2f} s")
+        scored = f", AUC {row['auc']:.3f}, F1 {row['f1']:.3f}" if "auc" in row else ""
+        click.echo(f"{row['stem']}: {row['readings_used']} readings used, {row['cells_touched']} cells touched, "
+                   f"{row['seconds']:.2f} s{scored}")
     click.echo(f"{len(result.rows)} maps -> {outdir}; contact sheet {result.sheet}; table {result.table}")
 
 

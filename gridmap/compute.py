@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import math
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -12,6 +13,7 @@ from . import __version__
 from .engine import MapResult, build_map
 from .errors import InputError, ParameterError
 from .extract import Extraction, extract_readings
+from .evaluate import DEFAULT_MARGIN, Truth, difference_rgb, format_metrics, metrics, truth_from_map, truth_from_world
 from .grid import DEFAULT_RESOLUTION, GridSpec, fit_grid
 from .io.atomic import write_all_atomic, write_atomic
 from .io.mapyaml import map_yaml
@@ -20,6 +22,7 @@ from .io.png import encode_png, preview_rgb
 from .models import SensorModel, build_model
 from .recording import read_recording
 from .rig import SonarRig
+from .world import load_world, parse_world
 
 RECORDING_SUFFIXES = (".mcap",)
 BUNDLED_NAME = "tour-default-seed0.mcap"
@@ -44,6 +47,10 @@ class ComputeOptions:
     ascii: bool = False
     layers: tuple[str, ...] | None = None
     rig: SonarRig | None = None
+    evaluate: bool = False
+    truth_world: str | None = None  # "default" or a world file
+    truth_map: Path | None = None  # a map_server YAML
+    margin: float = DEFAULT_MARGIN
 
     def sensor_model(self) -> SensorModel:
         return build_model(self.model, self.fuse, eps=self.eps, delta=self.delta, max_range=self.max_range)
@@ -58,6 +65,7 @@ class Mapped:
     extraction: Extraction
     result: MapResult
     seconds_read: float
+    world_text: str | None = None  # the recording's attached world, if any
 
 
 @dataclass
@@ -112,7 +120,27 @@ def map_recording(path: Path, options: ComputeOptions, model: SensorModel | None
         raise InputError(f"{path}: no sonar readings inside the pose track")
     grid = grid_for(extraction, options.grid)
     result = build_map(extraction.readings, grid, model)
-    return Mapped(path, model, extraction, result, seconds_read)
+    return Mapped(path, model, extraction, result, seconds_read, recording.world_text)
+
+
+def truth_for(grid: GridSpec, options: ComputeOptions, world_text: str | None, source: str) -> Truth:
+    """Ground truth on ``grid``: --truth, else --world, else the world attached to the recording."""
+    if options.truth_map is not None:
+        return truth_from_map(options.truth_map, grid)
+    if options.truth_world is not None:
+        return truth_from_world(load_world(options.truth_world), grid)
+    if world_text is not None:
+        return truth_from_world(parse_world(world_text, f"{source} (attached world)"), grid)
+    raise InputError(f"{source}: no ground truth (no world attached); give --world or --truth")
+
+
+def evaluation(mapped: Mapped, options: ComputeOptions) -> tuple[dict[str, float], bytes]:
+    """The metrics of a mapped recording and its difference picture."""
+    truth = truth_for(mapped.result.grid, options, mapped.world_text, str(mapped.path))
+    score = mapped.model.score(mapped.result.layers)
+    values = metrics(score, mapped.result.observed, truth, margin=options.margin)
+    picture = encode_png(difference_rgb(score, mapped.result.observed, truth, margin=options.margin))
+    return values, picture
 
 
 def model_label(model: SensorModel) -> str:
@@ -169,7 +197,15 @@ def map_files(mapped: Mapped, options: ComputeOptions, outdir: Path, stem: str) 
     files[outdir / f"{stem}.yaml"] = map_yaml(score_image.name, result.grid)
     files[outdir / f"{stem}.png"] = encode_png(preview_rgb(model.score(layers), result.observed))
     names.update(yaml=f"{stem}.yaml", png=f"{stem}.png", manifest=f"{stem}.json")
+    values = None
+    if options.evaluate:
+        values, picture = evaluation(mapped, options)
+        files[outdir / f"{stem}.diff.png"] = picture
+        names["diff"] = f"{stem}.diff.png"
     manifest = manifest_for(mapped, options, names)
+    if values is not None:
+        manifest["metrics"] = {k: (None if math.isnan(v) else v) for k, v in values.items()}
+        manifest["metrics_margin"] = options.margin
     files[outdir / f"{stem}.json"] = (json.dumps(manifest, indent=2) + "\n").encode()
     return files, manifest
 
@@ -193,8 +229,11 @@ def write_preview(result: MapResult, model: SensorModel, path: Path) -> None:
 def summary_line(written: Written) -> str:
     m, r = written.mapped, written.mapped.result
     p = m.model.params
-    return (
+    line = (
         f"{m.path.name}: {model_label(m.model)} eps {p.eps:g} delta {p.delta:g} pose {m.extraction.pose_source}: "
         f"{r.readings_used} readings used, {r.readings_skipped} skipped, {r.cells_touched} cells touched, "
         f"{m.seconds_read + r.seconds:.2f} s"
     )
+    if "metrics" in written.manifest:
+        line += "; " + format_metrics({k: math.nan if v is None else v for k, v in written.manifest["metrics"].items()})
+    return line

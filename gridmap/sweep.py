@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import csv
 import io
+import math
 import itertools
 import multiprocessing
 from collections.abc import Callable, Iterator
@@ -20,7 +21,8 @@ from typing import Any
 import numpy as np
 from PIL import Image, ImageDraw, ImageFont
 
-from .compute import ComputeOptions, Mapped, write_maps
+from .compute import ComputeOptions, Mapped, truth_for, write_maps
+from .evaluate import HEADLINE, METRIC_NAMES, Truth, metrics
 from .engine import build_map
 from .errors import GridmapError, ParameterError
 from .extract import Extraction, extract_readings
@@ -102,8 +104,9 @@ def varying(combos: list[Combination]) -> tuple[str, ...]:
 _SHARED: dict[str, Any] = {}
 
 
-def _init(extractions: dict[str, Extraction], grid: GridSpec, path: Path, outdir: Path, stem: str, base: ComputeOptions) -> None:
-    _SHARED.update(extractions=extractions, grid=grid, path=path, outdir=outdir, stem=stem, base=base)
+def _init(extractions: dict[str, Extraction], grid: GridSpec, path: Path, outdir: Path, stem: str, base: ComputeOptions,
+          truth: Truth | None) -> None:
+    _SHARED.update(extractions=extractions, grid=grid, path=path, outdir=outdir, stem=stem, base=base, truth=truth)
 
 
 def _run(combo: Combination) -> dict[str, Any]:
@@ -114,12 +117,13 @@ def _run(combo: Combination) -> dict[str, Any]:
                       max_range=combo.max_range, pose=combo.pose)
     result = build_map(extraction.readings, s["grid"], model)
     written = write_maps(Mapped(s["path"], model, extraction, result, 0.0), options, s["outdir"], f"{s['stem']}.{combo.label()}")
-    return {
-        "combo": combo,
-        "row": {**asdict(combo), "readings_used": result.readings_used, "readings_skipped": result.readings_skipped,
-                "cells_touched": result.cells_touched, "seconds": round(result.seconds, 4), "stem": written.stem},
-        "tile": preview_rgb(model.score(result.layers), result.observed),
-    }
+    row = {**asdict(combo), "readings_used": result.readings_used, "readings_skipped": result.readings_skipped,
+           "cells_touched": result.cells_touched, "seconds": round(result.seconds, 4), "stem": written.stem}
+    truth: Truth | None = s["truth"]
+    if truth is not None:
+        values = metrics(model.score(result.layers), result.observed, truth, margin=options.margin)
+        row.update({name: round(values[name], 6) for name in METRIC_NAMES})
+    return {"combo": combo, "row": row, "tile": preview_rgb(model.score(result.layers), result.observed)}
 
 
 @dataclass
@@ -142,7 +146,10 @@ def run_sweep(path: Path, combos: list[Combination], refused: list[str], base: C
     grid = (GridSpec(g.origin[0], g.origin[1], g.resolution, g.size[0], g.size[1]) if g.origin and g.size
             else fit_grid(every.x, every.y, every.max_range, resolution=g.resolution, origin=g.origin, size=g.size))
     stem = path.stem
-    args = (extractions, grid, path, outdir, stem, base)
+    truth = None
+    if base.evaluate or base.truth_map is not None or base.truth_world is not None or recording.world_text is not None:
+        truth = truth_for(grid, base, recording.world_text, str(path))
+    args = (extractions, grid, path, outdir, stem, base, truth)
     results: list[dict[str, Any]] = []
     if workers <= 1 or len(combos) <= 1:
         _init(*args)
@@ -159,11 +166,22 @@ def run_sweep(path: Path, combos: list[Combination], refused: list[str], base: C
                 if on_done:
                     on_done(out)
     rows = [r["row"] for r in results]
+    if truth is not None:
+        # Captions carry the headline metric and its rank among the maps.
+        ranked = sorted(range(len(results)), key=lambda i: -_sortable(rows[i][HEADLINE]))
+        for rank, i in enumerate(ranked, start=1):
+            value = rows[i][HEADLINE]
+            results[i]["caption"] = (results[i]["combo"].caption(varying(combos))
+                                     + f", {HEADLINE.upper()} {value:.3f} (#{rank})")
     table = outdir / "sweep.csv"
     write_atomic(table, csv_bytes(rows))
     sheet = outdir / "contact-sheet.png"
     write_atomic(sheet, contact_sheet(results, varying(combos), title=f"{path.name}: {len(results)} maps"))
     return SweepResult(rows, sheet, table, refused)
+
+
+def _sortable(value: float) -> float:
+    return -math.inf if math.isnan(value) else value
 
 
 def csv_bytes(rows: list[dict[str, Any]]) -> bytes:

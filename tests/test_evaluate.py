@@ -1,0 +1,126 @@
+import json
+import math
+
+import numpy as np
+import pytest
+from click.testing import CliRunner
+
+from gridmap.cli import main
+from gridmap.compute import ComputeOptions, map_recording, truth_for
+from gridmap.evaluate import Truth, metrics, roc_auc, truth_from_map, truth_from_world
+from gridmap.grid import GridSpec
+from gridmap.io.mapyaml import map_yaml
+from gridmap.io.pgm import encode_pgm
+from gridmap.world import parse_world
+
+ROOM = "walls: [{from: [0, 0], to: [3, 0], thickness: 0.2}, {from: [3, 0], to: [3, 2], thickness: 0.2}, " \
+       "{from: [3, 2], to: [0, 2], thickness: 0.2}, {from: [0, 2], to: [0, 0], thickness: 0.2}]"
+GRID = GridSpec(-0.5, -0.5, 0.1, 30, 40)
+
+
+@pytest.fixture
+def truth():
+    return truth_from_world(parse_world(ROOM), GRID)
+
+
+def perfect(truth):
+    return np.where(truth.occupied, 1.0, 0.0), np.ones(GRID.shape, dtype=bool)
+
+
+def test_truth_has_walls_free_inside_and_nothing_outside(truth):
+    x, y = GRID.cell_centres()
+    assert truth.occupied[(np.abs(x - 1.5) < 0.05) & (np.abs(y) < 0.05)].all()
+    inside = (x > 0.2) & (x < 2.8) & (y > 0.2) & (y < 1.8)
+    assert truth.free[inside].all() and not truth.free[(x < -0.2) | (y > 2.2)].any()
+
+
+def test_a_perfect_map_scores_auc_1_and_f1_1(truth):
+    score, observed = perfect(truth)
+    m = metrics(score, observed, truth)
+    assert m["auc"] == 1.0 and m["f1"] == 1.0 and m["precision"] == 1.0 and m["recall"] == 1.0
+    assert m["free_accuracy"] == 1.0 and m["coverage"] == 1.0 and m["brier"] == 0.0
+    assert m["map_score"] == truth.labelled.sum()  # one bit per labelled cell
+
+
+def test_an_all_unknown_map_has_coverage_0(truth):
+    m = metrics(np.full(GRID.shape, 0.5), np.zeros(GRID.shape, dtype=bool), truth)
+    assert m["coverage"] == 0.0 and m["f1"] == 0.0 and m["map_score"] == 0.0
+    assert math.isnan(m["auc"]) and math.isnan(m["brier"])
+
+
+def test_shifting_walls_lowers_f1(truth):
+    score, observed = perfect(truth)
+    one = metrics(np.roll(score, 1, axis=1), observed, truth)
+    two = metrics(np.roll(score, 2, axis=1), observed, truth)
+    assert one["f1"] > 0.9  # one cell off is within tolerance
+    assert two["f1"] < one["f1"] - 0.1 and two["auc"] < 1.0  # the walls across the shift are lost
+    diagonal = metrics(np.roll(np.roll(score, 2, axis=1), 2, axis=0), observed, truth)
+    assert diagonal["f1"] < two["f1"] - 0.1
+
+
+def test_roc_auc_counts_ties_half():
+    assert roc_auc(np.array([0.2, 0.8]), np.array([False, True])) == 1.0
+    assert roc_auc(np.array([0.5, 0.5]), np.array([False, True])) == 0.5
+    assert roc_auc(np.array([0.9, 0.1, 0.5, 0.5]), np.array([True, False, True, False])) == 0.875
+
+
+def test_truth_from_a_map_server_map_is_resampled(tmp_path, truth):
+    score, _ = perfect(truth)
+    (tmp_path / "t.occ.pgm").write_bytes(encode_pgm(np.where(truth.free, 0.0, np.where(truth.occupied, 1.0, 0.5))))
+    (tmp_path / "t.yaml").write_bytes(map_yaml("t.occ.pgm", GRID))
+    same = truth_from_map(tmp_path / "t.yaml", GRID)
+    assert np.array_equal(same.occupied, truth.occupied) and np.array_equal(same.free, truth.free)
+    coarse = GridSpec(-0.5, -0.5, 0.2, 15, 20)
+    resampled = truth_from_map(tmp_path / "t.yaml", coarse)
+    assert resampled.occupied.shape == (15, 20) and resampled.occupied.any() and resampled.free.any()
+
+
+def test_ground_truth_poses_beat_odometry_for_p1(bundled):
+    scores = {}
+    for pose in ("ground-truth", "odom"):
+        mapped = map_recording(bundled, ComputeOptions(pose=pose))
+        t = truth_for(mapped.result.grid, ComputeOptions(), mapped.world_text, "bundled")
+        scores[pose] = metrics(mapped.model.score(mapped.result.layers), mapped.result.observed, t)
+    for name in ("f1", "auc", "map_score"):
+        assert scores["ground-truth"][name] > scores["odom"][name], name
+    assert scores["ground-truth"]["brier"] < scores["odom"]["brier"]
+
+
+def test_compute_evaluate_adds_metrics_and_a_difference_picture(small_recording, tmp_path):
+    result = CliRunner().invoke(main, ["compute", str(small_recording), "-o", str(tmp_path), "--evaluate"])
+    assert result.exit_code == 0, result.output
+    assert "AUC" in result.output and "F1" in result.output
+    manifest = json.loads((tmp_path / "small.json").read_text())
+    assert 0.5 < manifest["metrics"]["auc"] <= 1 and (tmp_path / "small.diff.png").exists()
+
+
+def test_evaluate_written_maps_and_a_smaller_grid(small_recording, tmp_path):
+    # The 40-step map covers only part of the apartment: the truth still knows what is indoors.
+    assert CliRunner().invoke(main, ["compute", str(small_recording), "-o", str(tmp_path)]).exit_code == 0
+    result = CliRunner().invoke(main, ["evaluate", str(tmp_path / "small.json")])
+    assert result.exit_code == 0, result.output
+    row = result.output.splitlines()[1].split()
+    assert row[0] == "small" and row[1] == "p1/bayes" and all(v != "n/a" for v in row[2:])
+
+
+def test_evaluate_a_map_without_manifest_needs_model(small_recording, tmp_path):
+    assert CliRunner().invoke(main, ["compute", str(small_recording), "-o", str(tmp_path)]).exit_code == 0
+    (tmp_path / "small.json").unlink()
+    result = CliRunner().invoke(main, ["evaluate", str(tmp_path / "small.yaml")])
+    assert result.exit_code == 1 and "give --model" in result.output
+    result = CliRunner().invoke(main, ["evaluate", str(tmp_path / "small.yaml"), "--model", "p1", "--world", "default"])
+    assert result.exit_code == 0, result.output
+
+
+def test_evaluate_without_any_truth(tmp_path):
+    from tests.bagtools import write_mcap
+    from tests.test_extract import straight_line_messages
+
+    path = write_mcap(tmp_path / "plain.mcap", straight_line_messages([1.0, 2.0, 3.0]))
+    result = CliRunner().invoke(main, ["compute", str(path), "-o", str(tmp_path / "out"), "--evaluate"])
+    assert result.exit_code == 1 and "no ground truth" in result.output and not (tmp_path / "out").exists()
+
+
+def test_truth_type():
+    t = Truth(np.array([[True, False]]), np.array([[False, True]]))
+    assert t.surface().tolist() == [[True, False]]

@@ -2,8 +2,9 @@
 
     python scripts/make_docs.py
 
-Writes docs/maps/MODEL-FUSE.png for every model the README shows, and
-docs/maps/p1-bayes-odom.png with odometry poses. Probability maps are the
+Writes docs/maps/MODEL-FUSE.png for every model the README shows,
+docs/maps/p1-bayes-odom.png with odometry poses, the difference picture
+docs/maps/p1-bayes.diff.png and the contact sheet of a 3 x 3 p1/bayes sweep. Probability maps are the
 preview `gridmap compute` writes (P(occ): black = occupied); fuzzy maps show
 their two layers side by side as the report's figures do, mu(ept) left and
 mu(occ) right, brightness = membership, never-observed cells pale blue.
@@ -11,13 +12,15 @@ mu(occ) right, brightness = membership, never-observed cells pale blue.
 
 from __future__ import annotations
 
+import tempfile
 from pathlib import Path
 
 import numpy as np
 
-from gridmap.compute import ComputeOptions, bundled_recording, map_recording
+from gridmap.compute import ComputeOptions, bundled_recording, evaluation, map_recording
 from gridmap.io.atomic import write_atomic
 from gridmap.io.png import encode_png, preview_rgb
+from gridmap.sweep import combinations, run_sweep
 
 SHOWN = [("p1", "bayes", "ground-truth"), ("p2", "bayes", "ground-truth"), ("p2-literal", "bayes", "ground-truth"),
          ("fuzzy", "min", "ground-truth"), ("fuzzy", "product", "ground-truth"), ("p1", "bayes", "odom")]
@@ -39,6 +42,14 @@ def main() -> None:
             rgb = preview_rgb(mapped.model.score(layers), observed)
         write_atomic(out / name, encode_png(rgb, scale=3))
         print(f"{out / name}: {mapped.result.readings_used} readings, {mapped.result.cells_touched} cells")
+        if (model, fuse, pose) == ("p1", "bayes", "ground-truth"):
+            _, picture = evaluation(mapped, ComputeOptions(evaluate=True))
+            write_atomic(out / "p1-bayes.diff.png", picture)
+    combos, _ = combinations(["p1"], ["bayes"], [0.02, 0.1, 0.8], [0.02, 0.05, 0.15], ["use"], ["ground-truth"])
+    with tempfile.TemporaryDirectory() as scratch:
+        result = run_sweep(recording, combos, [], ComputeOptions(), Path(scratch), workers=2)
+        write_atomic(out / "contact-sheet.png", result.sheet.read_bytes())
+    print(f"{out / 'contact-sheet.png'}: {len(result.rows)} maps")
 
 
 if __name__ == "__main__":

@@ -164,7 +164,13 @@ def model_options(f: Any, *, with_rig: bool = True) -> Any:
         click.option("--delta", type=float, help="Half thickness of the echo band, metres [default: the report's]."),
         click.option("--max-range", "max_range", type=click.Choice(MAX_RANGE_MODES), default="use", show_default=True,
                      help="Max-range readings: use, only clear space (skip-occupied), or skip."),
-        click.option("--pose", type=click.Choice(POSE_SOURCES), default="ground-truth", show_default=True, help="Pose source."),
+        pose_option := click.option(
+            "--pose", type=click.Choice(POSE_SOURCES),
+            help="Pose source [default: a topic named like ground truth, else odometry, else any pose topic]."),
+        topic_option := click.option("--pose-topic", help="Take the poses from this topic (Odometry, PoseStamped, "
+                                     "PoseWithCovarianceStamped or JointState)."),
+        beam_option := click.option("--beam-fov", type=click.FloatRange(min=0, min_open=True),
+                                    help="Aperture of a LaserScan beam, degrees [default: the beam spacing]."),
         rig_option := click.option("--rig", "rig_path", type=click.Path(dir_okay=False, path_type=Path),
                                    help="Sonar mounts YAML instead of TF."),
         click.option("--resolution", type=float, default=DEFAULT_RESOLUTION, show_default=True, help="Cell size, metres."),
@@ -172,7 +178,10 @@ def model_options(f: Any, *, with_rig: bool = True) -> Any:
         click.option("--size", type=(int, int), default=None, metavar="ROWS COLS", help="Grid size in cells."),
     ]
     if not with_rig:
-        decorators = [d for d in decorators if d is not rig_option]
+        # In `run` the rig, the pose topics and the sensors are the simulator's own.
+        decorators = [d for d in decorators if d not in (rig_option, pose_option, topic_option, beam_option)]
+        decorators.insert(0, click.option("--pose", type=click.Choice(POSE_SOURCES), default="ground-truth",
+                                          show_default=True, help="Pose source."))
     for decorator in reversed(decorators):
         f = decorator(f)
     return f
@@ -194,9 +203,12 @@ def truth_options(f: Any) -> Any:
     return f
 
 
-def compute_options(model: str, fuse: str | None, eps: float | None, delta: float | None, max_range: str, pose: str,
-                    rig_path: Path | None, resolution: float, origin: tuple[float, float] | None,
-                    size: tuple[int, int] | None, ascii: bool = False, layers: str | None = None) -> Any:
+def compute_options(model: str, fuse: str | None, eps: float | None, delta: float | None, max_range: str,
+                    pose: str | None, rig_path: Path | None, resolution: float, origin: tuple[float, float] | None,
+                    size: tuple[int, int] | None, ascii: bool = False, layers: str | None = None,
+                    pose_topic: str | None = None, beam_fov: float | None = None) -> Any:
+    import math
+
     from .compute import ComputeOptions, GridOptions
     from .rig import load_rig
 
@@ -205,6 +217,7 @@ def compute_options(model: str, fuse: str | None, eps: float | None, delta: floa
         grid=GridOptions(resolution=resolution, origin=origin, size=size), ascii=ascii,
         layers=tuple(name.strip() for name in layers.split(",") if name.strip()) if layers else None,
         rig=load_rig(rig_path) if rig_path is not None else None,
+        pose_topic=pose_topic, beam_fov=math.radians(beam_fov) if beam_fov is not None else None,
     )
     options.sensor_model()  # refuse bad parameters before reading anything
     return options

@@ -24,7 +24,7 @@ from .recording import read_recording
 from .rig import SonarRig
 from .world import load_world, parse_world
 
-RECORDING_SUFFIXES = (".mcap",)
+RECORDING_SUFFIXES = (".mcap", ".bag")
 BUNDLED_NAME = "tour-default-seed0.mcap"
 
 
@@ -42,7 +42,9 @@ class ComputeOptions:
     eps: float | None = None
     delta: float | None = None
     max_range: str = "use"
-    pose: str = "ground-truth"
+    pose: str | None = "ground-truth"  # None: ground truth if named so, else odometry, else any pose topic
+    pose_topic: str | None = None
+    beam_fov: float | None = None  # radians; aperture of a LaserScan beam, default its spacing
     grid: GridOptions = field(default_factory=GridOptions)
     ascii: bool = False
     layers: tuple[str, ...] | None = None
@@ -114,7 +116,8 @@ def map_recording(path: Path, options: ComputeOptions, model: SensorModel | None
     model = model or options.sensor_model()
     started = time.perf_counter()
     recording = read_recording(path)
-    extraction = extract_readings(recording, pose=options.pose, rig=options.rig)
+    extraction = extract_readings(recording, pose=options.pose, rig=options.rig, pose_topic=options.pose_topic,
+                                  beam_fov=options.beam_fov)
     seconds_read = time.perf_counter() - started
     if len(extraction.readings) == 0:
         raise InputError(f"{path}: no sonar readings inside the pose track")

@@ -23,6 +23,14 @@ TYPE_RANGE = "sensor_msgs/msg/Range"
 TYPE_ODOMETRY = "nav_msgs/msg/Odometry"
 TYPE_TF = "tf2_msgs/msg/TFMessage"
 TYPE_JOINT_STATE = "sensor_msgs/msg/JointState"
+TYPE_LASER_SCAN = "sensor_msgs/msg/LaserScan"
+TYPE_POSE_STAMPED = "geometry_msgs/msg/PoseStamped"
+TYPE_POSE_COVARIANCE = "geometry_msgs/msg/PoseWithCovarianceStamped"
+POSE_TYPES = (TYPE_ODOMETRY, TYPE_POSE_COVARIANCE, TYPE_POSE_STAMPED)
+# Names that mark a pose topic as the best poses there are: a simulator's truth,
+# or the corrected poses of a dataset.
+TRUTH_WORDS = ("ground_truth", "groundtruth", "ground-truth", "truth", "corrected")
+BASE_FRAMES = (FRAME_BASE, "base_link")
 
 METADATA_NAME = "gridmap"
 WORLD_ATTACHMENT = "world.yaml"

@@ -187,6 +187,10 @@ class MapAccumulator:
             # |phi| straight from the cell's coordinates along and across the axis:
             # the same angle as wrap(atan2(dy, dx) - theta), without the wrap.
             phi = np.arctan2(np.abs(across.ravel()[picked]), along.ravel()[picked])
+            at_sensor = rho == 0.0
+            if at_sensor.any():
+                # A cell centred on the sensor: DESIGN's atan2(0, 0) = 0 puts it at bearing -theta.
+                phi[at_sensor] = np.abs(wrap(-prep.theta[which[at_sensor]]))
             r = prep.r[which]
             half = prep.half[which]
             free = rho < r - delta

@@ -15,7 +15,7 @@ import numpy as np
 
 from . import rosmsg
 from .compute import ComputeOptions, GridOptions, Mapped
-from .constants import FRAME_BASE, POSE_TOPICS, TOPIC_SONAR, TYPE_JOINT_STATE, TYPE_ODOMETRY, TYPE_RANGE, TYPE_TF
+from .constants import BASE_FRAMES, POSE_TOPICS, TOPIC_SONAR, TYPE_JOINT_STATE, TYPE_ODOMETRY, TYPE_RANGE, TYPE_TF
 from .engine import MapAccumulator, MapResult
 from .extract import Edges, Extraction, ReadingsBuilder, add_tf_edges, mount_lookup
 from .grid import GridSpec, fit_grid
@@ -40,15 +40,16 @@ class OnlineMapper:
     def __init__(self, sim: Simulator, options: ComputeOptions) -> None:
         self.options = options
         self.model = options.sensor_model()
-        self.pose_topic = POSE_TOPICS[options.pose]
-        self.pose_type = TYPE_JOINT_STATE if options.pose == "encoders" else TYPE_ODOMETRY
+        self.pose = options.pose or "ground-truth"
+        self.pose_topic = POSE_TOPICS[self.pose]
+        self.pose_type = TYPE_JOINT_STATE if self.pose == "encoders" else TYPE_ODOMETRY
         edges: Edges = {}
         tf = rosmsg.typestore().deserialize_cdr(rosmsg.serialize(mounts_message(sim.rig), TYPE_TF), TYPE_TF)
         add_tf_edges(edges, tf)
         robot = sim.robot
         self.builder = ReadingsBuilder(
-            "encoders" if options.pose == "encoders" else "odometry",
-            mount_lookup(edges, FRAME_BASE, options.rig, "run"),
+            "encoders" if self.pose == "encoders" else "odometry",
+            mount_lookup(edges, BASE_FRAMES, options.rig, "run"),
             wheel_radius=robot.wheel_radius, wheel_separation=robot.wheel_separation, start=tuple(sim.pose),  # type: ignore[arg-type]
         )
         self.fixed = options.grid.origin is not None and options.grid.size is not None
@@ -99,7 +100,7 @@ class OnlineMapper:
         return self.accumulator.result(self.window())
 
     def mapped(self, label: Path) -> Mapped:
-        extraction = Extraction(self.readings(), self.options.pose, self.pose_topic, [TOPIC_SONAR],
+        extraction = Extraction(self.readings(), self.pose, self.pose_topic, [TOPIC_SONAR],
                                 dict(self.builder.mounts), self.builder.outside)
         if self.builder.outside:
             extraction.warnings.append(f"{self.builder.outside} echoes stamped outside the {self.pose_topic} time span were dropped")

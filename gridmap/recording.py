@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 import struct
-from collections.abc import Iterator
+from collections.abc import Callable, Iterator
 from dataclasses import dataclass, field
 from functools import cached_property
 from pathlib import Path
@@ -20,20 +20,28 @@ from .errors import InputError
 MCAP_MAGIC = b"\x89MCAP0\r\n"
 
 
+Decoder = Callable[[bytes, str], Any]
+
+
+def _cdr(data: bytes, typename: str) -> Any:
+    return rosmsg.typestore().deserialize_cdr(data, typename)
+
+
 @dataclass
 class Topic:
-    """Every message of one topic, still serialised: ``(log_time_ns, cdr_bytes)`` in file order."""
+    """Every message of one topic, still serialised: ``(log_time_ns, bytes)`` in file order."""
 
     name: str
     typename: str
     raw: list[tuple[int, bytes]] = field(default_factory=list)
+    decoder: Decoder = _cdr
 
     def __len__(self) -> int:
         return len(self.raw)
 
     def decode(self) -> Iterator[Any]:
         for _, data in self.raw:
-            yield rosmsg.typestore().deserialize_cdr(data, self.typename)
+            yield self.decoder(data, self.typename)
 
 
 @dataclass
@@ -131,9 +139,39 @@ def read_mcap(path: str | Path) -> Recording:
     return Recording(path, topics, metadata, attachments, warnings, complete)
 
 
+def is_rosbag2(path: Path) -> bool:
+    return path.is_dir() and (path / "metadata.yaml").is_file()
+
+
+def read_with_rosbags(path: Path) -> Recording:
+    """A ROS 1 bag or a rosbag2 folder (sqlite3 or mcap storage), through rosbags; no ROS needed."""
+    from rosbags.highlevel import AnyReader, AnyReaderError
+    from rosbags.rosbag1 import ReaderError as Ros1Error
+    from rosbags.rosbag2 import ReaderError as Ros2Error
+
+    topics: dict[str, Topic] = {}
+    try:
+        with AnyReader([path], default_typestore=rosmsg.typestore()) as reader:
+            store = reader.typestore  # holds the bag's own message definitions; reset on close
+            decode: Decoder = store.deserialize_cdr if reader.is2 else store.deserialize_ros1
+            for connection in reader.connections:
+                topics.setdefault(connection.topic, Topic(connection.topic, connection.msgtype, decoder=decode))
+            for connection, timestamp, data in reader.messages():
+                topics[connection.topic].raw.append((timestamp, bytes(data)))
+    except (AnyReaderError, Ros1Error, Ros2Error, OSError, ValueError, KeyError) as exc:
+        raise InputError(f"cannot read {path}: {str(exc).splitlines()[0] if str(exc) else type(exc).__name__}") from None
+    return Recording(path, topics, {}, {}, [], True)
+
+
 def read_recording(path: str | Path) -> Recording:
-    """Any supported recording; today MCAP files."""
+    """Our MCAP recordings and foreign ones, ROS 1 bags and rosbag2 folders."""
     path = Path(path)
+    if not path.exists():
+        raise InputError(f"recording not found: {path}")
     if path.is_dir():
-        raise InputError(f"{path} is a folder, not a recording")
+        if is_rosbag2(path):
+            return read_with_rosbags(path)
+        raise InputError(f"{path} is a folder but not a rosbag2 (no metadata.yaml)")
+    if path.suffix.lower() == ".bag":
+        return read_with_rosbags(path)
     return read_mcap(path)

@@ -110,9 +110,9 @@ def test_bad_inputs_are_one_line(tmp_path):
     cases = [
         ([tmp_path / "empty"], "no recordings (*.mcap) in folder"),
         ([tmp_path / "missing.mcap"], "recording not found"),
-        ([gt_only, "--pose", "odom"], "no /mobile_base_controller/odom for --pose odom; pose sources present: ground-truth"),
-        ([no_sonar], "no sensor_msgs/Range messages"),
-        ([junk], "no sensor_msgs/Range messages"),
+        ([gt_only, "--pose", "odom"], "no odometry topic for --pose odom; pose topics present: /ground_truth_odom"),
+        ([no_sonar], "no sensor_msgs/Range or LaserScan messages"),
+        ([junk], "no sensor_msgs/Range or LaserScan messages"),
     ]
     for args, message in cases:
         out = tmp_path / "out"

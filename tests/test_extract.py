@@ -88,10 +88,10 @@ def test_chained_transforms_reach_the_base(tmp_path):
 
 def test_missing_pose_source_and_missing_sonar(tmp_path):
     path = write_mcap(tmp_path / "gt.mcap", straight_line_messages([1.0]))
-    with pytest.raises(RecordingError, match="no /mobile_base_controller/odom for --pose odom; pose sources present: ground-truth"):
+    with pytest.raises(RecordingError, match="no odometry topic for --pose odom; pose topics present: /ground_truth_odom"):
         extract_readings(read_recording(path), pose="odom")
     no_sonar = write_mcap(tmp_path / "ns.mcap", [m for m in straight_line_messages([1.0]) if m[2] is not None and m[1] != TYPE_RANGE])
-    with pytest.raises(RecordingError, match="no sensor_msgs/Range messages; topics seen: /tf_static"):
+    with pytest.raises(RecordingError, match="no sensor_msgs/Range or LaserScan messages; topics seen: /tf_static"):
         extract_readings(read_recording(no_sonar))
 
 

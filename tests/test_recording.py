@@ -172,8 +172,8 @@ def test_info_reports_the_recording(small_recording):
     result = CliRunner().invoke(main, ["info", str(small_recording)])
     assert result.exit_code == 0
     out = result.output
-    assert "/sonar_base" in out and "12 sonars" in out
-    assert "ground-truth" in out and "encoders" in out and "world 'apartment' attached" in out
+    assert "/sonar_base" in out and "1 sonar topic" in out and "12 of 12 sensor frames" in out
+    assert "as ground-truth" in out and "--pose encoders" in out and "world 'apartment' attached" in out
 
 
 def test_info_on_a_file_that_is_not_mcap(tmp_path):

@@ -1,0 +1,145 @@
+"""Real libraries of the field on the other side: bags written by rosbags, read by gridmap."""
+
+import math
+
+import numpy as np
+import pytest
+from click.testing import CliRunner
+
+from gridmap import rosmsg
+from gridmap.cli import main
+from gridmap.compute import ComputeOptions, map_recording
+from gridmap.constants import TYPE_LASER_SCAN, TYPE_ODOMETRY, TYPE_RANGE, TYPE_TF
+from gridmap.extract import extract_readings
+from gridmap.recording import read_recording
+from tests.bagtools import copy_recording, write_mcap
+
+SLICE_NS = 60 * 10**9  # the first 60 s of the bundled tour
+
+
+@pytest.fixture(scope="module")
+def bundled_slice(bundled, tmp_path_factory):
+    folder = tmp_path_factory.mktemp("slice")
+    return copy_recording(bundled, folder / "slice", "mcap", keep=lambda topic, ns: ns < SLICE_NS), folder
+
+
+@pytest.mark.parametrize("kind", ["bag", "sqlite3", "mcap"])
+def test_rosbags_written_bags_map_like_the_mcap(bundled, bundled_slice, kind):
+    reference_bag, folder = bundled_slice
+    target = folder / ("copy.bag" if kind == "bag" else f"copy-{kind}")
+    if not target.exists():
+        copy_recording(bundled, target, kind, keep=lambda topic, ns: ns < SLICE_NS)
+    options = ComputeOptions(model="p2")
+    ours = map_recording(bundled, options)
+    theirs = map_recording(target, options)
+    # Same readings as the bundled recording's first 60 s, hence the same map on the same grid.
+    readings = extract_readings(read_recording(bundled)).readings
+    head = readings[readings.t < 60.0]
+    assert len(theirs.extraction.readings) == len(head)
+    np.testing.assert_allclose(theirs.extraction.readings.x, head.x, atol=1e-9)
+    np.testing.assert_allclose(theirs.extraction.readings.theta, head.theta, atol=1e-9)
+    from gridmap.engine import build_map
+
+    same_grid = build_map(head, theirs.result.grid, options.sensor_model())
+    for name in theirs.result.layers:
+        np.testing.assert_allclose(theirs.result.layers[name], same_grid.layers[name], atol=1e-9, rtol=0)
+    assert ours.result.readings_used == 6000
+
+
+def test_compute_and_info_take_a_ros1_bag_and_a_rosbag2_folder(bundled_slice, tmp_path):
+    rosbag2, _ = bundled_slice
+    result = CliRunner().invoke(main, ["compute", str(rosbag2), "-o", str(tmp_path)])
+    assert result.exit_code == 0, result.output
+    assert "720 readings used" in result.output
+    info = CliRunner().invoke(main, ["info", str(rosbag2)])
+    assert info.exit_code == 0 and "/sonar_base" in info.output
+
+
+def _sonar_messages(n_steps=20, tf_topic="/tf"):
+    """12 sonars on their own topics, mounts on /tf only (republished), odometry on /odom."""
+    msgs = []
+    for k in range(n_steps * 10 + 1):
+        t = k * 0.1
+        msgs.append(("/odom", TYPE_ODOMETRY, t, rosmsg.odometry_msg(t, "odom", "base_link", (1.0 + 0.05 * t, 2.0, 0.0), (0.05, 0.0))))
+        if k % 10 == 0:
+            transforms = [rosmsg.transform_stamped(t, "base_link", f"sonar_{i:02d}", 0.25 * math.cos(i * math.pi / 6),
+                                                   0.25 * math.sin(i * math.pi / 6), i * math.pi / 6) for i in range(12)]
+            transforms.append(rosmsg.transform_stamped(t, "odom", "base_link", 1.0 + 0.05 * t, 2.0, 0.0))
+            msgs.append((tf_topic, TYPE_TF, t, rosmsg.tf_msg(transforms)))
+    for step in range(n_steps):
+        for i in range(12):
+            t = step + i / 12
+            msgs.append((f"/sonar/{i:02d}", TYPE_RANGE, t, rosmsg.range_msg(t, f"sonar_{i:02d}", 0.43, 0.05, 3.0, 1.5)))
+    return sorted(msgs, key=lambda m: m[2])
+
+
+def test_twelve_sonar_topics_and_tf_only_on_tf(tmp_path):
+    path = write_mcap(tmp_path / "twelve.mcap", _sonar_messages())
+    extraction = extract_readings(read_recording(path), pose=None)
+    assert len(extraction.sonar_topics) == 12 and extraction.pose_topic == "/odom" and extraction.pose_source == "odom"
+    assert extraction.mounts["sonar_02"] == pytest.approx((0.25 * math.cos(math.pi / 3), 0.25 * math.sin(math.pi / 3), math.pi / 3))
+    r = extraction.readings
+    first = r.t == 0.0  # sonar 00 at t = 0: robot at (1, 2), mount (0.25, 0)
+    assert r.x[first][0] == pytest.approx(1.25) and r.y[first][0] == pytest.approx(2.0)
+    result = CliRunner().invoke(main, ["compute", str(path), "-o", str(tmp_path / "out")])
+    assert result.exit_code == 0, result.output
+    assert "pose odom" in result.output and "240 readings used" in result.output
+
+
+def test_info_says_what_it_will_use_and_why(tmp_path):
+    path = write_mcap(tmp_path / "twelve.mcap", _sonar_messages())
+    result = CliRunner().invoke(main, ["info", str(path)])
+    assert result.exit_code == 0, result.output
+    out = result.output
+    assert "will use" in out and "/odom" in out and "no topic is named like ground truth" in out
+    assert "12 sonar topics" in out and "12 of 12 sensor frames from TF (/tf)" in out
+
+
+def test_missing_inputs_name_what_is_missing(tmp_path):
+    no_pose = write_mcap(tmp_path / "np.mcap", [m for m in _sonar_messages() if m[0] != "/odom"])
+    result = CliRunner().invoke(main, ["compute", str(no_pose), "-o", str(tmp_path / "o")])
+    assert result.exit_code == 1
+    assert "no pose source" in result.output and "topics seen: /tf" in result.output and "/sonar/00" in result.output
+    no_range = write_mcap(tmp_path / "nr.mcap", [m for m in _sonar_messages() if m[1] != TYPE_RANGE])
+    result = CliRunner().invoke(main, ["compute", str(no_range), "-o", str(tmp_path / "o")])
+    assert result.exit_code == 1 and "no sensor_msgs/Range or LaserScan" in result.output and "/odom" in result.output
+    info = CliRunner().invoke(main, ["info", str(no_pose)])
+    assert info.exit_code == 0 and "missing" in info.output
+
+
+def test_pose_stamped_and_amcl_pose(tmp_path):
+    types = rosmsg.typestore().types
+    msgs = [m for m in _sonar_messages() if m[0] != "/odom"]
+    for k in range(201):
+        t = k * 0.1
+        pose = types["geometry_msgs/msg/Pose"](position=types["geometry_msgs/msg/Point"](x=1.0 + 0.05 * t, y=2.0, z=0.0),
+                                               orientation=types["geometry_msgs/msg/Quaternion"](x=0.0, y=0.0, z=0.0, w=1.0))
+        header = types["std_msgs/msg/Header"](stamp=types["builtin_interfaces/msg/Time"](sec=int(t), nanosec=int(round((t % 1) * 1e9))),
+                                              frame_id="map")
+        cov = types["geometry_msgs/msg/PoseWithCovariance"](pose=pose, covariance=np.zeros(36))
+        msgs.append(("/amcl_pose", "geometry_msgs/msg/PoseWithCovarianceStamped", t,
+                     types["geometry_msgs/msg/PoseWithCovarianceStamped"](header=header, pose=cov)))
+        msgs.append(("/slam_pose", "geometry_msgs/msg/PoseStamped", t, types["geometry_msgs/msg/PoseStamped"](header=header, pose=pose)))
+    path = write_mcap(tmp_path / "poses.mcap", sorted(msgs, key=lambda m: m[2]))
+    auto = extract_readings(read_recording(path), pose=None)
+    assert auto.pose_topic == "/amcl_pose" and auto.pose_source == "pose"
+    chosen = extract_readings(read_recording(path), pose=None, pose_topic="/slam_pose")
+    np.testing.assert_allclose(chosen.readings.x, auto.readings.x, atol=1e-6)
+
+
+def test_laser_scan_beams_become_readings(tmp_path):
+    types = rosmsg.typestore().types
+    msgs = [m for m in _sonar_messages(5) if m[1] != TYPE_RANGE]
+    header = types["std_msgs/msg/Header"](stamp=types["builtin_interfaces/msg/Time"](sec=1, nanosec=0), frame_id="sonar_00")
+    ranges = np.array([1.0, np.inf, np.nan, 0.01, 2.0], dtype=np.float32)
+    scan = types[TYPE_LASER_SCAN](header=header, angle_min=-0.2, angle_max=0.2, angle_increment=0.1, time_increment=0.0,
+                                  scan_time=0.1, range_min=0.05, range_max=4.0, ranges=ranges, intensities=np.zeros(0, np.float32))
+    msgs.append(("/scan", TYPE_LASER_SCAN, 1.0, scan))
+    path = write_mcap(tmp_path / "scan.mcap", sorted(msgs, key=lambda m: m[2]))
+    r = extract_readings(read_recording(path), pose=None).readings
+    assert len(r) == 5
+    np.testing.assert_allclose(r.theta, [-0.2, -0.1, 0.0, 0.1, 0.2], atol=1e-6)  # mount yaw 0, robot heading 0
+    assert r.range[1] == 4.0 and math.isnan(r.range[2]) and math.isnan(r.range[3])  # inf: no return; NaN, too close: invalid
+    np.testing.assert_allclose(r.fov, 0.1, atol=1e-7)
+    wide = extract_readings(read_recording(path), pose=None, beam_fov=0.3).readings
+    np.testing.assert_allclose(wide.fov, 0.3)

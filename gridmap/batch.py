@@ -11,6 +11,7 @@ from pathlib import Path
 
 from .compute import RECORDING_SUFFIXES, ComputeOptions, map_recording, summary_line, write_maps
 from .errors import GridmapError, InputError
+from .recording import is_rosbag2
 
 
 @dataclass(frozen=True)
@@ -31,7 +32,19 @@ class Outcome:
 
 
 def is_recording(path: Path) -> bool:
-    return path.is_file() and path.suffix.lower() in RECORDING_SUFFIXES
+    return (path.is_file() and path.suffix.lower() in RECORDING_SUFFIXES) or is_rosbag2(path)
+
+
+def _walk(folder: Path) -> Iterator[Path]:
+    """Files under ``folder``, and rosbag2 folders as one item each (their insides are the bag's)."""
+    for root, dirs, files in os.walk(folder):
+        here = Path(root)
+        bags = [d for d in dirs if is_rosbag2(here / d)]
+        for d in sorted(bags):
+            yield here / d
+        dirs[:] = sorted(d for d in dirs if d not in bags and not d.startswith("."))
+        for name in sorted(files):
+            yield here / name
 
 
 def plan(paths: list[Path], outdir: Path) -> tuple[list[Job], list[str]]:
@@ -43,10 +56,10 @@ def plan(paths: list[Path], outdir: Path) -> tuple[list[Job], list[str]]:
     jobs: list[Job] = []
     notes: list[str] = []
     for path in paths:
-        if path.is_dir():
+        if path.is_dir() and not is_rosbag2(path):
             base = outdir if len(paths) == 1 else outdir / path.resolve().name
             found = 0
-            for file in sorted(p for p in path.rglob("*") if p.is_file()):
+            for file in sorted(_walk(path)):
                 rel = file.relative_to(path)
                 if any(part.startswith(".") for part in rel.parts):
                     continue  # hidden files: editor and OS leftovers
@@ -56,9 +69,9 @@ def plan(paths: list[Path], outdir: Path) -> tuple[list[Job], list[str]]:
                 else:
                     notes.append(f"skipping {path / rel}: not a recording")
             if not found:
-                raise InputError(f"no recordings (*.mcap) in folder {path}")
+                raise InputError(f"no recordings (*.mcap, *.bag, rosbag2 folders) in folder {path}")
         elif path.exists():
-            jobs.append(Job(path, outdir, str(path)))
+            jobs.append(Job(path, outdir, str(path)))  # a file, or a rosbag2 folder
         else:
             raise InputError(f"recording not found: {path}")
     return jobs, notes

@@ -87,22 +87,6 @@ def bundled_recording() -> Path:
     raise InputError(f"the bundled recording recordings/{BUNDLED_NAME} is not here; give a recording PATH")
 
 
-def find_recordings(paths: list[Path]) -> list[Path]:
-    """Recordings named directly, and every recording found recursively in folders."""
-    found: list[Path] = []
-    for path in paths:
-        if path.is_dir():
-            inside = sorted(p for p in path.rglob("*") if p.is_file() and p.suffix.lower() in RECORDING_SUFFIXES)
-            if not inside:
-                raise InputError(f"no recordings (*.mcap) in folder {path}")
-            found.extend(inside)
-        elif path.exists():
-            found.append(path)
-        else:
-            raise InputError(f"recording not found: {path}")
-    return found
-
-
 def grid_for(extraction: Extraction, options: GridOptions) -> GridSpec:
     readings = extraction.readings
     if options.origin is not None and options.size is not None:

@@ -75,31 +75,40 @@ def encode_step(step: Step, rig: SonarRig) -> list[EncodedMessage]:
 
 
 class RecordingWriter:
-    """Writes one recording; use as a context manager so the file is always finished."""
+    """Writes one recording; use as a context manager so the file is always finished.
 
-    def __init__(self, path: Path, rig: SonarRig, metadata: dict[str, str], world_text: str | None) -> None:
+    ``topics`` maps topic names to ROS 2 type names (default: the simulator's
+    layout); the mounts of ``rig`` go to /tf_static at once.
+    """
+
+    def __init__(self, path: Path, rig: SonarRig | None, metadata: dict[str, str], world_text: str | None,
+                 topics: dict[str, str] | None = None) -> None:
         try:
             self._file: BinaryIO = open(path, "wb")
         except OSError as exc:
             raise InputError(f"cannot write {path}: {exc.strerror or exc}") from None
         self.path = path
         self.rig = rig
+        self.topics = dict(topics or TOPIC_TYPES)
         self.counts: Counter[str] = Counter()
         self._writer = Writer(self._file, chunk_size=CHUNK_SIZE, compression=CompressionType.ZSTD)
         self._writer.start(profile="ros2", library=f"gridmap {__version__}")
         self._channels: dict[str, int] = {}
-        for topic, typename in TOPIC_TYPES.items():
-            schema = self._writer.register_schema(typename, SchemaEncoding.ROS2, rosmsg.msgdef(typename).encode())
-            self._channels[topic] = self._writer.register_channel(topic, MessageEncoding.CDR, schema)
+        schemas: dict[str, int] = {}
+        for topic, typename in self.topics.items():
+            if typename not in schemas:
+                schemas[typename] = self._writer.register_schema(typename, SchemaEncoding.ROS2, rosmsg.msgdef(typename).encode())
+            self._channels[topic] = self._writer.register_channel(topic, MessageEncoding.CDR, schemas[typename])
         self._writer.add_metadata(METADATA_NAME, metadata)
         if world_text is not None:
             self._writer.add_attachment(0, 0, WORLD_ATTACHMENT, WORLD_MEDIA_TYPE, world_text.encode())
-        self.write(TOPIC_TF_STATIC, 0.0, mounts_message(rig))
+        if rig is not None:
+            self.write(TOPIC_TF_STATIC, 0.0, mounts_message(rig))
         self.flush()
         self._finished = False
 
     def write(self, topic: str, t: float, message: Any) -> None:
-        self.write_encoded([(topic, t, rosmsg.serialize(message, TOPIC_TYPES[topic]))])
+        self.write_encoded([(topic, t, rosmsg.serialize(message, self.topics[topic]))])
 
     def write_encoded(self, messages: list[EncodedMessage]) -> None:
         for topic, t, data in messages:
@@ -109,6 +118,7 @@ class RecordingWriter:
 
     def write_step(self, step: Step) -> list[EncodedMessage]:
         """Write one step, closing its chunk; returns the step's messages for other consumers."""
+        assert self.rig is not None
         messages = encode_step(step, self.rig)
         self.write_encoded(messages)
         self.flush()

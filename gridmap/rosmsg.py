@@ -106,3 +106,14 @@ def joint_state_msg(t: float, names: list[str], positions: list[float], velociti
         velocity=np.array(velocities, dtype=np.float64),
         effort=np.zeros(0, dtype=np.float64),
     )
+
+
+def laser_scan_msg(t: float, frame_id: str, angle_min: float, angle_increment: float, range_min: float,
+                   range_max: float, ranges: np.ndarray, time_increment: float = 0.0) -> Any:
+    ranges = np.asarray(ranges, dtype=np.float32)
+    return typestore().types["sensor_msgs/msg/LaserScan"](
+        header=_header(t, frame_id), angle_min=angle_min,
+        angle_max=angle_min + angle_increment * max(len(ranges) - 1, 0), angle_increment=angle_increment,
+        time_increment=time_increment, scan_time=0.0, range_min=range_min, range_max=range_max,
+        ranges=ranges, intensities=np.zeros(0, dtype=np.float32),
+    )

@@ -108,7 +108,7 @@ def test_bad_inputs_are_one_line(tmp_path):
     junk = tmp_path / "junk.mcap"
     junk.write_bytes(b"\x89MCAP0\r\n" + b"\x01" * 20)
     cases = [
-        ([tmp_path / "empty"], "no recordings (*.mcap) in folder"),
+        ([tmp_path / "empty"], "no recordings (*.mcap, *.bag, rosbag2 folders) in folder"),
         ([tmp_path / "missing.mcap"], "recording not found"),
         ([gt_only, "--pose", "odom"], "no odometry topic for --pose odom; pose topics present: /ground_truth_odom"),
         ([no_sonar], "no sensor_msgs/Range or LaserScan messages"),

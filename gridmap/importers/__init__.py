@@ -1,0 +1,5 @@
+"""`gridmap import`: other logs into our recording layout (DESIGN section 3).
+
+Bags and foreign MCAP files go through the same readers as `gridmap compute`;
+CARMEN logs and plain-text tables have parsers of their own here.
+"""

@@ -1,0 +1,125 @@
+"""CARMEN logs, the format of the classic public 2-D laser datasets.
+
+Lines read (others, such as PARAM or SYNC, are ignored)::
+
+    FLASER n r1 .. rn x y theta odom_x odom_y odom_theta ipc_timestamp ipc_hostname logger_timestamp
+    RLASER  (the same, rear laser)
+    ROBOTLASER1 type start_angle fov resolution max_range accuracy remission_mode n r1 .. rn
+                m e1 .. em laser_x laser_y laser_theta robot_x robot_y robot_theta
+                tv rv forward_safety side_safety turn_axis ipc_timestamp ipc_hostname logger_timestamp
+    ODOM x y theta tv rv accel ipc_timestamp ipc_hostname logger_timestamp
+    TRUEPOS x y theta odom_x odom_y odom_theta ipc_timestamp ipc_hostname logger_timestamp
+
+The pose on a laser line (corrected, in a corrected log) becomes
+``/corrected_odom``, ODOM lines ``/mobile_base_controller/odom`` and TRUEPOS
+lines (simulator logs) ``/ground_truth_odom``. FLASER and RLASER scans span
+180 deg, right to left; their pose is the laser's own, so the laser frame is
+the robot base of ``/corrected_odom`` (and of ``/mobile_base_controller/odom``,
+taken as the laser's too), and the rear laser faces back from it. ROBOTLASER1 carries both poses, and the
+laser's mount is taken from the first such line.
+"""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+
+from .. import rosmsg
+from ..constants import TOPIC_GROUND_TRUTH, TOPIC_ODOM, TOPIC_TF_STATIC, TYPE_LASER_SCAN, TYPE_ODOMETRY, TYPE_TF
+from ..errors import InputError
+from .common import Converted, RowPolicy, float_fields
+
+TOPIC_CORRECTED = "/corrected_odom"
+FLASER_MAX_RANGE = 81.0  # metres: the SICK LMS's "no return" in old CARMEN logs reads 81.83
+
+
+def _tail(parts: list[str], source: Path, line: int, policy: RowPolicy, count: int) -> list[float] | None:
+    """The ``count`` numbers before the trailing ``ipc_hostname logger_timestamp``."""
+    if len(parts) < count + 2:
+        policy.bad(source, line, f"expected {count + 2} more fields, found {len(parts)}")
+        return None
+    return float_fields(parts[-(count + 2):-2], source, line, policy)
+
+
+def read_carmen(source: Path, *, policy: RowPolicy, max_range: float = FLASER_MAX_RANGE) -> Converted:
+    try:
+        text = source.read_text(encoding="utf-8", errors="replace")
+    except OSError as exc:
+        raise InputError(f"cannot read {source}: {exc.strerror or exc}") from None
+    messages: list[tuple[str, float, object]] = []
+    mounts: dict[str, tuple[str, float, float, float]] = {}  # child: parent, x, y, yaw
+    measured = False  # whether the laser's mount came from a ROBOTLASER1 line
+    counts = {"laser": 0, "odom": 0, "truepos": 0}
+    for number, raw in enumerate(text.splitlines(), start=1):
+        line = raw.strip()
+        if not line or line.startswith("#"):
+            continue
+        parts = line.split()
+        kind = parts[0]
+        if kind in ("FLASER", "RLASER"):
+            try:
+                n = int(parts[1])
+            except (IndexError, ValueError):
+                policy.bad(source, number, f"{kind} needs a reading count")
+                continue
+            if len(parts) < 2 + n + 9:
+                policy.bad(source, number, f"{kind} with {n} readings needs {2 + n + 9} fields, found {len(parts)}")
+                continue
+            values = float_fields(parts[2:2 + n] + parts[2 + n:2 + n + 7], source, number, policy)
+            if values is None:
+                continue
+            ranges, (x, y, theta, _ox, _oy, _oth, t) = values[:n], values[n:]
+            increment = math.pi / (n - 1) if n > 1 else 0.0
+            if kind == "FLASER":
+                messages.append(("/scan", t, rosmsg.laser_scan_msg(t, "laser", -math.pi / 2, increment, 0.0, max_range, ranges)))
+                # The front laser's pose is the track; the rear laser hangs off it, facing back.
+                messages.append((TOPIC_CORRECTED, t, rosmsg.odometry_msg(t, "map", "laser", (x, y, theta), (0.0, 0.0))))
+                mounts.setdefault("laser", ("base_link", 0.0, 0.0, 0.0))
+            else:
+                messages.append(("/scan_rear", t, rosmsg.laser_scan_msg(t, "laser_rear", -math.pi / 2, increment, 0.0, max_range, ranges)))
+                mounts.setdefault("laser_rear", ("laser", 0.0, 0.0, math.pi))
+            counts["laser"] += 1
+        elif kind == "ROBOTLASER1":
+            try:
+                n = int(parts[8])
+                m = int(parts[9 + n])
+            except (IndexError, ValueError):
+                policy.bad(source, number, "ROBOTLASER1 needs reading and remission counts")
+                continue
+            head = float_fields(parts[2:7], source, number, policy)
+            ranges = float_fields(parts[9:9 + n], source, number, policy)
+            tail = _tail(parts[10 + n + m:], source, number, policy, 12)
+            if head is None or ranges is None or tail is None:
+                continue
+            start, fov, resolution, laser_max, _accuracy = head
+            lx, ly, lth, rx, ry, rth = tail[:6]
+            t = tail[11]
+            messages.append(("/scan", t, rosmsg.laser_scan_msg(t, "laser", start, resolution, 0.0, laser_max, ranges)))
+            messages.append((TOPIC_CORRECTED, t, rosmsg.odometry_msg(t, "map", "laser", (lx, ly, lth), (0.0, 0.0))))
+            # The robot pose only tells where the laser sits on the robot, for ODOM-based maps.
+            c, s = math.cos(rth), math.sin(rth)
+            dx, dy = lx - rx, ly - ry
+            if not measured:
+                mounts["laser"] = ("base_link", c * dx + s * dy, -s * dx + c * dy, lth - rth)
+                measured = True
+            counts["laser"] += 1
+        elif kind in ("ODOM", "TRUEPOS"):
+            values = _tail(parts[1:], source, number, policy, 7)  # six numbers, then the timestamp
+            if values is None:
+                continue
+            x, y, theta = values[:3]
+            t = values[-1]
+            topic = TOPIC_ODOM if kind == "ODOM" else TOPIC_GROUND_TRUTH
+            messages.append((topic, t, rosmsg.odometry_msg(t, "odom" if kind == "ODOM" else "map", "base_link",
+                                                           (x, y, theta), (0.0, 0.0))))
+            counts["odom" if kind == "ODOM" else "truepos"] += 1
+    if not counts["laser"]:
+        raise InputError(f"{source}: no FLASER, RLASER or ROBOTLASER1 lines: not a CARMEN laser log")
+    transforms = [rosmsg.transform_stamped(0.0, parent, frame, x, y, yaw) for frame, (parent, x, y, yaw) in mounts.items()]
+    messages.append((TOPIC_TF_STATIC, 0.0, rosmsg.tf_msg(transforms)))
+    topics = {TOPIC_TF_STATIC: TYPE_TF}
+    for topic, _, _ in messages:
+        if topic not in topics:
+            topics[topic] = TYPE_LASER_SCAN if topic.startswith("/scan") else TYPE_ODOMETRY
+    notes = [f"{counts['laser']} laser scans, {counts['odom']} odometry poses, {counts['truepos']} true poses"]
+    return Converted(topics, messages, {"source": str(source), "source_format": "carmen"}, notes)

@@ -1,0 +1,107 @@
+"""Plain-text tables: one row per step, a time column, a pose and one range per sonar.
+
+One file holds ``t x y theta r1 .. rN``; or two files hold ``t x y theta``
+(poses) and ``t r1 .. rN`` (ranges), joined on time (each range row gets the
+pose interpolated at its time). N is the rig's sonar count. Separators are
+whitespace or commas (or ``--separator``); lines starting with ``#`` (or
+``--comment``) and blank lines are skipped, and so is a header row of names.
+Lengths are multiplied by ``--length-scale``; angles are in ``--angle-unit``
+(rad or deg) times ``--angle-scale``. A range at or above the sonar's max
+range is a max-range reading.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from pathlib import Path
+
+from .. import rosmsg
+from ..constants import TOPIC_SONAR, TOPIC_TF_STATIC, TYPE_ODOMETRY, TYPE_RANGE, TYPE_TF
+from ..errors import InputError
+from ..recorder import mounts_message
+from ..rig import SonarRig
+from .common import Converted, RowPolicy, float_fields
+
+TOPIC_POSES = "/odom"
+
+
+@dataclass(frozen=True)
+class TextFormat:
+    separator: str | None = None  # None: whitespace or commas
+    comment: str = "#"
+    length_scale: float = 1.0
+    angle_unit: str = "rad"
+    angle_scale: float = 1.0
+
+    @property
+    def angle_factor(self) -> float:
+        return (math.pi / 180 if self.angle_unit == "deg" else 1.0) * self.angle_scale
+
+
+def _rows(path: Path, fmt: TextFormat, width: int, policy: RowPolicy) -> list[tuple[int, list[float]]]:
+    """Numeric rows of ``width`` columns, with their line numbers."""
+    try:
+        text = path.read_text(encoding="utf-8", errors="replace")
+    except FileNotFoundError:
+        raise InputError(f"text log not found: {path}") from None
+    except OSError as exc:
+        raise InputError(f"cannot read {path}: {exc.strerror or exc}") from None
+    rows = []
+    header_allowed = True
+    for number, raw in enumerate(text.splitlines(), start=1):
+        line = raw.strip()
+        if not line or (fmt.comment and line.startswith(fmt.comment)):
+            continue
+        if fmt.separator:
+            parts = [p.strip() for p in line.split(fmt.separator)]
+        else:
+            parts = line.replace(",", " ").split()
+        if header_allowed and not any(_number(p) for p in parts):
+            header_allowed = False  # a row of names before the data
+            continue
+        header_allowed = False
+        if len(parts) != width:
+            policy.bad(path, number, f"expected {width} columns, found {len(parts)}")
+            continue
+        values = float_fields(parts, path, number, policy)
+        if values is not None:
+            rows.append((number, values))
+    if not rows:
+        raise InputError(f"{path}: no data rows")
+    return rows
+
+
+def _number(text: str) -> bool:
+    try:
+        float(text)
+    except ValueError:
+        return False
+    return True
+
+
+def read_text(source: Path, *, rig: SonarRig, fmt: TextFormat, policy: RowPolicy, poses: Path | None = None) -> Converted:
+    n = len(rig)
+    messages: list[tuple[str, float, object]] = [(TOPIC_TF_STATIC, 0.0, mounts_message(rig))]
+    if poses is None:
+        table = _rows(source, fmt, 4 + n, policy)
+        pose_rows = [(values[0], values[1:4]) for _, values in table]
+        range_rows = [(values[0], values[4:]) for _, values in table]
+    else:
+        pose_rows = [(values[0], values[1:4]) for _, values in _rows(poses, fmt, 4, policy)]
+        range_rows = [(values[0], values[1:]) for _, values in _rows(source, fmt, 1 + n, policy)]
+    for t, (x, y, theta) in pose_rows:
+        messages.append((TOPIC_POSES, t, rosmsg.odometry_msg(
+            t, "odom", "base_footprint", (x * fmt.length_scale, y * fmt.length_scale, theta * fmt.angle_factor), (0.0, 0.0))))
+    at_max = 0
+    for t, ranges in range_rows:
+        for i, value in enumerate(ranges):
+            r = value * fmt.length_scale
+            if r >= rig.max_range[i]:
+                r = float(rig.max_range[i])
+                at_max += 1
+            messages.append((TOPIC_SONAR, t, rosmsg.range_msg(
+                t, rig.names[i], float(rig.aperture[i]), float(rig.min_range[i]), float(rig.max_range[i]), r)))
+    notes = [f"{len(pose_rows)} poses, {len(range_rows)} range rows of {n} sonars ({at_max} at max range)"]
+    topics = {TOPIC_TF_STATIC: TYPE_TF, TOPIC_POSES: TYPE_ODOMETRY, TOPIC_SONAR: TYPE_RANGE}
+    return Converted(topics, messages, {"source": str(source), "source_format": "text"}, notes)

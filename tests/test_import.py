@@ -1,0 +1,127 @@
+import math
+
+import numpy as np
+import pytest
+from click.testing import CliRunner
+
+from gridmap.cli import main
+from gridmap.extract import extract_readings
+from gridmap.recording import read_recording
+
+
+def run(*args):
+    return CliRunner().invoke(main, [str(a) for a in args])
+
+
+def flaser(t, x, y, theta, ranges):
+    return f"FLASER {len(ranges)} {' '.join(f'{r:.3f}' for r in ranges)} {x} {y} {theta} {x + 0.5} {y} {theta} {t} host {t}"
+
+
+CARMEN = "\n".join([
+    "# a corrected CARMEN log",
+    "PARAM robot_width 0.5",
+    "",
+    flaser(1.0, 1.0, 2.0, 0.0, [2.0, 3.0, 4.0]),
+    "ODOM 1.5 2.0 0.0 0.1 0.0 0.0 1.0 host 1.0",
+    flaser(2.0, 1.5, 2.0, 0.0, [1.0, 81.83, 4.0]),
+    "ODOM 2.0 2.0 0.0 0.1 0.0 0.0 2.0 host 2.0",
+    "TRUEPOS 1.0 2.0 0.0 1.5 2.0 0.0 1.0 host 1.0",
+    "TRUEPOS 1.5 2.0 0.0 2.0 2.0 0.0 2.0 host 2.0",
+    "ROBOTLASER1 0 -1.5708 3.1416 1.5708 50.0 0.1 0 3 2.0 2.5 3.0 0 1.2 2.0 0.0 1.0 2.0 0.0 0 0 0 0 0 1.5 host 1.5",
+]) + "\n"
+
+
+def test_carmen_log_imports_and_maps(tmp_path):
+    log = tmp_path / "run.clf"
+    log.write_text(CARMEN)
+    result = run("import", log, "-o", tmp_path / "c.mcap")
+    assert result.exit_code == 0, result.output
+    assert "(carmen): 3 laser scans, 2 odometry poses, 2 true poses" in result.output
+    recording = read_recording(tmp_path / "c.mcap")
+    assert {"/scan", "/corrected_odom", "/mobile_base_controller/odom", "/ground_truth_odom"} <= set(recording.topics)
+    corrected = extract_readings(recording, pose=None, pose_topic="/corrected_odom")
+    r = corrected.readings
+    # FLASER: 180 deg right to left, the laser's own pose; the 81.83 m "no return" is a max-range reading.
+    first = r.t == 1.0
+    np.testing.assert_allclose(r.theta[first], [-math.pi / 2, 0.0, math.pi / 2], atol=1e-6)
+    np.testing.assert_allclose(r.x[first], 1.0, atol=1e-6)
+    assert r.range[(r.t == 2.0)][1] == pytest.approx(81.0)
+    # ROBOTLASER1: the laser's own pose, 0.2 m ahead of the robot's.
+    np.testing.assert_allclose(r.x[r.t == 1.5], 1.2, atol=1e-6)
+    tf = next(recording.topics["/tf_static"].decode()).transforms
+    assert any(t.child_frame_id == "laser" and abs(t.transform.translation.x - 0.2) < 1e-9 for t in tf)
+    mapped = run("compute", tmp_path / "c.mcap", "-o", tmp_path / "maps", "--resolution", "0.2")
+    assert mapped.exit_code == 0, mapped.output and "pose ground-truth" in mapped.output
+
+
+def test_carmen_malformed_row_stops_or_is_skipped(tmp_path):
+    log = tmp_path / "bad.log"
+    log.write_text(CARMEN.replace("ODOM 2.0 2.0 0.0 0.1", "ODOM 2.0 oops 0.0 0.1"))
+    result = run("import", log, "-o", tmp_path / "c.mcap")
+    assert result.exit_code == 1 and f"{log}:7: 'oops' is not a number" in result.output
+    assert "--skip-bad-rows" in result.output and not (tmp_path / "c.mcap").exists()
+    result = run("import", log, "-o", tmp_path / "c.mcap", "--skip-bad-rows")
+    assert result.exit_code == 0 and "skipped 1 bad rows" in result.output and "1 odometry poses" in result.output
+
+
+RIG = "aperture_deg: 25\nmax_range: 3.0\nsonars:\n  - {name: front, x: 0.2, y: 0, yaw_deg: 0}\n  - {name: left, x: 0, y: 0.2, yaw_deg: 90}\n"
+
+
+def test_text_log_one_file_with_units_and_comments(tmp_path):
+    (tmp_path / "rig.yaml").write_text(RIG)
+    log = tmp_path / "log.csv"
+    log.write_text("# time, x (cm), y (cm), heading (deg), front, left\n"
+                   "t,x,y,theta,front,left\n"
+                   "0.0, 100, 200, 0, 150, 400\n"
+                   "\n"
+                   "1.0, 150, 200, 90, 120, 90\n")
+    result = run("import", log, "-o", tmp_path / "t.mcap", "--rig", tmp_path / "rig.yaml", "--length-scale", "0.01",
+                 "--angle-unit", "deg")
+    assert result.exit_code == 0, result.output
+    assert "2 poses, 2 range rows of 2 sonars (1 at max range)" in result.output
+    r = extract_readings(read_recording(tmp_path / "t.mcap"), pose=None).readings
+    assert len(r) == 4
+    np.testing.assert_allclose(r.range, [1.5, 3.0, 1.2, 0.9], atol=1e-6)  # 400 cm is beyond 3 m: max range
+    np.testing.assert_allclose(r.x[:2], [1.2, 1.0], atol=1e-6)
+    np.testing.assert_allclose(np.cos(r.theta[2:]), [0.0, -1.0], atol=1e-6)  # headings pi/2 and pi
+
+
+def test_text_log_in_two_files_joined_on_time(tmp_path):
+    (tmp_path / "rig.yaml").write_text(RIG)
+    (tmp_path / "poses.txt").write_text("0 0 0 0\n2 2 0 0\n")
+    (tmp_path / "ranges.txt").write_text("# t front left\n1.0 1.0 1.0\n")
+    result = run("import", tmp_path / "ranges.txt", "--poses", tmp_path / "poses.txt", "-o", tmp_path / "t.mcap",
+                 "--rig", tmp_path / "rig.yaml", "--format", "text")
+    assert result.exit_code == 0, result.output
+    r = extract_readings(read_recording(tmp_path / "t.mcap"), pose=None).readings
+    np.testing.assert_allclose(r.x, [1.0 + 0.2, 1.0], atol=1e-9)  # the pose at t = 1 is halfway
+
+
+def test_text_log_malformed_rows(tmp_path):
+    log = tmp_path / "log.txt"
+    rows = ["0 0 0 0 " + " ".join(["1"] * 12), "1 0 0 0 1 2", "2 0 0 0 " + " ".join(["x"] * 12), "3 0 0 0 " + " ".join(["1"] * 12)]
+    log.write_text("\n".join(rows) + "\n")
+    result = run("import", log, "-o", tmp_path / "t.mcap")
+    assert result.exit_code == 1 and f"{log}:2: expected 16 columns, found 6" in result.output
+    result = run("import", log, "-o", tmp_path / "t.mcap", "--skip-bad-rows")
+    assert result.exit_code == 0 and "skipped 2 bad rows, first at" in result.output and "2 range rows" in result.output
+
+
+def test_import_a_ros1_bag(bundled, tmp_path):
+    from tests.bagtools import copy_recording
+
+    bag = copy_recording(bundled, tmp_path / "b.bag", "bag", keep=lambda topic, ns: ns < 20 * 10**9)
+    result = run("import", bag, "-o", tmp_path / "b.mcap")
+    assert result.exit_code == 0, result.output
+    assert run("compute", tmp_path / "b.mcap", "-o", tmp_path / "m").exit_code == 0
+    original = extract_readings(read_recording(bag)).readings
+    imported = extract_readings(read_recording(tmp_path / "b.mcap")).readings
+    np.testing.assert_allclose(imported.x, original.x, atol=1e-9)
+
+
+def test_import_bad_inputs(tmp_path):
+    assert "not found" in run("import", tmp_path / "nope.txt", "-o", tmp_path / "x.mcap").output
+    empty = tmp_path / "e.log"
+    empty.write_text("PARAM a 1\n")
+    result = run("import", empty, "-o", tmp_path / "x.mcap")
+    assert result.exit_code == 1 and "not a CARMEN laser log" in result.output

@@ -345,7 +345,8 @@ def evaluate(maps: tuple[Path, ...], truth_world: str | None, truth_map: Path | 
 @click.option("--eps", "eps_list", help="Comma list of eps values [default: the report's].")
 @click.option("--delta", "delta_list", help="Comma list of delta values, metres [default: the report's].")
 @click.option("--max-range", "max_ranges", default="use", show_default=True, help="Comma list of use, skip-occupied, skip.")
-@click.option("--pose", "poses", default="ground-truth", show_default=True, help="Comma list of pose sources.")
+@click.option("--pose", "poses", default="auto", show_default=True,
+              help="Comma list of pose sources (ground-truth, odom, encoders; auto: as compute chooses).")
 @click.option("--rig", "rig_path", type=click.Path(dir_okay=False, path_type=Path), help="Sonar mounts YAML instead of TF.")
 @click.option("--resolution", type=float, default=DEFAULT_RESOLUTION, show_default=True, help="Cell size, metres.")
 @click.option("--origin", type=(float, float), default=None, metavar="X Y", help="Lower-left corner of the grid, metres.")
@@ -379,7 +380,7 @@ def sweep(recording: Path, models: str, fuses: str | None, eps_list: str | None,
         parse_list(fuses, choice(tuple(FUSIONS), "--fuse"), "--fuse"),
         parse_list(eps_list, float, "--eps"), parse_list(delta_list, float, "--delta"),
         parse_list(max_ranges, choice(MAX_RANGE_MODES, "--max-range"), "--max-range"),
-        parse_list(poses, choice(POSE_SOURCES, "--pose"), "--pose"),
+        parse_list(poses, choice((*POSE_SOURCES, "auto"), "--pose"), "--pose"),
     )
     for note in refused:
         click.echo(f"gridmap: note: skipping {note}", err=True)

@@ -52,7 +52,7 @@ class Combination:
         parts = [f"{self.model}/{self.fuse}", f"eps {self.eps:g}", f"delta {self.delta:g}"]
         if "max_range" in varying or self.max_range != "use":
             parts.append(f"max-range {self.max_range}")
-        if "pose" in varying or self.pose != "ground-truth":
+        if "pose" in varying or self.pose not in ("ground-truth", "auto"):
             parts.append(f"pose {self.pose}")
         return ", ".join(parts)
 
@@ -114,7 +114,7 @@ def _run(combo: Combination) -> dict[str, Any]:
     extraction: Extraction = s["extractions"][combo.pose]
     model = build_model(combo.model, combo.fuse, eps=combo.eps, delta=combo.delta, max_range=combo.max_range)
     options = replace(s["base"], model=combo.model, fuse=combo.fuse, eps=combo.eps, delta=combo.delta,
-                      max_range=combo.max_range, pose=combo.pose)
+                      max_range=combo.max_range, pose=None if combo.pose == "auto" else combo.pose)
     result = build_map(extraction.readings, s["grid"], model)
     written = write_maps(Mapped(s["path"], model, extraction, result, 0.0), options, s["outdir"], f"{s['stem']}.{combo.label()}")
     row = {**asdict(combo), "readings_used": result.readings_used, "readings_skipped": result.readings_skipped,
@@ -137,7 +137,9 @@ class SweepResult:
 def run_sweep(path: Path, combos: list[Combination], refused: list[str], base: ComputeOptions, outdir: Path,
               workers: int, on_done: Callable[[dict[str, Any]], None] | None = None) -> SweepResult:
     recording = read_recording(path)
-    extractions = {pose: extract_readings(recording, pose=pose, rig=base.rig) for pose in dict.fromkeys(c.pose for c in combos)}
+    extractions = {pose: extract_readings(recording, pose=None if pose == "auto" else pose, rig=base.rig,
+                                          beam_fov=base.beam_fov)
+                   for pose in dict.fromkeys(c.pose for c in combos)}
     # One grid for every map, so that tiles and metrics compare cell by cell.
     every = Readings.concatenate([e.readings for e in extractions.values()])
     if not len(every):

@@ -120,8 +120,9 @@ def summary_table(outcomes: list[Outcome], notes: list[str]) -> list[str]:
     return lines
 
 
-def map_all(paths: list[Path], outdir: Path, options: ComputeOptions, workers: int,
-            report: Callable[[Outcome], None]) -> tuple[list[Outcome], list[str]]:
+def map_all(
+    paths: list[Path], outdir: Path, options: ComputeOptions, workers: int, report: Callable[[Outcome], None]
+) -> tuple[list[Outcome], list[str]]:
     jobs, notes = plan(paths, outdir)
     outcomes = []
     for outcome in run_jobs(jobs, options, workers):

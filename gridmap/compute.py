@@ -12,8 +12,8 @@ from typing import Any
 from . import __version__
 from .engine import MapResult, build_map
 from .errors import InputError, ParameterError
-from .extract import Extraction, extract_readings
 from .evaluate import DEFAULT_MARGIN, Truth, difference_rgb, format_metrics, metrics, truth_from_map, truth_from_world
+from .extract import Extraction, extract_readings
 from .grid import DEFAULT_RESOLUTION, GridSpec, fit_grid
 from .io.atomic import write_all_atomic, write_atomic
 from .io.mapyaml import map_yaml
@@ -80,7 +80,10 @@ class Written:
 
 def bundled_recording() -> Path:
     """The recording that ships in ``recordings/`` of the source tree."""
-    candidates = [Path(__file__).resolve().parents[1] / "recordings" / BUNDLED_NAME, Path.cwd() / "recordings" / BUNDLED_NAME]
+    candidates = [
+        Path(__file__).resolve().parents[1] / "recordings" / BUNDLED_NAME,
+        Path.cwd() / "recordings" / BUNDLED_NAME,
+    ]
     for candidate in candidates:
         if candidate.is_file():
             return candidate
@@ -91,8 +94,14 @@ def grid_for(extraction: Extraction, options: GridOptions) -> GridSpec:
     readings = extraction.readings
     if options.origin is not None and options.size is not None:
         return GridSpec(options.origin[0], options.origin[1], options.resolution, options.size[0], options.size[1])
-    return fit_grid(readings.x, readings.y, readings.max_range, resolution=options.resolution,
-                    origin=options.origin, size=options.size)
+    return fit_grid(
+        readings.x,
+        readings.y,
+        readings.max_range,
+        resolution=options.resolution,
+        origin=options.origin,
+        size=options.size,
+    )
 
 
 def map_recording(path: Path, options: ComputeOptions, model: SensorModel | None = None) -> Mapped:
@@ -100,8 +109,9 @@ def map_recording(path: Path, options: ComputeOptions, model: SensorModel | None
     model = model or options.sensor_model()
     started = time.perf_counter()
     recording = read_recording(path)
-    extraction = extract_readings(recording, pose=options.pose, rig=options.rig, pose_topic=options.pose_topic,
-                                  beam_fov=options.beam_fov)
+    extraction = extract_readings(
+        recording, pose=options.pose, rig=options.rig, pose_topic=options.pose_topic, beam_fov=options.beam_fov
+    )
     seconds_read = time.perf_counter() - started
     if len(extraction.readings) == 0:
         raise InputError(f"{path}: no sonar readings inside the pose track")
@@ -147,7 +157,12 @@ def manifest_for(mapped: Mapped, options: ComputeOptions, files: dict[str, str])
         "pose": mapped.extraction.pose_source,
         "pose_topic": mapped.extraction.pose_topic,
         "sonar_topics": mapped.extraction.sonar_topics,
-        "grid": {"origin": [grid.origin_x, grid.origin_y], "resolution": grid.resolution, "rows": grid.rows, "cols": grid.cols},
+        "grid": {
+            "origin": [grid.origin_x, grid.origin_y],
+            "resolution": grid.resolution,
+            "rows": grid.rows,
+            "cols": grid.cols,
+        },
         "readings": {
             "used": result.readings_used,
             "skipped_invalid": result.skipped_invalid,
@@ -161,19 +176,25 @@ def manifest_for(mapped: Mapped, options: ComputeOptions, files: dict[str, str])
     }
 
 
-def map_files(mapped: Mapped, options: ComputeOptions, outdir: Path, stem: str) -> tuple[dict[Path, bytes], dict[str, Any]]:
+def map_files(
+    mapped: Mapped, options: ComputeOptions, outdir: Path, stem: str
+) -> tuple[dict[Path, bytes], dict[str, Any]]:
     """Every output file's bytes, and the manifest, for one mapped recording."""
     model, result = mapped.model, mapped.result
     layers = result.layers
     wanted = options.layers or tuple(layers)
     unknown = [name for name in wanted if name not in layers]
     if unknown:
-        raise ParameterError(f"--layers: {', '.join(unknown)} not made by {model_label(model)}; it makes {', '.join(layers)}")
+        raise ParameterError(
+            f"--layers: {', '.join(unknown)} not made by {model_label(model)}; it makes {', '.join(layers)}"
+        )
     files: dict[Path, bytes] = {}
     names: dict[str, str] = {}
     for name in wanted:
         path = outdir / f"{stem}.{name}.pgm"
-        files[path] = encode_pgm(layers[name], ascii=options.ascii, comment=f"gridmap {model_label(model)} layer {name}")
+        files[path] = encode_pgm(
+            layers[name], ascii=options.ascii, comment=f"gridmap {model_label(model)} layer {name}"
+        )
         names[name] = path.name
     # map_server needs one image of P(occ)-like values: the occupancy score.
     score_layer = "score" if "score" in layers else "occ"

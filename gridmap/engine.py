@@ -60,8 +60,14 @@ class _Prepared:
 def usable(readings: Readings, model: SensorModel) -> tuple[np.ndarray, int, int]:
     """Mask of readings the engine uses, and the counts skipped as invalid and as max-range."""
     valid = (
-        readings.valid_mask() & np.isfinite(readings.x) & np.isfinite(readings.y) & np.isfinite(readings.theta)
-        & np.isfinite(readings.fov) & (readings.fov > 0) & np.isfinite(readings.max_range) & (readings.max_range > 0)
+        readings.valid_mask()
+        & np.isfinite(readings.x)
+        & np.isfinite(readings.y)
+        & np.isfinite(readings.theta)
+        & np.isfinite(readings.fov)
+        & (readings.fov > 0)
+        & np.isfinite(readings.max_range)
+        & (readings.max_range > 0)
     )
     keep = valid.copy()
     skipped_max = 0
@@ -72,8 +78,9 @@ def usable(readings: Readings, model: SensorModel) -> tuple[np.ndarray, int, int
     return keep, int((~valid).sum()), skipped_max
 
 
-def cone_boxes(x: np.ndarray, y: np.ndarray, theta: np.ndarray, half: np.ndarray, reach: np.ndarray,
-               grid: GridSpec) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+def cone_boxes(
+    x: np.ndarray, y: np.ndarray, theta: np.ndarray, half: np.ndarray, reach: np.ndarray, grid: GridSpec
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """Inclusive cell-index bounds (row0, row1, col0, col1) of the cells whose centres lie in each sector's box."""
     arc = np.stack([theta - half, theta + half], axis=1)
     cardinal = np.arange(4) * (np.pi / 2)
@@ -88,8 +95,12 @@ def cone_boxes(x: np.ndarray, y: np.ndarray, theta: np.ndarray, half: np.ndarray
     col1 = np.floor((px.max(axis=1) + slack - grid.origin_x) / res - 0.5).astype(np.int64)
     row0 = np.ceil((py.min(axis=1) - slack - grid.origin_y) / res - 0.5).astype(np.int64)
     row1 = np.floor((py.max(axis=1) + slack - grid.origin_y) / res - 0.5).astype(np.int64)
-    return (np.clip(row0, 0, grid.rows - 1), np.minimum(row1, grid.rows - 1),
-            np.clip(col0, 0, grid.cols - 1), np.minimum(col1, grid.cols - 1))
+    return (
+        np.clip(row0, 0, grid.rows - 1),
+        np.minimum(row1, grid.rows - 1),
+        np.clip(col0, 0, grid.cols - 1),
+        np.minimum(col1, grid.cols - 1),
+    )
 
 
 def _prepare(readings: Readings, keep: np.ndarray, model: SensorModel, grid: GridSpec) -> _Prepared:
@@ -122,13 +133,13 @@ def _groups(height: np.ndarray, width: np.ndarray, limit: int) -> list[tuple[int
     order = np.lexsort((w, h))
     live, h, w = live[order], h[order], w[order]
     starts = np.flatnonzero(np.diff(h, prepend=-1) | np.diff(w, prepend=-1))
-    ends = np.append(starts[1:], len(live))
+    ends = np.append(starts[1:], len(live)) if len(starts) else starts
     groups = []
-    for start, end in zip(starts.tolist(), ends.tolist()):
+    for start, end in zip(starts.tolist(), ends.tolist(), strict=True):
         hh, ww = int(h[start]), int(w[start])
         per_chunk = max(1, limit // (hh * ww))
         for lo in range(start, end, per_chunk):
-            groups.append((hh, ww, live[lo:min(end, lo + per_chunk)]))
+            groups.append((hh, ww, live[lo : min(end, lo + per_chunk)]))
     return groups
 
 
@@ -241,8 +252,15 @@ def _offset(grid: GridSpec, window: GridSpec) -> tuple[int, int]:
     col = (window.origin_x - grid.origin_x) / grid.resolution
     row = (window.origin_y - grid.origin_y) / grid.resolution
     rc, cc = round(row), round(col)
-    if (abs(row - rc) > 1e-6 or abs(col - cc) > 1e-6 or window.resolution != grid.resolution
-            or rc < 0 or cc < 0 or rc + window.rows > grid.rows or cc + window.cols > grid.cols):
+    if (
+        abs(row - rc) > 1e-6
+        or abs(col - cc) > 1e-6
+        or window.resolution != grid.resolution
+        or rc < 0
+        or cc < 0
+        or rc + window.rows > grid.rows
+        or cc + window.cols > grid.cols
+    ):
         raise ValueError("window is not a block of the grid's cells")
     return rc, cc
 

@@ -75,8 +75,13 @@ def truth_from_world(world: World, grid: GridSpec) -> Truth:
     pad_bottom = max(0, math.ceil((grid.origin_y - ymin) / res) + 1)
     pad_right = max(0, math.ceil((xmax - (grid.origin_x + grid.cols * res)) / res) + 1)
     pad_top = max(0, math.ceil((ymax - (grid.origin_y + grid.rows * res)) / res) + 1)
-    big = GridSpec(grid.origin_x - pad_left * res, grid.origin_y - pad_bottom * res, res,
-                   grid.rows + pad_bottom + pad_top, grid.cols + pad_left + pad_right)
+    big = GridSpec(
+        grid.origin_x - pad_left * res,
+        grid.origin_y - pad_bottom * res,
+        res,
+        grid.rows + pad_bottom + pad_top,
+        grid.cols + pad_left + pad_right,
+    )
     occupied = world.rasterise(big)
     outside = np.zeros(big.shape, dtype=bool)
     for edge in (np.s_[0, :], np.s_[-1, :], np.s_[:, 0], np.s_[:, -1]):
@@ -86,7 +91,7 @@ def truth_from_world(world: World, grid: GridSpec) -> Truth:
         if np.array_equal(grown, outside):
             break
         outside = grown
-    window = np.s_[pad_bottom:pad_bottom + grid.rows, pad_left:pad_left + grid.cols]
+    window = np.s_[pad_bottom : pad_bottom + grid.rows, pad_left : pad_left + grid.cols]
     return Truth(occupied[window], (~occupied & ~outside)[window])
 
 
@@ -127,8 +132,9 @@ def roc_auc(score: np.ndarray, positive: np.ndarray) -> float:
     return float((ranks[positive].sum() - n_pos * (n_pos + 1) / 2) / (n_pos * n_neg))
 
 
-def metrics(score: np.ndarray, observed: np.ndarray, truth: Truth, *, margin: float = DEFAULT_MARGIN,
-            tolerance: int = TOLERANCE) -> dict[str, float]:
+def metrics(
+    score: np.ndarray, observed: np.ndarray, truth: Truth, *, margin: float = DEFAULT_MARGIN, tolerance: int = TOLERANCE
+) -> dict[str, float]:
     """Every metric of the README for one map; NaN where a metric is undefined (e.g. no free cells)."""
     labelled = truth.labelled
     scored = observed & labelled
@@ -162,7 +168,17 @@ def metrics(score: np.ndarray, observed: np.ndarray, truth: Truth, *, margin: fl
     }
 
 
-METRIC_NAMES = ("auc", "precision", "recall", "f1", "free_accuracy", "coverage", "brier", "map_score", "map_score_per_cell")
+METRIC_NAMES = (
+    "auc",
+    "precision",
+    "recall",
+    "f1",
+    "free_accuracy",
+    "coverage",
+    "brier",
+    "map_score",
+    "map_score_per_cell",
+)
 
 TRUE_WALL_RGB = (200, 200, 200)
 FOUND_RGB = (20, 140, 40)
@@ -172,8 +188,9 @@ FREE_RGB = (255, 255, 255)
 OUTSIDE_RGB = (235, 235, 235)
 
 
-def difference_rgb(score: np.ndarray, observed: np.ndarray, truth: Truth, *, margin: float = DEFAULT_MARGIN,
-                   tolerance: int = TOLERANCE) -> np.ndarray:
+def difference_rgb(
+    score: np.ndarray, observed: np.ndarray, truth: Truth, *, margin: float = DEFAULT_MARGIN, tolerance: int = TOLERANCE
+) -> np.ndarray:
     """``(rows, cols, 3)`` uint8, top row first: true walls grey, found walls green, missed walls red,
     walls the map invented blue."""
     rgb = np.empty(score.shape + (3,), dtype=np.uint8)
@@ -193,6 +210,9 @@ def format_metrics(values: dict[str, Any]) -> str:
     def show(v: Any) -> str:
         return "n/a" if v is None or (isinstance(v, float) and math.isnan(v)) else f"{v:.3f}"
 
-    return (f"AUC {show(values['auc'])}, F1 {show(values['f1'])} (P {show(values['precision'])} R {show(values['recall'])}), "
-            f"free {show(values['free_accuracy'])}, coverage {show(values['coverage'])}, Brier {show(values['brier'])}, "
-            f"map score {values['map_score']:.0f} bits")
+    return (
+        f"AUC {show(values['auc'])}, F1 {show(values['f1'])} "
+        f"(P {show(values['precision'])} R {show(values['recall'])}), "
+        f"free {show(values['free_accuracy'])}, coverage {show(values['coverage'])}, Brier {show(values['brier'])}, "
+        f"map score {values['map_score']:.0f} bits"
+    )

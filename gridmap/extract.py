@@ -20,9 +20,22 @@ from typing import Any
 import numpy as np
 
 from .constants import (
-    BASE_FRAMES, POSE_TOPICS, POSE_TYPES, TOPIC_GROUND_TRUTH, TOPIC_JOINT_STATES, TOPIC_ODOM, TRUTH_WORDS,
-    TYPE_JOINT_STATE, TYPE_LASER_SCAN, TYPE_ODOMETRY, TYPE_RANGE, TYPE_TF, WHEEL_LEFT_JOINT, WHEEL_RADIUS,
-    WHEEL_RIGHT_JOINT, WHEEL_SEPARATION,
+    BASE_FRAMES,
+    POSE_TOPICS,
+    POSE_TYPES,
+    TOPIC_GROUND_TRUTH,
+    TOPIC_JOINT_STATES,
+    TOPIC_ODOM,
+    TRUTH_WORDS,
+    TYPE_JOINT_STATE,
+    TYPE_LASER_SCAN,
+    TYPE_ODOMETRY,
+    TYPE_RANGE,
+    TYPE_TF,
+    WHEEL_LEFT_JOINT,
+    WHEEL_RADIUS,
+    WHEEL_RIGHT_JOINT,
+    WHEEL_SEPARATION,
 )
 from .errors import RecordingError
 from .poses import PoseTrack, integrate_wheels, wrap
@@ -48,6 +61,7 @@ class Extraction:
 
 # ---- sensor mounts ---------------------------------------------------------------
 
+
 def _compose(a: Mount, b: Mount) -> Mount:
     """Pose ``b`` given in frame ``a``, expressed in ``a``'s parent."""
     c, s = math.cos(a[2]), math.sin(a[2])
@@ -58,7 +72,9 @@ def add_tf_edges(edges: Edges, message: Any) -> None:
     """Record each transform of a TFMessage as child -> (parent, planar pose); the first of each wins."""
     for tf in message.transforms:
         tr = tf.transform.translation
-        edges.setdefault(tf.child_frame_id.lstrip("/"), (tf.header.frame_id.lstrip("/"), (tr.x, tr.y, yaw_of(tf.transform.rotation))))
+        edges.setdefault(
+            tf.child_frame_id.lstrip("/"), (tf.header.frame_id.lstrip("/"), (tr.x, tr.y, yaw_of(tf.transform.rotation)))
+        )
 
 
 def tf_mounts(recording: Recording) -> Edges:
@@ -105,12 +121,14 @@ def mount_lookup(edges: Edges, bases: tuple[str, ...], rig: SonarRig | None, sou
             if mount is not None:
                 return mount
         raise RecordingError(
-            f"{source}: no transform from {frame} to {bases[0]} on /tf_static or /tf; give the mounts with --rig")
+            f"{source}: no transform from {frame} to {bases[0]} on /tf_static or /tf; give the mounts with --rig"
+        )
 
     return from_tf
 
 
 # ---- the builder ------------------------------------------------------------------
+
 
 class ReadingsBuilder:
     """Echoes and pose samples in, readings out; call :meth:`take` whenever new messages arrived.
@@ -120,9 +138,16 @@ class ReadingsBuilder:
     messages, integrated with the wheel parameters from ``start``).
     """
 
-    def __init__(self, pose: str, mount_of: Callable[[str], Mount], *, wheel_radius: float = WHEEL_RADIUS,
-                 wheel_separation: float = WHEEL_SEPARATION, start: tuple[float, float, float] = (0.0, 0.0, 0.0),
-                 beam_fov: float | None = None) -> None:
+    def __init__(
+        self,
+        pose: str,
+        mount_of: Callable[[str], Mount],
+        *,
+        wheel_radius: float = WHEEL_RADIUS,
+        wheel_separation: float = WHEEL_SEPARATION,
+        start: tuple[float, float, float] = (0.0, 0.0, 0.0),
+        beam_fov: float | None = None,
+    ) -> None:
         self.pose, self.mount_of, self.beam_fov = pose, mount_of, beam_fov
         self.wheel_radius, self.wheel_separation, self.start = wheel_radius, wheel_separation, start
         self.samples: list[tuple[float, float, float, float]] = []
@@ -138,8 +163,14 @@ class ReadingsBuilder:
         if self.pose == "encoders":
             names = list(message.name)
             if WHEEL_LEFT_JOINT in names and WHEEL_RIGHT_JOINT in names:
-                self.samples.append((stamp_of(message.header), message.position[names.index(WHEEL_LEFT_JOINT)],
-                                     message.position[names.index(WHEEL_RIGHT_JOINT)], 0.0))
+                self.samples.append(
+                    (
+                        stamp_of(message.header),
+                        message.position[names.index(WHEEL_LEFT_JOINT)],
+                        message.position[names.index(WHEEL_RIGHT_JOINT)],
+                        0.0,
+                    )
+                )
         else:
             pose = message.pose
             p = pose.pose if hasattr(pose, "pose") else pose  # Odometry / WithCovariance wrap a Pose
@@ -154,8 +185,16 @@ class ReadingsBuilder:
         return self._frame_ids[name]
 
     def add_echo(self, message: Any) -> None:
-        self._echoes.append((stamp_of(message.header), self._frame(message.header.frame_id), message.range,
-                             message.field_of_view, message.max_range, 0.0))
+        self._echoes.append(
+            (
+                stamp_of(message.header),
+                self._frame(message.header.frame_id),
+                message.range,
+                message.field_of_view,
+                message.max_range,
+                0.0,
+            )
+        )
 
     def add_scan(self, message: Any) -> None:
         """Every beam of a LaserScan as a reading: the beam spacing (or ``beam_fov``) is its aperture."""
@@ -178,11 +217,17 @@ class ReadingsBuilder:
 
     def track(self) -> PoseTrack | None:
         if self._track is None and len(self.samples) >= (2 if self.pose == "encoders" else 1):
-            t, a, b, c = (np.array(col, dtype=np.float64) for col in zip(*self.samples))
+            t, a, b, c = (np.array(col, dtype=np.float64) for col in zip(*self.samples, strict=True))
             if self.pose == "encoders":
                 order = np.argsort(t, kind="stable")
-                self._track = integrate_wheels(t[order], a[order], b[order], wheel_radius=self.wheel_radius,
-                                               wheel_separation=self.wheel_separation, start=self.start)
+                self._track = integrate_wheels(
+                    t[order],
+                    a[order],
+                    b[order],
+                    wheel_radius=self.wheel_radius,
+                    wheel_separation=self.wheel_separation,
+                    start=self.start,
+                )
             else:
                 self._track = PoseTrack.from_samples(t, a, b, c)
         return self._track
@@ -220,7 +265,9 @@ class ReadingsBuilder:
             if name not in self.mounts:
                 self.mounts[name] = self.mount_of(name)
         # Every frame in this batch has its mount now; frames seen only in later echoes are not looked up yet.
-        table = np.array([self.mounts.get(name, (math.nan, math.nan, math.nan)) for name in self.frames], dtype=np.float64)
+        table = np.array(
+            [self.mounts.get(name, (math.nan, math.nan, math.nan)) for name in self.frames], dtype=np.float64
+        )
         mount = table.reshape(-1, 3)[ids]
         rx, ry, rth = track.at(batch[0])
         c, s = np.cos(rth), np.sin(rth)
@@ -236,6 +283,7 @@ class ReadingsBuilder:
 
 
 # ---- choosing the inputs ------------------------------------------------------------
+
 
 @dataclass(frozen=True)
 class PoseChoice:
@@ -265,24 +313,34 @@ def choose_pose(recording: Recording, pose: str | None, pose_topic: str | None =
     if pose_topic is not None:
         topic = recording.topics.get(pose_topic)
         if topic is None or not len(topic):
-            raise RecordingError(f"{recording.path}: no topic {pose_topic} for --pose-topic; topics seen: {_topics_seen(recording)}")
+            raise RecordingError(
+                f"{recording.path}: no topic {pose_topic} for --pose-topic; topics seen: {_topics_seen(recording)}"
+            )
         if topic.typename == TYPE_JOINT_STATE:
             return PoseChoice("encoders", topic, "--pose-topic, wheel encoders")
         if topic.typename not in POSE_TYPES:
-            raise RecordingError(f"{recording.path}: --pose-topic {pose_topic} is a {topic.typename}, not a pose "
-                                 "(nav_msgs/Odometry, PoseStamped, PoseWithCovarianceStamped or JointState)")
+            raise RecordingError(
+                f"{recording.path}: --pose-topic {pose_topic} is a {topic.typename}, not a pose "
+                "(nav_msgs/Odometry, PoseStamped, PoseWithCovarianceStamped or JointState)"
+            )
         return PoseChoice("ground-truth" if looks_like_truth(topic.name) else "odom", topic, "--pose-topic")
     truth = sorted((t for t in posed if looks_like_truth(t.name)), key=lambda t: (t.name != TOPIC_GROUND_TRUTH, t.name))
-    odometry = sorted((t for t in posed if t.typename == TYPE_ODOMETRY and not looks_like_truth(t.name)),
-                      key=lambda t: (t.name != TOPIC_ODOM, "odom" not in t.name.lower(), t.name))
-    others = sorted((t for t in posed if t.typename != TYPE_ODOMETRY and not looks_like_truth(t.name)),
-                    key=lambda t: (t.typename != "geometry_msgs/msg/PoseWithCovarianceStamped", t.name))
+    odometry = sorted(
+        (t for t in posed if t.typename == TYPE_ODOMETRY and not looks_like_truth(t.name)),
+        key=lambda t: (t.name != TOPIC_ODOM, "odom" not in t.name.lower(), t.name),
+    )
+    others = sorted(
+        (t for t in posed if t.typename != TYPE_ODOMETRY and not looks_like_truth(t.name)),
+        key=lambda t: (t.typename != "geometry_msgs/msg/PoseWithCovarianceStamped", t.name),
+    )
     wheels = _wheel_topic(recording)
     present = ", ".join(f"{t.name} ({t.typename})" for t in posed) or "none"
     if pose == "ground-truth" or (pose is None and truth):
         if not truth:
-            raise RecordingError(f"{recording.path}: no ground-truth pose topic for --pose ground-truth "
-                                 f"(none is named like ground truth); pose topics present: {present}")
+            raise RecordingError(
+                f"{recording.path}: no ground-truth pose topic for --pose ground-truth "
+                f"(none is named like ground truth); pose topics present: {present}"
+            )
         return PoseChoice("ground-truth", truth[0], "named like ground truth")
     if pose == "odom" or (pose is None and odometry):
         if not odometry:
@@ -292,10 +350,14 @@ def choose_pose(recording: Recording, pose: str | None, pose_topic: str | None =
         return PoseChoice("pose", others[0], f"{others[0].typename}: no ground truth and no odometry")
     if pose == "encoders" or (pose is None and wheels is not None and "wheel_radius" in recording.info):
         if wheels is None:
-            raise RecordingError(f"{recording.path}: no {TOPIC_JOINT_STATES} for --pose encoders; topics seen: {_topics_seen(recording)}")
+            raise RecordingError(
+                f"{recording.path}: no {TOPIC_JOINT_STATES} for --pose encoders; topics seen: {_topics_seen(recording)}"
+            )
         return PoseChoice("encoders", wheels, "wheel encoders")
-    raise RecordingError(f"{recording.path}: no pose source (nav_msgs/Odometry, PoseStamped, PoseWithCovarianceStamped "
-                         f"or wheel joint states); topics seen: {_topics_seen(recording)}")
+    raise RecordingError(
+        f"{recording.path}: no pose source (nav_msgs/Odometry, PoseStamped, PoseWithCovarianceStamped "
+        f"or wheel joint states); topics seen: {_topics_seen(recording)}"
+    )
 
 
 def sensor_topics(recording: Recording) -> tuple[list[Topic], list[Topic]]:
@@ -312,8 +374,7 @@ def wheel_parameters(recording: Recording) -> tuple[float, float, tuple[float, f
         start = (first.position.x, first.position.y, yaw_of(first.orientation))
     else:
         start = (0.0, 0.0, 0.0)
-    return (float(info.get("wheel_radius", WHEEL_RADIUS)), float(info.get("wheel_separation", WHEEL_SEPARATION)),
-            start)  # type: ignore[return-value]
+    return (float(info.get("wheel_radius", WHEEL_RADIUS)), float(info.get("wheel_separation", WHEEL_SEPARATION)), start)  # type: ignore[return-value]
 
 
 def _base_frames(choice: PoseChoice) -> tuple[str, ...]:
@@ -326,8 +387,14 @@ def _base_frames(choice: PoseChoice) -> tuple[str, ...]:
     return BASE_FRAMES
 
 
-def extract_readings(recording: Recording, *, pose: str | None = "ground-truth", rig: SonarRig | None = None,
-                     pose_topic: str | None = None, beam_fov: float | None = None) -> Extraction:
+def extract_readings(
+    recording: Recording,
+    *,
+    pose: str | None = "ground-truth",
+    rig: SonarRig | None = None,
+    pose_topic: str | None = None,
+    beam_fov: float | None = None,
+) -> Extraction:
     """The readings table of ``recording`` (DESIGN section 3).
 
     Each echo gets the pose interpolated at its own stamp, composed with its
@@ -338,20 +405,30 @@ def extract_readings(recording: Recording, *, pose: str | None = "ground-truth",
         raise RecordingError(f"unknown pose source {pose!r}; choose one of {', '.join(POSE_TOPICS)}")
     ranges, scans = sensor_topics(recording)
     if not ranges and not scans:
-        raise RecordingError(f"{recording.path}: no sensor_msgs/Range or LaserScan messages; topics seen: {_topics_seen(recording)}")
+        raise RecordingError(
+            f"{recording.path}: no sensor_msgs/Range or LaserScan messages; topics seen: {_topics_seen(recording)}"
+        )
     choice = choose_pose(recording, pose, pose_topic)
     if choice.source == "encoders":
         radius, separation, start = wheel_parameters(recording)
     else:
         radius, separation, start = WHEEL_RADIUS, WHEEL_SEPARATION, (0.0, 0.0, 0.0)
     edges = tf_mounts(recording) if rig is None else {}
-    builder = ReadingsBuilder("encoders" if choice.source == "encoders" else "odometry",
-                              mount_lookup(edges, _base_frames(choice), rig, str(recording.path)),
-                              wheel_radius=radius, wheel_separation=separation, start=start, beam_fov=beam_fov)
+    builder = ReadingsBuilder(
+        "encoders" if choice.source == "encoders" else "odometry",
+        mount_lookup(edges, _base_frames(choice), rig, str(recording.path)),
+        wheel_radius=radius,
+        wheel_separation=separation,
+        start=start,
+        beam_fov=beam_fov,
+    )
     for message in choice.topic.decode():
         builder.add_pose(message)
     if choice.source == "encoders" and len(builder.samples) < 2:
-        raise RecordingError(f"{recording.path}: {choice.topic.name} has no {WHEEL_LEFT_JOINT}/{WHEEL_RIGHT_JOINT} positions to integrate")
+        raise RecordingError(
+            f"{recording.path}: {choice.topic.name} has no {WHEEL_LEFT_JOINT}/{WHEEL_RIGHT_JOINT} "
+            "positions to integrate"
+        )
     for topic in ranges:
         for message in topic.decode():
             builder.add_echo(message)
@@ -362,6 +439,12 @@ def extract_readings(recording: Recording, *, pose: str | None = "ground-truth",
     warnings = list(recording.warnings)
     if builder.outside:
         warnings.append(f"{builder.outside} echoes stamped outside the {choice.topic.name} time span were dropped")
-    return Extraction(readings, choice.source, choice.topic.name, [t.name for t in ranges + scans], dict(builder.mounts),
-                      builder.outside, warnings)
-
+    return Extraction(
+        readings,
+        choice.source,
+        choice.topic.name,
+        [t.name for t in ranges + scans],
+        dict(builder.mounts),
+        builder.outside,
+        warnings,
+    )

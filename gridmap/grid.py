@@ -99,8 +99,11 @@ def fit_grid(
         raise ParameterError("no readings to fit a grid to")
     reach = float(np.max(max_range))
     fitted = GridSpec.around(
-        float(np.min(x)) - reach, float(np.min(y)) - reach,
-        float(np.max(x)) + reach, float(np.max(y)) + reach, resolution,
+        float(np.min(x)) - reach,
+        float(np.min(y)) - reach,
+        float(np.max(x)) + reach,
+        float(np.max(y)) + reach,
+        resolution,
     )
     ox, oy = origin if origin is not None else (fitted.origin_x, fitted.origin_y)
     if size is not None:

@@ -28,7 +28,10 @@ def describe(recording: Recording) -> list[str]:
         lines.append(f"duration: {t1 - t0:.3f} s (from t = {t0:.3f} s to {t1:.3f} s)")
     info = recording.info
     if "steps" in info:
-        lines.append(f"steps: {info['steps']} planned, period {info.get('period', '?')} s, seed {info.get('seed', '?')}, motion {info.get('motion', '?')}")
+        lines.append(
+            f"steps: {info['steps']} planned, period {info.get('period', '?')} s, "
+            f"seed {info.get('seed', '?')}, motion {info.get('motion', '?')}"
+        )
     lines.append("messages:")
     for topic in sorted(recording.topics.values(), key=lambda t: t.name):
         lines.append(f"  {topic.name:32s} {topic.typename:40s} {len(topic):7d}")
@@ -39,16 +42,23 @@ def describe(recording: Recording) -> list[str]:
     if ranges:
         echoes = sum(len(t) for t in ranges)
         names = ", ".join(t.name for t in ranges)
-        lines.append(f"  sonars: {len(ranges)} sonar topic{'s' if len(ranges) > 1 else ''} (sensor_msgs/msg/Range, "
-                     f"{echoes} echoes): {names}")
+        lines.append(
+            f"  sonars: {len(ranges)} sonar topic{'s' if len(ranges) > 1 else ''} (sensor_msgs/msg/Range, "
+            f"{echoes} echoes): {names}"
+        )
     if scans:
-        lines.append(f"  scans: {', '.join(t.name for t in scans)} (sensor_msgs/msg/LaserScan): every beam is a reading")
+        lines.append(
+            f"  scans: {', '.join(t.name for t in scans)} (sensor_msgs/msg/LaserScan): every beam is a reading"
+        )
     if not ranges and not scans:
         missing.append("range data: no sensor_msgs/Range or LaserScan topic")
     choice = None
     try:
         choice = choose_pose(recording, None)
-        lines.append(f"  poses: {choice.topic.name} ({choice.topic.typename}, {len(choice.topic)} messages) as {choice.source}: {choice.reason}")
+        lines.append(
+            f"  poses: {choice.topic.name} ({choice.topic.typename}, {len(choice.topic)} messages) "
+            f"as {choice.source}: {choice.reason}"
+        )
     except RecordingError:
         missing.append("poses: no nav_msgs/Odometry, PoseStamped, PoseWithCovarianceStamped or wheel joint states")
     others = []
@@ -77,10 +87,16 @@ def describe(recording: Recording) -> list[str]:
         known = sum(m is not None for m in mounts.values())
         lines.append(f"  mounts: {known} of {len(frames)} sensor frames from TF ({tf_topics}), chained to {bases[0]}")
         if known < len(frames):
-            missing.append(f"mounts: {len(frames) - known} sensor frames have no transform to the robot base; give --rig")
+            missing.append(
+                f"mounts: {len(frames) - known} sensor frames have no transform to the robot base; give --rig"
+            )
         lines.append(f"sensor rig: {len(frames)} frames")
         for frame, mount in mounts.items():
-            where = f"x {mount[0]:+.3f} y {mount[1]:+.3f} yaw {math.degrees(mount[2]):+7.1f} deg" if mount else "no transform (give --rig)"
+            where = (
+                f"x {mount[0]:+.3f} y {mount[1]:+.3f} yaw {math.degrees(mount[2]):+7.1f} deg"
+                if mount
+                else "no transform (give --rig)"
+            )
             lines.append(f"  {frame}: {where}")
     if missing:
         lines.append("missing:")
@@ -94,5 +110,7 @@ def describe(recording: Recording) -> list[str]:
     else:
         lines.append("ground truth: none attached (give --world or --truth to evaluate)")
     if "wheel_radius" in info:
-        lines.append(f"robot: wheel radius {info['wheel_radius']} m, wheel separation {info.get('wheel_separation', '?')} m")
+        lines.append(
+            f"robot: wheel radius {info['wheel_radius']} m, wheel separation {info.get('wheel_separation', '?')} m"
+        )
     return lines

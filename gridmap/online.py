@@ -20,7 +20,14 @@ from .engine import MapAccumulator, MapResult
 from .extract import Edges, Extraction, ReadingsBuilder, add_tf_edges, mount_lookup
 from .grid import GridSpec, fit_grid
 from .readings import Readings
-from .recorder import EncodedMessage, RecordingWriter, _terminate_as_interrupt, encode_step, mounts_message, recording_metadata
+from .recorder import (
+    EncodedMessage,
+    RecordingWriter,
+    _terminate_as_interrupt,
+    encode_step,
+    mounts_message,
+    recording_metadata,
+)
 from .sim.simulator import Simulator, Step
 
 # The online grid must hold every cell a fitted grid could have: the world,
@@ -50,7 +57,9 @@ class OnlineMapper:
         self.builder = ReadingsBuilder(
             "encoders" if self.pose == "encoders" else "odometry",
             mount_lookup(edges, BASE_FRAMES, options.rig, "run"),
-            wheel_radius=robot.wheel_radius, wheel_separation=robot.wheel_separation, start=tuple(sim.pose),  # type: ignore[arg-type]
+            wheel_radius=robot.wheel_radius,
+            wheel_separation=robot.wheel_separation,
+            start=tuple(sim.pose),  # type: ignore[arg-type]
         )
         self.fixed = options.grid.origin is not None and options.grid.size is not None
         if self.fixed:
@@ -90,20 +99,28 @@ class OnlineMapper:
         if self.fixed or not len(readings):
             return grid
         g: GridOptions = self.options.grid
-        fitted = fit_grid(readings.x, readings.y, readings.max_range, resolution=g.resolution, origin=g.origin, size=g.size)
-        inside = (fitted.origin_x >= grid.origin_x and fitted.origin_y >= grid.origin_y
-                  and fitted.origin_x + fitted.cols * fitted.resolution <= grid.origin_x + grid.cols * grid.resolution + 1e-9
-                  and fitted.origin_y + fitted.rows * fitted.resolution <= grid.origin_y + grid.rows * grid.resolution + 1e-9)
+        fitted = fit_grid(
+            readings.x, readings.y, readings.max_range, resolution=g.resolution, origin=g.origin, size=g.size
+        )
+        inside = (
+            fitted.origin_x >= grid.origin_x
+            and fitted.origin_y >= grid.origin_y
+            and fitted.origin_x + fitted.cols * fitted.resolution <= grid.origin_x + grid.cols * grid.resolution + 1e-9
+            and fitted.origin_y + fitted.rows * fitted.resolution <= grid.origin_y + grid.rows * grid.resolution + 1e-9
+        )
         return fitted if inside else grid
 
     def result(self) -> MapResult:
         return self.accumulator.result(self.window())
 
     def mapped(self, label: Path) -> Mapped:
-        extraction = Extraction(self.readings(), self.pose, self.pose_topic, [TOPIC_SONAR],
-                                dict(self.builder.mounts), self.builder.outside)
+        extraction = Extraction(
+            self.readings(), self.pose, self.pose_topic, [TOPIC_SONAR], dict(self.builder.mounts), self.builder.outside
+        )
         if self.builder.outside:
-            extraction.warnings.append(f"{self.builder.outside} echoes stamped outside the {self.pose_topic} time span were dropped")
+            extraction.warnings.append(
+                f"{self.builder.outside} echoes stamped outside the {self.pose_topic} time span were dropped"
+            )
         return Mapped(label, self.model, extraction, self.result(), 0.0)
 
 

@@ -29,7 +29,9 @@ class PoseTrack:
         t = t[order]
         keep = np.append(t[1:] != t[:-1], True)
         idx = order[keep]
-        return cls(t[keep], np.asarray(x, np.float64)[idx], np.asarray(y, np.float64)[idx], np.asarray(theta, np.float64)[idx])
+        return cls(
+            t[keep], np.asarray(x, np.float64)[idx], np.asarray(y, np.float64)[idx], np.asarray(theta, np.float64)[idx]
+        )
 
     def __len__(self) -> int:
         return int(self.t.shape[0])

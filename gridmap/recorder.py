@@ -18,9 +18,23 @@ from mcap.writer import CompressionType, Writer
 
 from . import __version__, rosmsg
 from .constants import (
-    FRAME_BASE, FRAME_ODOM, FRAME_WORLD, METADATA_NAME, TOPIC_GROUND_TRUTH, TOPIC_JOINT_STATES, TOPIC_ODOM,
-    TOPIC_SONAR, TOPIC_TF_STATIC, TYPE_JOINT_STATE, TYPE_ODOMETRY, TYPE_RANGE, TYPE_TF, WHEEL_LEFT_JOINT,
-    WHEEL_RIGHT_JOINT, WORLD_ATTACHMENT, WORLD_MEDIA_TYPE,
+    FRAME_BASE,
+    FRAME_ODOM,
+    FRAME_WORLD,
+    METADATA_NAME,
+    TOPIC_GROUND_TRUTH,
+    TOPIC_JOINT_STATES,
+    TOPIC_ODOM,
+    TOPIC_SONAR,
+    TOPIC_TF_STATIC,
+    TYPE_JOINT_STATE,
+    TYPE_ODOMETRY,
+    TYPE_RANGE,
+    TYPE_TF,
+    WHEEL_LEFT_JOINT,
+    WHEEL_RIGHT_JOINT,
+    WORLD_ATTACHMENT,
+    WORLD_MEDIA_TYPE,
 )
 from .errors import InputError
 from .rig import SonarRig
@@ -51,8 +65,12 @@ EncodedMessage = tuple[str, float, bytes]  # topic, stamp (s), CDR bytes
 
 def mounts_message(rig: SonarRig) -> Any:
     """The /tf_static message with every sonar's mount on the robot base."""
-    return rosmsg.tf_msg([rosmsg.transform_stamped(0.0, FRAME_BASE, name, float(x), float(y), float(yaw))
-                          for name, x, y, yaw in zip(rig.names, rig.x, rig.y, rig.yaw)])
+    return rosmsg.tf_msg(
+        [
+            rosmsg.transform_stamped(0.0, FRAME_BASE, name, float(x), float(y), float(yaw))
+            for name, x, y, yaw in zip(rig.names, rig.x, rig.y, rig.yaw, strict=True)
+        ]
+    )
 
 
 def encode_step(step: Step, rig: SonarRig) -> list[EncodedMessage]:
@@ -60,17 +78,57 @@ def encode_step(step: Step, rig: SonarRig) -> list[EncodedMessage]:
     out: list[EncodedMessage] = []
     for sample in step.samples:
         t = sample.t
-        out.append((TOPIC_GROUND_TRUTH, t, rosmsg.serialize(rosmsg.odometry_msg(
-            t, FRAME_WORLD, FRAME_BASE, _f32(sample.true_pose), _f32(sample.true_twist)), TYPE_ODOMETRY)))
-        out.append((TOPIC_ODOM, t, rosmsg.serialize(rosmsg.odometry_msg(
-            t, FRAME_ODOM, FRAME_BASE, _f32(sample.odom_pose), _f32(sample.odom_twist)), TYPE_ODOMETRY)))
-        out.append((TOPIC_JOINT_STATES, t, rosmsg.serialize(rosmsg.joint_state_msg(
-            t, [WHEEL_LEFT_JOINT, WHEEL_RIGHT_JOINT], list(_f32(sample.wheels)), [0.0, 0.0]), TYPE_JOINT_STATE)))
+        out.append(
+            (
+                TOPIC_GROUND_TRUTH,
+                t,
+                rosmsg.serialize(
+                    rosmsg.odometry_msg(t, FRAME_WORLD, FRAME_BASE, _f32(sample.true_pose), _f32(sample.true_twist)),
+                    TYPE_ODOMETRY,
+                ),
+            )
+        )
+        out.append(
+            (
+                TOPIC_ODOM,
+                t,
+                rosmsg.serialize(
+                    rosmsg.odometry_msg(t, FRAME_ODOM, FRAME_BASE, _f32(sample.odom_pose), _f32(sample.odom_twist)),
+                    TYPE_ODOMETRY,
+                ),
+            )
+        )
+        out.append(
+            (
+                TOPIC_JOINT_STATES,
+                t,
+                rosmsg.serialize(
+                    rosmsg.joint_state_msg(
+                        t, [WHEEL_LEFT_JOINT, WHEEL_RIGHT_JOINT], list(_f32(sample.wheels)), [0.0, 0.0]
+                    ),
+                    TYPE_JOINT_STATE,
+                ),
+            )
+        )
     for echo in step.echoes:
         i = echo.sonar
-        out.append((TOPIC_SONAR, echo.t, rosmsg.serialize(rosmsg.range_msg(
-            echo.t, rig.names[i], float(rig.aperture[i]), float(rig.min_range[i]), float(rig.max_range[i]), echo.range),
-            TYPE_RANGE)))
+        out.append(
+            (
+                TOPIC_SONAR,
+                echo.t,
+                rosmsg.serialize(
+                    rosmsg.range_msg(
+                        echo.t,
+                        rig.names[i],
+                        float(rig.aperture[i]),
+                        float(rig.min_range[i]),
+                        float(rig.max_range[i]),
+                        echo.range,
+                    ),
+                    TYPE_RANGE,
+                ),
+            )
+        )
     return out
 
 
@@ -81,8 +139,14 @@ class RecordingWriter:
     layout); the mounts of ``rig`` go to /tf_static at once.
     """
 
-    def __init__(self, path: Path, rig: SonarRig | None, metadata: dict[str, str], world_text: str | None,
-                 topics: dict[str, str] | None = None) -> None:
+    def __init__(
+        self,
+        path: Path,
+        rig: SonarRig | None,
+        metadata: dict[str, str],
+        world_text: str | None,
+        topics: dict[str, str] | None = None,
+    ) -> None:
         try:
             self._file: BinaryIO = open(path, "wb")
         except OSError as exc:
@@ -97,7 +161,9 @@ class RecordingWriter:
         schemas: dict[str, int] = {}
         for topic, typename in self.topics.items():
             if typename not in schemas:
-                schemas[typename] = self._writer.register_schema(typename, SchemaEncoding.ROS2, rosmsg.msgdef(typename).encode())
+                schemas[typename] = self._writer.register_schema(
+                    typename, SchemaEncoding.ROS2, rosmsg.msgdef(typename).encode()
+                )
             self._channels[topic] = self._writer.register_channel(topic, MessageEncoding.CDR, schemas[typename])
         self._writer.add_metadata(METADATA_NAME, metadata)
         if world_text is not None:
@@ -156,6 +222,7 @@ class RecordSummary:
 @contextmanager
 def _terminate_as_interrupt() -> Iterator[None]:
     """Let SIGTERM close the recording the way Ctrl-C does."""
+
     def handler(signum: int, frame: object) -> None:
         raise KeyboardInterrupt
 
@@ -213,6 +280,11 @@ def record(
         except KeyboardInterrupt:
             interrupted = True
     return RecordSummary(
-        path=path, steps=done, duration=sim.t, messages=dict(writer.counts),
-        size=os.path.getsize(path), interrupted=interrupted, distance=sim.distance,
+        path=path,
+        steps=done,
+        duration=sim.t,
+        messages=dict(writer.counts),
+        size=os.path.getsize(path),
+        interrupted=interrupted,
+        distance=sim.distance,
     )

@@ -135,7 +135,9 @@ def read_mcap(path: str | Path) -> Recording:
                     attachments[record.name] = bytes(record.data)
             complete = True
         except (McapError, EOFError, struct.error, ValueError, OSError):
-            warnings.append(f"{path} ends early (cut off, e.g. by a crash): read the {messages} messages before the cut")
+            warnings.append(
+                f"{path} ends early (cut off, e.g. by a crash): read the {messages} messages before the cut"
+            )
     return Recording(path, topics, metadata, attachments, warnings, complete)
 
 
@@ -159,7 +161,9 @@ def read_with_rosbags(path: Path) -> Recording:
             for connection, timestamp, data in reader.messages():
                 topics[connection.topic].raw.append((timestamp, bytes(data)))
     except (AnyReaderError, Ros1Error, Ros2Error, OSError, ValueError, KeyError) as exc:
-        raise InputError(f"cannot read {path}: {str(exc).splitlines()[0] if str(exc) else type(exc).__name__}") from None
+        raise InputError(
+            f"cannot read {path}: {str(exc).splitlines()[0] if str(exc) else type(exc).__name__}"
+        ) from None
     return Recording(path, topics, {}, {}, [], True)
 
 

@@ -19,8 +19,9 @@ from .models.base import SensorModel
 from .readings import Readings
 
 
-def reference_support(model: SensorModel, rho: float, phi: float, r: float, half: float,
-                      reach: float, band_allowed: bool) -> Mapping[str, float]:
+def reference_support(
+    model: SensorModel, rho: float, phi: float, r: float, half: float, reach: float, band_allowed: bool
+) -> Mapping[str, float]:
     """The support of one cell: the model's rule inside the cone's regions, the prior elsewhere."""
     delta = model.params.delta
     if abs(phi) <= half and rho <= reach:

@@ -53,10 +53,17 @@ class SonarRig:
     def to_yaml(self) -> str:
         sonars = [
             {
-                "name": n, "x": round(float(x), 6), "y": round(float(y), 6), "yaw": round(float(w), 9),
-                "aperture": round(float(a), 9), "min_range": float(lo), "max_range": float(hi),
+                "name": n,
+                "x": round(float(x), 6),
+                "y": round(float(y), 6),
+                "yaw": round(float(w), 9),
+                "aperture": round(float(a), 9),
+                "min_range": float(lo),
+                "max_range": float(hi),
             }
-            for n, x, y, w, a, lo, hi in zip(self.names, self.x, self.y, self.yaw, self.aperture, self.min_range, self.max_range)
+            for n, x, y, w, a, lo, hi in zip(
+                self.names, self.x, self.y, self.yaw, self.aperture, self.min_range, self.max_range, strict=True
+            )
         ]
         return yaml.safe_dump({"sonars": sonars}, sort_keys=False)
 

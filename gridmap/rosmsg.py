@@ -59,12 +59,18 @@ def stamp_of(header: Any) -> float:
 
 def range_msg(t: float, frame_id: str, fov: float, min_range: float, max_range: float, value: float) -> Any:
     return typestore().types[TYPE_RANGE](
-        header=_header(t, frame_id), radiation_type=ULTRASOUND, field_of_view=fov,
-        min_range=min_range, max_range=max_range, range=value,
+        header=_header(t, frame_id),
+        radiation_type=ULTRASOUND,
+        field_of_view=fov,
+        min_range=min_range,
+        max_range=max_range,
+        range=value,
     )
 
 
-def odometry_msg(t: float, frame_id: str, child: str, pose: tuple[float, float, float], twist: tuple[float, float]) -> Any:
+def odometry_msg(
+    t: float, frame_id: str, child: str, pose: tuple[float, float, float], twist: tuple[float, float]
+) -> Any:
     types = typestore().types
     vec = types["geometry_msgs/msg/Vector3"]
     return types[TYPE_ODOMETRY](
@@ -78,7 +84,9 @@ def odometry_msg(t: float, frame_id: str, child: str, pose: tuple[float, float, 
             covariance=_ZERO_COVARIANCE,
         ),
         twist=types["geometry_msgs/msg/TwistWithCovariance"](
-            twist=types["geometry_msgs/msg/Twist"](linear=vec(x=twist[0], y=0.0, z=0.0), angular=vec(x=0.0, y=0.0, z=twist[1])),
+            twist=types["geometry_msgs/msg/Twist"](
+                linear=vec(x=twist[0], y=0.0, z=0.0), angular=vec(x=0.0, y=0.0, z=twist[1])
+            ),
             covariance=_ZERO_COVARIANCE,
         ),
     )
@@ -90,7 +98,8 @@ def transform_stamped(t: float, parent: str, child: str, x: float, y: float, yaw
         header=_header(t, parent),
         child_frame_id=child,
         transform=types["geometry_msgs/msg/Transform"](
-            translation=types["geometry_msgs/msg/Vector3"](x=x, y=y, z=z), rotation=_quaternion(yaw),
+            translation=types["geometry_msgs/msg/Vector3"](x=x, y=y, z=z),
+            rotation=_quaternion(yaw),
         ),
     )
 
@@ -101,19 +110,34 @@ def tf_msg(transforms: list[Any]) -> Any:
 
 def joint_state_msg(t: float, names: list[str], positions: list[float], velocities: list[float]) -> Any:
     return typestore().types[TYPE_JOINT_STATE](
-        header=_header(t, ""), name=names,
+        header=_header(t, ""),
+        name=names,
         position=np.array(positions, dtype=np.float64),
         velocity=np.array(velocities, dtype=np.float64),
         effort=np.zeros(0, dtype=np.float64),
     )
 
 
-def laser_scan_msg(t: float, frame_id: str, angle_min: float, angle_increment: float, range_min: float,
-                   range_max: float, ranges: np.ndarray, time_increment: float = 0.0) -> Any:
+def laser_scan_msg(
+    t: float,
+    frame_id: str,
+    angle_min: float,
+    angle_increment: float,
+    range_min: float,
+    range_max: float,
+    ranges: np.ndarray,
+    time_increment: float = 0.0,
+) -> Any:
     ranges = np.asarray(ranges, dtype=np.float32)
     return typestore().types["sensor_msgs/msg/LaserScan"](
-        header=_header(t, frame_id), angle_min=angle_min,
-        angle_max=angle_min + angle_increment * max(len(ranges) - 1, 0), angle_increment=angle_increment,
-        time_increment=time_increment, scan_time=0.0, range_min=range_min, range_max=range_max,
-        ranges=ranges, intensities=np.zeros(0, dtype=np.float32),
+        header=_header(t, frame_id),
+        angle_min=angle_min,
+        angle_max=angle_min + angle_increment * max(len(ranges) - 1, 0),
+        angle_increment=angle_increment,
+        time_increment=time_increment,
+        scan_time=0.0,
+        range_min=range_min,
+        range_max=range_max,
+        ranges=ranges,
+        intensities=np.zeros(0, dtype=np.float32),
     )

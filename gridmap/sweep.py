@@ -9,8 +9,8 @@ from __future__ import annotations
 
 import csv
 import io
-import math
 import itertools
+import math
 import multiprocessing
 from collections.abc import Callable, Iterator
 from concurrent.futures import ProcessPoolExecutor
@@ -22,9 +22,9 @@ import numpy as np
 from PIL import Image, ImageDraw, ImageFont
 
 from .compute import ComputeOptions, Mapped, truth_for, write_maps
-from .evaluate import HEADLINE, METRIC_NAMES, Truth, metrics
 from .engine import build_map
 from .errors import GridmapError, ParameterError
+from .evaluate import HEADLINE, METRIC_NAMES, Truth, metrics
 from .extract import Extraction, extract_readings
 from .grid import GridSpec, fit_grid
 from .io.atomic import write_atomic
@@ -75,8 +75,14 @@ def parse_list(text: str | None, convert: Callable[[str], Any], option: str) -> 
     return list(dict.fromkeys(values))
 
 
-def combinations(models: list[str], fuses: list[str | None], eps: list[float | None], deltas: list[float | None],
-                 max_ranges: list[str], poses: list[str]) -> tuple[list[Combination], list[str]]:
+def combinations(
+    models: list[str],
+    fuses: list[str | None],
+    eps: list[float | None],
+    deltas: list[float | None],
+    max_ranges: list[str],
+    poses: list[str],
+) -> tuple[list[Combination], list[str]]:
     """Every valid combination, and a note for each one refused (with the reason)."""
     valid: list[Combination] = []
     refused: list[str] = []
@@ -104,8 +110,15 @@ def varying(combos: list[Combination]) -> tuple[str, ...]:
 _SHARED: dict[str, Any] = {}
 
 
-def _init(extractions: dict[str, Extraction], grid: GridSpec, path: Path, outdir: Path, stem: str, base: ComputeOptions,
-          truth: Truth | None) -> None:
+def _init(
+    extractions: dict[str, Extraction],
+    grid: GridSpec,
+    path: Path,
+    outdir: Path,
+    stem: str,
+    base: ComputeOptions,
+    truth: Truth | None,
+) -> None:
     _SHARED.update(extractions=extractions, grid=grid, path=path, outdir=outdir, stem=stem, base=base, truth=truth)
 
 
@@ -113,12 +126,27 @@ def _run(combo: Combination) -> dict[str, Any]:
     s = _SHARED
     extraction: Extraction = s["extractions"][combo.pose]
     model = build_model(combo.model, combo.fuse, eps=combo.eps, delta=combo.delta, max_range=combo.max_range)
-    options = replace(s["base"], model=combo.model, fuse=combo.fuse, eps=combo.eps, delta=combo.delta,
-                      max_range=combo.max_range, pose=None if combo.pose == "auto" else combo.pose)
+    options = replace(
+        s["base"],
+        model=combo.model,
+        fuse=combo.fuse,
+        eps=combo.eps,
+        delta=combo.delta,
+        max_range=combo.max_range,
+        pose=None if combo.pose == "auto" else combo.pose,
+    )
     result = build_map(extraction.readings, s["grid"], model)
-    written = write_maps(Mapped(s["path"], model, extraction, result, 0.0), options, s["outdir"], f"{s['stem']}.{combo.label()}")
-    row = {**asdict(combo), "readings_used": result.readings_used, "readings_skipped": result.readings_skipped,
-           "cells_touched": result.cells_touched, "seconds": round(result.seconds, 4), "stem": written.stem}
+    written = write_maps(
+        Mapped(s["path"], model, extraction, result, 0.0), options, s["outdir"], f"{s['stem']}.{combo.label()}"
+    )
+    row = {
+        **asdict(combo),
+        "readings_used": result.readings_used,
+        "readings_skipped": result.readings_skipped,
+        "cells_touched": result.cells_touched,
+        "seconds": round(result.seconds, 4),
+        "stem": written.stem,
+    }
     truth: Truth | None = s["truth"]
     if truth is not None:
         values = metrics(model.score(result.layers), result.observed, truth, margin=options.margin)
@@ -134,19 +162,30 @@ class SweepResult:
     refused: list[str]
 
 
-def run_sweep(path: Path, combos: list[Combination], refused: list[str], base: ComputeOptions, outdir: Path,
-              workers: int, on_done: Callable[[dict[str, Any]], None] | None = None) -> SweepResult:
+def run_sweep(
+    path: Path,
+    combos: list[Combination],
+    refused: list[str],
+    base: ComputeOptions,
+    outdir: Path,
+    workers: int,
+    on_done: Callable[[dict[str, Any]], None] | None = None,
+) -> SweepResult:
     recording = read_recording(path)
-    extractions = {pose: extract_readings(recording, pose=None if pose == "auto" else pose, rig=base.rig,
-                                          beam_fov=base.beam_fov)
-                   for pose in dict.fromkeys(c.pose for c in combos)}
+    extractions = {
+        pose: extract_readings(recording, pose=None if pose == "auto" else pose, rig=base.rig, beam_fov=base.beam_fov)
+        for pose in dict.fromkeys(c.pose for c in combos)
+    }
     # One grid for every map, so that tiles and metrics compare cell by cell.
     every = Readings.concatenate([e.readings for e in extractions.values()])
     if not len(every):
         raise ParameterError(f"{path}: no sonar readings inside the pose track")
     g = base.grid
-    grid = (GridSpec(g.origin[0], g.origin[1], g.resolution, g.size[0], g.size[1]) if g.origin and g.size
-            else fit_grid(every.x, every.y, every.max_range, resolution=g.resolution, origin=g.origin, size=g.size))
+    grid = (
+        GridSpec(g.origin[0], g.origin[1], g.resolution, g.size[0], g.size[1])
+        if g.origin and g.size
+        else fit_grid(every.x, every.y, every.max_range, resolution=g.resolution, origin=g.origin, size=g.size)
+    )
     stem = path.stem
     truth = None
     if base.evaluate or base.truth_map is not None or base.truth_world is not None or recording.world_text is not None:
@@ -162,7 +201,9 @@ def run_sweep(path: Path, combos: list[Combination], refused: list[str], base: C
                 on_done(out)
     else:
         context = multiprocessing.get_context("fork" if "fork" in multiprocessing.get_all_start_methods() else "spawn")
-        with ProcessPoolExecutor(max_workers=min(workers, len(combos)), mp_context=context, initializer=_init, initargs=args) as pool:
+        with ProcessPoolExecutor(
+            max_workers=min(workers, len(combos)), mp_context=context, initializer=_init, initargs=args
+        ) as pool:
             for out in pool.map(_run, combos):
                 results.append(out)
                 if on_done:
@@ -173,8 +214,9 @@ def run_sweep(path: Path, combos: list[Combination], refused: list[str], base: C
         ranked = sorted(range(len(results)), key=lambda i: -_sortable(rows[i][HEADLINE]))
         for rank, i in enumerate(ranked, start=1):
             value = rows[i][HEADLINE]
-            results[i]["caption"] = (results[i]["combo"].caption(varying(combos))
-                                     + f", {HEADLINE.upper()} {value:.3f} (#{rank})")
+            results[i]["caption"] = (
+                results[i]["combo"].caption(varying(combos)) + f", {HEADLINE.upper()} {value:.3f} (#{rank})"
+            )
     table = outdir / "sweep.csv"
     write_atomic(table, csv_bytes(rows))
     sheet = outdir / "contact-sheet.png"
@@ -214,29 +256,49 @@ def contact_sheet(results: list[dict[str, Any]], vary: tuple[str, ...], *, title
     sheet = Image.new("RGB", (width, height), "white")
     draw = ImageDraw.Draw(sheet)
     draw.text((pad, 10), title, fill="black", font=font)
-    names = {"model": "model", "fuse": "fusion", "eps": "eps", "delta": "delta", "max_range": "max-range", "pose": "pose"}
+    names = {
+        "model": "model",
+        "fuse": "fusion",
+        "eps": "eps",
+        "delta": "delta",
+        "max_range": "max-range",
+        "pose": "pose",
+    }
     for j, value in enumerate(col_values):
         x = row_label_w + pad + j * (tw + pad)
         if col_key:
-            draw.text((x, 40), f"{names[col_key]} = {value:g}" if isinstance(value, float) else f"{names[col_key]} = {value}",
-                      fill="black", font=font)
+            draw.text(
+                (x, 40),
+                f"{names[col_key]} = {value:g}" if isinstance(value, float) else f"{names[col_key]} = {value}",
+                fill="black",
+                font=font,
+            )
     for i, values in enumerate(row_values):
         y = 40 + header_h + i * (th + caption_h + pad)
-        label = "\n".join(f"{names[k]} = {v:g}" if isinstance(v, float) else f"{names[k]} = {v}" for k, v in zip(row_keys, values))
+        label = "\n".join(
+            f"{names[k]} = {v:g}" if isinstance(v, float) else f"{names[k]} = {v}"
+            for k, v in zip(row_keys, values, strict=True)
+        )
         if label:
             draw.multiline_text((pad, y + th // 2 - 12), label, fill="black", font=font)
         for j, value in enumerate(col_values):
-            match = [r for r in results
-                     if (col_key is None or getattr(r["combo"], col_key) == value)
-                     and tuple(getattr(r["combo"], k) for k in row_keys) == values]
+            match = [
+                r
+                for r in results
+                if (col_key is None or getattr(r["combo"], col_key) == value)
+                and tuple(getattr(r["combo"], k) for k in row_keys) == values
+            ]
             if not match:
                 continue
             tile = Image.fromarray(np.ascontiguousarray(match[0]["tile"])).resize(
-                (match[0]["tile"].shape[1] * tile_scale, match[0]["tile"].shape[0] * tile_scale), Image.Resampling.NEAREST)
+                (match[0]["tile"].shape[1] * tile_scale, match[0]["tile"].shape[0] * tile_scale),
+                Image.Resampling.NEAREST,
+            )
             x = row_label_w + pad + j * (tw + pad)
             sheet.paste(tile, (x, y))
-            draw.text((x, y + th + 3), match[0].get("caption") or match[0]["combo"].caption(vary), fill="black", font=small)
+            draw.text(
+                (x, y + th + 3), match[0].get("caption") or match[0]["combo"].caption(vary), fill="black", font=small
+            )
     out = io.BytesIO()
     sheet.save(out, format="PNG", optimize=True)
     return out.getvalue()
-

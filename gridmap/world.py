@@ -143,7 +143,7 @@ class World:
         cx, cy = grid.cell_centres()
         h = grid.resolution / 2
         occupied = np.zeros(grid.shape, dtype=bool)
-        for (mx, my), (hx, hy), yaw in zip(self.rect_centre, self.rect_half, self.rect_yaw):
+        for (mx, my), (hx, hy), yaw in zip(self.rect_centre, self.rect_half, self.rect_yaw, strict=True):
             c, s = abs(math.cos(yaw)), abs(math.sin(yaw))
             dx, dy = cx - mx, cy - my
             du = dx * math.cos(yaw) + dy * math.sin(yaw)
@@ -154,7 +154,7 @@ class World:
                 & (np.abs(du) < hx + h * (c + s))
                 & (np.abs(dv) < hy + h * (c + s))
             )
-        for (mx, my), r in zip(self.circle_centre, self.circle_radius):
+        for (mx, my), r in zip(self.circle_centre, self.circle_radius, strict=True):
             qx = np.clip(mx, cx - h, cx + h)
             qy = np.clip(my, cy - h, cy + h)
             occupied |= (qx - mx) ** 2 + (qy - my) ** 2 < r * r
@@ -162,6 +162,7 @@ class World:
 
 
 # ---- loading ---------------------------------------------------------------
+
 
 def default_world_text() -> str:
     return resources.files("gridmap").joinpath("data/default_world.yaml").read_text(encoding="utf-8")
@@ -218,7 +219,9 @@ def parse_world(text: str, source: str = "world") -> World:
     unknown = set(doc) - {"name", "wall_thickness", "walls", "boxes", "circles", "start"}
     if unknown:
         raise InputError(f"{source}: unknown key(s) {', '.join(sorted(map(str, unknown)))}")
-    default_thickness = _number(doc.get("wall_thickness", DEFAULT_WALL_THICKNESS), f"{source}: wall_thickness", positive=True)
+    default_thickness = _number(
+        doc.get("wall_thickness", DEFAULT_WALL_THICKNESS), f"{source}: wall_thickness", positive=True
+    )
     centres, halves, yaws = [], [], []
     for i, wall in enumerate(_items(doc, "walls", source)):
         where = f"{source}: walls[{i}]"
@@ -268,4 +271,3 @@ def parse_world(text: str, source: str = "world") -> World:
         start=start,  # type: ignore[arg-type]
         source_text=text,
     )
-

@@ -51,11 +51,15 @@ def main() -> None:
     readings = extract_readings(recording).readings
     grid = fit_grid(readings.x, readings.y, readings.max_range)
     head = readings[readings.t < args.steps * period]
-    print(f"gridmap engine benchmark: {path.name}, {len(readings)} readings, grid {grid.rows} x {grid.cols} "
-          f"at {grid.resolution} m; Python {platform.python_version()}, numpy {np.__version__}")
+    print(
+        f"gridmap engine benchmark: {path.name}, {len(readings)} readings, grid {grid.rows} x {grid.cols} "
+        f"at {grid.resolution} m; Python {platform.python_version()}, numpy {np.__version__}"
+    )
     print(f"first {args.steps} steps: {len(head)} readings\n")
-    header = f"{'model':18s} {'reference s':>11s} {'engine s':>9s} {'ratio':>7s} {'max diff':>9s} " \
-             f"{'readings/s':>11s} {'updates/s':>10s} {'peak MB':>8s}"
+    header = (
+        f"{'model':18s} {'reference s':>11s} {'engine s':>9s} {'ratio':>7s} {'max diff':>9s} "
+        f"{'readings/s':>11s} {'updates/s':>10s} {'peak MB':>8s}"
+    )
     print(header)
     print("-" * len(header))
     for model_name, fuse in COMBINATIONS:
@@ -65,15 +69,17 @@ def main() -> None:
         t_reference = time.perf_counter() - started
         engine = build_map(head, grid, model)
         diff = max(float(np.abs(engine.layers[k] - reference[k]).max()) for k in reference)
-        t_engine = best_of(args.repeat, lambda: build_map(head, grid, model))
-        t_full = best_of(args.repeat, lambda: build_map(readings, grid, model))
+        t_engine = best_of(args.repeat, lambda model=model: build_map(head, grid, model))
+        t_full = best_of(args.repeat, lambda model=model: build_map(readings, grid, model))
         full = build_map(readings, grid, model)
         tracemalloc.start()
         build_map(readings, grid, model)
         _, peak = tracemalloc.get_traced_memory()
         tracemalloc.stop()
-        print(f"{model_name + '/' + fuse:18s} {t_reference:11.3f} {t_engine:9.4f} {t_reference / t_engine:6.0f}x "
-              f"{diff:9.1e} {len(readings) / t_full:11.0f} {full.cell_updates / t_full:10.3g} {peak / 2**20:8.1f}")
+        print(
+            f"{model_name + '/' + fuse:18s} {t_reference:11.3f} {t_engine:9.4f} {t_reference / t_engine:6.0f}x "
+            f"{diff:9.1e} {len(readings) / t_full:11.0f} {full.cell_updates / t_full:10.3g} {peak / 2**20:8.1f}"
+        )
 
     command = [sys.executable, "-m", "gridmap", "compute", str(path), "-o", "/tmp/gridmap-bench-maps"]
     wall = best_of(3, lambda: subprocess.run(command, check=True, capture_output=True))

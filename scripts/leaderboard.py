@@ -11,9 +11,9 @@ from __future__ import annotations
 import math
 
 from gridmap.compute import ComputeOptions, bundled_recording, map_recording, truth_for
+from gridmap.errors import ParameterError
 from gridmap.evaluate import metrics
 from gridmap.models import FUSIONS, MODELS, build_model
-from gridmap.errors import ParameterError
 
 POSES = ("ground-truth", "odom")
 SHOWN = ("f1", "precision", "recall", "auc", "brier", "map_score_per_cell")

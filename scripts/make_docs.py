@@ -22,8 +22,14 @@ from gridmap.io.atomic import write_atomic
 from gridmap.io.png import encode_png, preview_rgb
 from gridmap.sweep import combinations, run_sweep
 
-SHOWN = [("p1", "bayes", "ground-truth"), ("p2", "bayes", "ground-truth"), ("p2-literal", "bayes", "ground-truth"),
-         ("fuzzy", "min", "ground-truth"), ("fuzzy", "product", "ground-truth"), ("p1", "bayes", "odom")]
+SHOWN = [
+    ("p1", "bayes", "ground-truth"),
+    ("p2", "bayes", "ground-truth"),
+    ("p2-literal", "bayes", "ground-truth"),
+    ("fuzzy", "min", "ground-truth"),
+    ("fuzzy", "product", "ground-truth"),
+    ("p1", "bayes", "odom"),
+]
 
 
 def main() -> None:

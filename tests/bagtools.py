@@ -65,7 +65,9 @@ def copy_recording(source: Path, target: Path, kind: str, *, keep=lambda topic, 
     recording = read_recording(source)
     messages = sorted(
         (ns, name, topic.typename, data)
-        for name, topic in recording.topics.items() for ns, data in topic.raw if keep(name, ns)
+        for name, topic in recording.topics.items()
+        for ns, data in topic.raw
+        if keep(name, ns)
     )
     if kind == "bag":
         from rosbags.typesys import get_types_from_msg

@@ -19,7 +19,9 @@ def run(*args):
 def test_run_maps_online_and_its_recording_computes_to_the_same_map(tmp_path):
     out = tmp_path / "online"
     out.mkdir()
-    result = run("run", "--steps", "30", "-o", out, "--record", out / "r.mcap", "--model", "p2", "--snapshot-every", "10")
+    result = run(
+        "run", "--steps", "30", "-o", out, "--record", out / "r.mcap", "--model", "p2", "--snapshot-every", "10"
+    )
     assert result.exit_code == 0, result.output
     assert "drove 30 steps" in result.output and "360 readings used" in result.output
     offline = run("compute", out / "r.mcap", "-o", tmp_path / "offline", "--model", "p2")
@@ -30,8 +32,21 @@ def test_run_maps_online_and_its_recording_computes_to_the_same_map(tmp_path):
 
 @pytest.mark.parametrize("pose, model", [("encoders", "fuzzy"), ("odom", "p1")])
 def test_online_equals_offline_for_other_pose_sources(tmp_path, pose, model):
-    result = run("default", "--steps", "12", "--seed", "3", "-o", tmp_path / "on", "--record", tmp_path / "s.mcap",
-                 "--pose", pose, "--model", model)
+    result = run(
+        "default",
+        "--steps",
+        "12",
+        "--seed",
+        "3",
+        "-o",
+        tmp_path / "on",
+        "--record",
+        tmp_path / "s.mcap",
+        "--pose",
+        pose,
+        "--model",
+        model,
+    )
     assert result.exit_code == 0, result.output
     assert run("compute", tmp_path / "s.mcap", "-o", tmp_path / "off", "--pose", pose, "--model", model).exit_code == 0
     for suffix in MAP_FILES:
@@ -62,7 +77,7 @@ def test_compute_over_a_tree_mirrors_it_and_reports_junk(tree, tmp_path):
     for rel in ("a/one", "a/b/two", "c/three"):
         assert all((out / f"{rel}.{suffix}").exists() for suffix in MAP_FILES), rel
     assert "skipping" in result.output and "notes.txt: not a recording" in result.output
-    table = result.output[result.output.index("recording "):]
+    table = result.output[result.output.index("recording ") :]
     assert table.count(" ok ") == 3 and "skipped" in table
 
 
@@ -79,7 +94,9 @@ def test_a_corrupt_recording_does_not_stop_the_others(tree, tmp_path):
 def test_jobs_1_and_2_give_identical_maps(tree, tmp_path):
     assert run("compute", tree, "-o", tmp_path / "j1", "--jobs", "1").exit_code == 0
     assert run("compute", tree, "-o", tmp_path / "j2", "--jobs", "2").exit_code == 0
-    files = sorted(p.relative_to(tmp_path / "j1") for p in (tmp_path / "j1").rglob("*") if p.suffix in (".pgm", ".png", ".yaml"))
+    files = sorted(
+        p.relative_to(tmp_path / "j1") for p in (tmp_path / "j1").rglob("*") if p.suffix in (".pgm", ".png", ".yaml")
+    )
     assert len(files) == 12
     for rel in files:
         assert (tmp_path / "j1" / rel).read_bytes() == (tmp_path / "j2" / rel).read_bytes()
@@ -100,7 +117,9 @@ def test_sweep_writes_every_map_a_contact_sheet_and_a_table(bundled, tmp_path):
 
 
 def test_sweep_lists_models_and_fusions_and_refuses_bad_combinations(small_recording, tmp_path):
-    result = run("sweep", small_recording, "--model", "p1,fuzzy", "--fuse", "bayes,product", "-o", tmp_path, "--jobs", "1")
+    result = run(
+        "sweep", small_recording, "--model", "p1,fuzzy", "--fuse", "bayes,product", "-o", tmp_path, "--jobs", "1"
+    )
     assert result.exit_code == 0, result.output
     assert "skipping fuzzy/bayes" in result.output
     rows = list(csv.DictReader((tmp_path / "sweep.csv").open()))

@@ -29,7 +29,13 @@ def test_fuzzy_maps_write_mu_layers_and_a_score_for_map_server(small_recording, 
     result = run("compute-grid", small_recording, "-o", tmp_path, "--model", "fuzzy", "--fuse", "min", "--ascii")
     assert result.exit_code == 0, result.output
     assert sorted(p.name for p in tmp_path.iterdir()) == [
-        "small.ept.pgm", "small.json", "small.occ.pgm", "small.png", "small.score.pgm", "small.yaml"]
+        "small.ept.pgm",
+        "small.json",
+        "small.occ.pgm",
+        "small.png",
+        "small.score.pgm",
+        "small.yaml",
+    ]
     assert (tmp_path / "small.occ.pgm").read_bytes().startswith(b"P2")
     assert "image: small.score.pgm" in (tmp_path / "small.yaml").read_text()
 
@@ -57,11 +63,18 @@ def test_compute_a_folder_recursively(small_recording, tmp_path):
 
 
 def test_grid_options(small_recording, tmp_path):
-    result = run("compute", small_recording, "-o", tmp_path, "--resolution", "0.2", "--origin", "-1", "-2", "--size", "30", "40")
+    result = run(
+        "compute", small_recording, "-o", tmp_path, "--resolution", "0.2", "--origin", "-1", "-2", "--size", "30", "40"
+    )
     assert result.exit_code == 0, result.output
     levels, _ = decode_pgm((tmp_path / "small.occ.pgm").read_bytes())
     assert levels.shape == (30, 40)
-    assert json.loads((tmp_path / "small.json").read_text())["grid"] == {"origin": [-1.0, -2.0], "resolution": 0.2, "rows": 30, "cols": 40}
+    assert json.loads((tmp_path / "small.json").read_text())["grid"] == {
+        "origin": [-1.0, -2.0],
+        "resolution": 0.2,
+        "rows": 30,
+        "cols": 40,
+    }
 
 
 def test_odometry_poses_smear_the_map(bundled, tmp_path):

@@ -12,7 +12,8 @@ from gridmap.recording import read_recording
 from gridmap.reference import reference_map
 
 COMBINATIONS = [("p1", "bayes"), ("p2", "bayes"), ("p2-literal", "bayes")] + [
-    (m, f) for f in ("min", "product") for m in ("p1", "p2", "p2-literal", "fuzzy")]
+    (m, f) for f in ("min", "product") for m in ("p1", "p2", "p2-literal", "fuzzy")
+]
 
 
 @st.composite
@@ -29,7 +30,9 @@ def cases(draw, fuse):
         x=grid.origin_x + np.array(draw(floats(-0.3, width + 0.3))),
         y=grid.origin_y + np.array(draw(floats(-0.3, height + 0.3))),
         theta=np.array(draw(floats(-np.pi, np.pi))),
-        range=np.array(draw(st.lists(st.one_of(st.floats(0.05, max_range * 1.1), st.just(max_range)), min_size=n, max_size=n))),
+        range=np.array(
+            draw(st.lists(st.one_of(st.floats(0.05, max_range * 1.1), st.just(max_range)), min_size=n, max_size=n))
+        ),
         fov=np.array(draw(st.lists(st.one_of(st.floats(0.05, 1.2), st.floats(3.0, 6.2)), min_size=n, max_size=n))),
         max_range=np.full(n, max_range),
     )
@@ -92,7 +95,14 @@ def test_engine_equals_the_reference_on_the_bundled_recording(bundled_slice, mod
 
 def test_cells_off_the_grid_are_skipped():
     grid = GridSpec(0.0, 0.0, 0.1, 5, 5)
-    readings = Readings(t=np.zeros(2), x=np.array([-10.0, 0.25]), y=np.array([-10.0, 0.25]), theta=np.array([0.0, np.pi]),
-                        range=np.array([1.0, 2.0]), fov=np.full(2, 0.4), max_range=np.full(2, 3.0))
+    readings = Readings(
+        t=np.zeros(2),
+        x=np.array([-10.0, 0.25]),
+        y=np.array([-10.0, 0.25]),
+        theta=np.array([0.0, np.pi]),
+        range=np.array([1.0, 2.0]),
+        fov=np.full(2, 0.4),
+        max_range=np.full(2, 3.0),
+    )
     result = build_map(readings, grid, build_model("p1"))
     assert result.readings_used == 2 and 0 < result.cells_touched < 25

@@ -13,8 +13,10 @@ from gridmap.io.mapyaml import map_yaml
 from gridmap.io.pgm import encode_pgm
 from gridmap.world import parse_world
 
-ROOM = "walls: [{from: [0, 0], to: [3, 0], thickness: 0.2}, {from: [3, 0], to: [3, 2], thickness: 0.2}, " \
-       "{from: [3, 2], to: [0, 2], thickness: 0.2}, {from: [0, 2], to: [0, 0], thickness: 0.2}]"
+ROOM = (
+    "walls: [{from: [0, 0], to: [3, 0], thickness: 0.2}, {from: [3, 0], to: [3, 2], thickness: 0.2}, "
+    "{from: [3, 2], to: [0, 2], thickness: 0.2}, {from: [0, 2], to: [0, 0], thickness: 0.2}]"
+)
 GRID = GridSpec(-0.5, -0.5, 0.1, 30, 40)
 
 

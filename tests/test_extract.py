@@ -19,12 +19,26 @@ MOUNT = (0.2, 0.1, math.pi / 2)
 
 def straight_line_messages(stamps, vx=0.5, vy=-0.25, theta=0.3, topics=("/sonar_base",)):
     """Ground truth along x = 1 + vx t, y = 2 + vy t at 10 Hz; an echo at each stamp."""
-    msgs = [("/tf_static", TYPE_TF, 0.0, rosmsg.tf_msg([
-        rosmsg.transform_stamped(0.0, "base_footprint", f"sonar_{i}", *MOUNT) for i in range(len(topics))]))]
+    msgs = [
+        (
+            "/tf_static",
+            TYPE_TF,
+            0.0,
+            rosmsg.tf_msg(
+                [rosmsg.transform_stamped(0.0, "base_footprint", f"sonar_{i}", *MOUNT) for i in range(len(topics))]
+            ),
+        )
+    ]
     for k in range(101):
         t = k * 0.1
-        msgs.append(("/ground_truth_odom", TYPE_ODOMETRY, t,
-                     rosmsg.odometry_msg(t, "map", "base_footprint", (1 + vx * t, 2 + vy * t, theta), (0.0, 0.0))))
+        msgs.append(
+            (
+                "/ground_truth_odom",
+                TYPE_ODOMETRY,
+                t,
+                rosmsg.odometry_msg(t, "map", "base_footprint", (1 + vx * t, 2 + vy * t, theta), (0.0, 0.0)),
+            )
+        )
     for j, t in enumerate(stamps):
         topic = topics[j % len(topics)]
         i = topics.index(topic)
@@ -78,19 +92,33 @@ def test_rig_file_gives_the_mounts_when_there_is_no_tf(tmp_path):
 
 def test_chained_transforms_reach_the_base(tmp_path):
     msgs = [m for m in straight_line_messages([1.0]) if m[0] != "/tf_static"]
-    msgs.insert(0, ("/tf_static", TYPE_TF, 0.0, rosmsg.tf_msg([
-        rosmsg.transform_stamped(0.0, "base_footprint", "base_link", 0.1, 0.0, math.pi / 2),
-        rosmsg.transform_stamped(0.0, "base_link", "sonar_0", 0.2, 0.0, 0.0),
-    ])))
+    msgs.insert(
+        0,
+        (
+            "/tf_static",
+            TYPE_TF,
+            0.0,
+            rosmsg.tf_msg(
+                [
+                    rosmsg.transform_stamped(0.0, "base_footprint", "base_link", 0.1, 0.0, math.pi / 2),
+                    rosmsg.transform_stamped(0.0, "base_link", "sonar_0", 0.2, 0.0, 0.0),
+                ]
+            ),
+        ),
+    )
     path = write_mcap(tmp_path / "chain.mcap", msgs)
     assert extract_readings(read_recording(path)).mounts["sonar_0"] == pytest.approx((0.1, 0.2, math.pi / 2))
 
 
 def test_missing_pose_source_and_missing_sonar(tmp_path):
     path = write_mcap(tmp_path / "gt.mcap", straight_line_messages([1.0]))
-    with pytest.raises(RecordingError, match="no odometry topic for --pose odom; pose topics present: /ground_truth_odom"):
+    with pytest.raises(
+        RecordingError, match="no odometry topic for --pose odom; pose topics present: /ground_truth_odom"
+    ):
         extract_readings(read_recording(path), pose="odom")
-    no_sonar = write_mcap(tmp_path / "ns.mcap", [m for m in straight_line_messages([1.0]) if m[2] is not None and m[1] != TYPE_RANGE])
+    no_sonar = write_mcap(
+        tmp_path / "ns.mcap", [m for m in straight_line_messages([1.0]) if m[2] is not None and m[1] != TYPE_RANGE]
+    )
     with pytest.raises(RecordingError, match="no sensor_msgs/Range or LaserScan messages; topics seen: /tf_static"):
         extract_readings(read_recording(no_sonar))
 
@@ -122,7 +150,10 @@ def test_encoders_reproduce_the_recorded_odometry(small_recording):
 
 def test_joint_states_without_wheels(tmp_path):
     msgs = straight_line_messages([1.0])
-    msgs += [("/joint_states", TYPE_JOINT_STATE, t, rosmsg.joint_state_msg(t, ["arm"], [0.0], [0.0])) for t in (0.0, 1.0, 2.0)]
+    msgs += [
+        ("/joint_states", TYPE_JOINT_STATE, t, rosmsg.joint_state_msg(t, ["arm"], [0.0], [0.0]))
+        for t in (0.0, 1.0, 2.0)
+    ]
     path = write_mcap(tmp_path / "j.mcap", msgs)
     with pytest.raises(RecordingError, match="no wheel_left_joint/wheel_right_joint"):
         extract_readings(read_recording(path), pose="encoders")

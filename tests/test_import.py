@@ -14,21 +14,28 @@ def run(*args):
 
 
 def flaser(t, x, y, theta, ranges):
-    return f"FLASER {len(ranges)} {' '.join(f'{r:.3f}' for r in ranges)} {x} {y} {theta} {x + 0.5} {y} {theta} {t} host {t}"
+    readings = " ".join(f"{r:.3f}" for r in ranges)
+    return f"FLASER {len(ranges)} {readings} {x} {y} {theta} {x + 0.5} {y} {theta} {t} host {t}"
 
 
-CARMEN = "\n".join([
-    "# a corrected CARMEN log",
-    "PARAM robot_width 0.5",
-    "",
-    flaser(1.0, 1.0, 2.0, 0.0, [2.0, 3.0, 4.0]),
-    "ODOM 1.5 2.0 0.0 0.1 0.0 0.0 1.0 host 1.0",
-    flaser(2.0, 1.5, 2.0, 0.0, [1.0, 81.83, 4.0]),
-    "ODOM 2.0 2.0 0.0 0.1 0.0 0.0 2.0 host 2.0",
-    "TRUEPOS 1.0 2.0 0.0 1.5 2.0 0.0 1.0 host 1.0",
-    "TRUEPOS 1.5 2.0 0.0 2.0 2.0 0.0 2.0 host 2.0",
-    "ROBOTLASER1 0 -1.5708 3.1416 1.5708 50.0 0.1 0 3 2.0 2.5 3.0 0 1.2 2.0 0.0 1.0 2.0 0.0 0 0 0 0 0 1.5 host 1.5",
-]) + "\n"
+CARMEN = (
+    "\n".join(
+        [
+            "# a corrected CARMEN log",
+            "PARAM robot_width 0.5",
+            "",
+            flaser(1.0, 1.0, 2.0, 0.0, [2.0, 3.0, 4.0]),
+            "ODOM 1.5 2.0 0.0 0.1 0.0 0.0 1.0 host 1.0",
+            flaser(2.0, 1.5, 2.0, 0.0, [1.0, 81.83, 4.0]),
+            "ODOM 2.0 2.0 0.0 0.1 0.0 0.0 2.0 host 2.0",
+            "TRUEPOS 1.0 2.0 0.0 1.5 2.0 0.0 1.0 host 1.0",
+            "TRUEPOS 1.5 2.0 0.0 2.0 2.0 0.0 2.0 host 2.0",
+            "ROBOTLASER1 0 -1.5708 3.1416 1.5708 50.0 0.1 0 3 2.0 2.5 3.0 0 "
+            "1.2 2.0 0.0 1.0 2.0 0.0 0 0 0 0 0 1.5 host 1.5",
+        ]
+    )
+    + "\n"
+)
 
 
 def test_carmen_log_imports_and_maps(tmp_path):
@@ -64,19 +71,34 @@ def test_carmen_malformed_row_stops_or_is_skipped(tmp_path):
     assert result.exit_code == 0 and "skipped 1 bad rows" in result.output and "1 odometry poses" in result.output
 
 
-RIG = "aperture_deg: 25\nmax_range: 3.0\nsonars:\n  - {name: front, x: 0.2, y: 0, yaw_deg: 0}\n  - {name: left, x: 0, y: 0.2, yaw_deg: 90}\n"
+RIG = (
+    "aperture_deg: 25\nmax_range: 3.0\nsonars:\n"
+    "  - {name: front, x: 0.2, y: 0, yaw_deg: 0}\n  - {name: left, x: 0, y: 0.2, yaw_deg: 90}\n"
+)
 
 
 def test_text_log_one_file_with_units_and_comments(tmp_path):
     (tmp_path / "rig.yaml").write_text(RIG)
     log = tmp_path / "log.csv"
-    log.write_text("# time, x (cm), y (cm), heading (deg), front, left\n"
-                   "t,x,y,theta,front,left\n"
-                   "0.0, 100, 200, 0, 150, 400\n"
-                   "\n"
-                   "1.0, 150, 200, 90, 120, 90\n")
-    result = run("import", log, "-o", tmp_path / "t.mcap", "--rig", tmp_path / "rig.yaml", "--length-scale", "0.01",
-                 "--angle-unit", "deg")
+    log.write_text(
+        "# time, x (cm), y (cm), heading (deg), front, left\n"
+        "t,x,y,theta,front,left\n"
+        "0.0, 100, 200, 0, 150, 400\n"
+        "\n"
+        "1.0, 150, 200, 90, 120, 90\n"
+    )
+    result = run(
+        "import",
+        log,
+        "-o",
+        tmp_path / "t.mcap",
+        "--rig",
+        tmp_path / "rig.yaml",
+        "--length-scale",
+        "0.01",
+        "--angle-unit",
+        "deg",
+    )
     assert result.exit_code == 0, result.output
     assert "2 poses, 2 range rows of 2 sonars (1 at max range)" in result.output
     r = extract_readings(read_recording(tmp_path / "t.mcap"), pose=None).readings
@@ -90,8 +112,18 @@ def test_text_log_in_two_files_joined_on_time(tmp_path):
     (tmp_path / "rig.yaml").write_text(RIG)
     (tmp_path / "poses.txt").write_text("0 0 0 0\n2 2 0 0\n")
     (tmp_path / "ranges.txt").write_text("# t front left\n1.0 1.0 1.0\n")
-    result = run("import", tmp_path / "ranges.txt", "--poses", tmp_path / "poses.txt", "-o", tmp_path / "t.mcap",
-                 "--rig", tmp_path / "rig.yaml", "--format", "text")
+    result = run(
+        "import",
+        tmp_path / "ranges.txt",
+        "--poses",
+        tmp_path / "poses.txt",
+        "-o",
+        tmp_path / "t.mcap",
+        "--rig",
+        tmp_path / "rig.yaml",
+        "--format",
+        "text",
+    )
     assert result.exit_code == 0, result.output
     r = extract_readings(read_recording(tmp_path / "t.mcap"), pose=None).readings
     np.testing.assert_allclose(r.x, [1.0 + 0.2, 1.0], atol=1e-9)  # the pose at t = 1 is halfway
@@ -99,7 +131,12 @@ def test_text_log_in_two_files_joined_on_time(tmp_path):
 
 def test_text_log_malformed_rows(tmp_path):
     log = tmp_path / "log.txt"
-    rows = ["0 0 0 0 " + " ".join(["1"] * 12), "1 0 0 0 1 2", "2 0 0 0 " + " ".join(["x"] * 12), "3 0 0 0 " + " ".join(["1"] * 12)]
+    rows = [
+        "0 0 0 0 " + " ".join(["1"] * 12),
+        "1 0 0 0 1 2",
+        "2 0 0 0 " + " ".join(["x"] * 12),
+        "3 0 0 0 " + " ".join(["1"] * 12),
+    ]
     log.write_text("\n".join(rows) + "\n")
     result = run("import", log, "-o", tmp_path / "t.mcap")
     assert result.exit_code == 1 and f"{log}:2: expected 16 columns, found 6" in result.output

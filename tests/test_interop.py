@@ -60,10 +60,26 @@ def _sonar_messages(n_steps=20, tf_topic="/tf"):
     msgs = []
     for k in range(n_steps * 10 + 1):
         t = k * 0.1
-        msgs.append(("/odom", TYPE_ODOMETRY, t, rosmsg.odometry_msg(t, "odom", "base_link", (1.0 + 0.05 * t, 2.0, 0.0), (0.05, 0.0))))
+        msgs.append(
+            (
+                "/odom",
+                TYPE_ODOMETRY,
+                t,
+                rosmsg.odometry_msg(t, "odom", "base_link", (1.0 + 0.05 * t, 2.0, 0.0), (0.05, 0.0)),
+            )
+        )
         if k % 10 == 0:
-            transforms = [rosmsg.transform_stamped(t, "base_link", f"sonar_{i:02d}", 0.25 * math.cos(i * math.pi / 6),
-                                                   0.25 * math.sin(i * math.pi / 6), i * math.pi / 6) for i in range(12)]
+            transforms = [
+                rosmsg.transform_stamped(
+                    t,
+                    "base_link",
+                    f"sonar_{i:02d}",
+                    0.25 * math.cos(i * math.pi / 6),
+                    0.25 * math.sin(i * math.pi / 6),
+                    i * math.pi / 6,
+                )
+                for i in range(12)
+            ]
             transforms.append(rosmsg.transform_stamped(t, "odom", "base_link", 1.0 + 0.05 * t, 2.0, 0.0))
             msgs.append((tf_topic, TYPE_TF, t, rosmsg.tf_msg(transforms)))
     for step in range(n_steps):
@@ -77,7 +93,9 @@ def test_twelve_sonar_topics_and_tf_only_on_tf(tmp_path):
     path = write_mcap(tmp_path / "twelve.mcap", _sonar_messages())
     extraction = extract_readings(read_recording(path), pose=None)
     assert len(extraction.sonar_topics) == 12 and extraction.pose_topic == "/odom" and extraction.pose_source == "odom"
-    assert extraction.mounts["sonar_02"] == pytest.approx((0.25 * math.cos(math.pi / 3), 0.25 * math.sin(math.pi / 3), math.pi / 3))
+    assert extraction.mounts["sonar_02"] == pytest.approx(
+        (0.25 * math.cos(math.pi / 3), 0.25 * math.sin(math.pi / 3), math.pi / 3)
+    )
     r = extraction.readings
     first = r.t == 0.0  # sonar 00 at t = 0: robot at (1, 2), mount (0.25, 0)
     assert r.x[first][0] == pytest.approx(1.25) and r.y[first][0] == pytest.approx(2.0)
@@ -112,14 +130,30 @@ def test_pose_stamped_and_amcl_pose(tmp_path):
     msgs = [m for m in _sonar_messages() if m[0] != "/odom"]
     for k in range(201):
         t = k * 0.1
-        pose = types["geometry_msgs/msg/Pose"](position=types["geometry_msgs/msg/Point"](x=1.0 + 0.05 * t, y=2.0, z=0.0),
-                                               orientation=types["geometry_msgs/msg/Quaternion"](x=0.0, y=0.0, z=0.0, w=1.0))
-        header = types["std_msgs/msg/Header"](stamp=types["builtin_interfaces/msg/Time"](sec=int(t), nanosec=int(round((t % 1) * 1e9))),
-                                              frame_id="map")
+        pose = types["geometry_msgs/msg/Pose"](
+            position=types["geometry_msgs/msg/Point"](x=1.0 + 0.05 * t, y=2.0, z=0.0),
+            orientation=types["geometry_msgs/msg/Quaternion"](x=0.0, y=0.0, z=0.0, w=1.0),
+        )
+        header = types["std_msgs/msg/Header"](
+            stamp=types["builtin_interfaces/msg/Time"](sec=int(t), nanosec=int(round((t % 1) * 1e9))), frame_id="map"
+        )
         cov = types["geometry_msgs/msg/PoseWithCovariance"](pose=pose, covariance=np.zeros(36))
-        msgs.append(("/amcl_pose", "geometry_msgs/msg/PoseWithCovarianceStamped", t,
-                     types["geometry_msgs/msg/PoseWithCovarianceStamped"](header=header, pose=cov)))
-        msgs.append(("/slam_pose", "geometry_msgs/msg/PoseStamped", t, types["geometry_msgs/msg/PoseStamped"](header=header, pose=pose)))
+        msgs.append(
+            (
+                "/amcl_pose",
+                "geometry_msgs/msg/PoseWithCovarianceStamped",
+                t,
+                types["geometry_msgs/msg/PoseWithCovarianceStamped"](header=header, pose=cov),
+            )
+        )
+        msgs.append(
+            (
+                "/slam_pose",
+                "geometry_msgs/msg/PoseStamped",
+                t,
+                types["geometry_msgs/msg/PoseStamped"](header=header, pose=pose),
+            )
+        )
     path = write_mcap(tmp_path / "poses.mcap", sorted(msgs, key=lambda m: m[2]))
     auto = extract_readings(read_recording(path), pose=None)
     assert auto.pose_topic == "/amcl_pose" and auto.pose_source == "pose"
@@ -130,16 +164,30 @@ def test_pose_stamped_and_amcl_pose(tmp_path):
 def test_laser_scan_beams_become_readings(tmp_path):
     types = rosmsg.typestore().types
     msgs = [m for m in _sonar_messages(5) if m[1] != TYPE_RANGE]
-    header = types["std_msgs/msg/Header"](stamp=types["builtin_interfaces/msg/Time"](sec=1, nanosec=0), frame_id="sonar_00")
+    header = types["std_msgs/msg/Header"](
+        stamp=types["builtin_interfaces/msg/Time"](sec=1, nanosec=0), frame_id="sonar_00"
+    )
     ranges = np.array([1.0, np.inf, np.nan, 0.01, 2.0], dtype=np.float32)
-    scan = types[TYPE_LASER_SCAN](header=header, angle_min=-0.2, angle_max=0.2, angle_increment=0.1, time_increment=0.0,
-                                  scan_time=0.1, range_min=0.05, range_max=4.0, ranges=ranges, intensities=np.zeros(0, np.float32))
+    scan = types[TYPE_LASER_SCAN](
+        header=header,
+        angle_min=-0.2,
+        angle_max=0.2,
+        angle_increment=0.1,
+        time_increment=0.0,
+        scan_time=0.1,
+        range_min=0.05,
+        range_max=4.0,
+        ranges=ranges,
+        intensities=np.zeros(0, np.float32),
+    )
     msgs.append(("/scan", TYPE_LASER_SCAN, 1.0, scan))
     path = write_mcap(tmp_path / "scan.mcap", sorted(msgs, key=lambda m: m[2]))
     r = extract_readings(read_recording(path), pose=None).readings
     assert len(r) == 5
     np.testing.assert_allclose(r.theta, [-0.2, -0.1, 0.0, 0.1, 0.2], atol=1e-6)  # mount yaw 0, robot heading 0
-    assert r.range[1] == 4.0 and math.isnan(r.range[2]) and math.isnan(r.range[3])  # inf: no return; NaN, too close: invalid
+    assert (
+        r.range[1] == 4.0 and math.isnan(r.range[2]) and math.isnan(r.range[3])
+    )  # inf: no return; NaN, too close: invalid
     np.testing.assert_allclose(r.fov, 0.1, atol=1e-7)
     wide = extract_readings(read_recording(path), pose=None, beam_fov=0.3).readings
     np.testing.assert_allclose(wide.fov, 0.3)

@@ -32,8 +32,15 @@ def test_pgm_round_trips_100_levels(values, ascii):
 def test_map_yaml_is_a_map_server_map():
     grid = GridSpec(-2.5, -1.0, 0.05, 40, 60)
     doc = yaml.safe_load(map_yaml("m.occ.pgm", grid))
-    assert doc == {"image": "m.occ.pgm", "mode": "trinary", "resolution": 0.05, "origin": [-2.5, -1.0, 0.0],
-                   "negate": 1, "occupied_thresh": 0.65, "free_thresh": 0.196}
+    assert doc == {
+        "image": "m.occ.pgm",
+        "mode": "trinary",
+        "resolution": 0.05,
+        "origin": [-2.5, -1.0, 0.0],
+        "negate": 1,
+        "occupied_thresh": 0.65,
+        "free_thresh": 0.196,
+    }
 
 
 def test_compute_outputs_show_the_walls(bundled, tmp_path):

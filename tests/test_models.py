@@ -16,8 +16,15 @@ ON_AXIS_ROW = 1
 
 
 def one_reading(r=2.0, max_range=3.0, n=1):
-    return Readings(t=np.arange(n, dtype=float), x=np.zeros(n), y=np.zeros(n), theta=np.zeros(n),
-                    range=np.full(n, r), fov=np.full(n, 0.4), max_range=np.full(n, max_range))
+    return Readings(
+        t=np.arange(n, dtype=float),
+        x=np.zeros(n),
+        y=np.zeros(n),
+        theta=np.zeros(n),
+        range=np.full(n, r),
+        fov=np.full(n, 0.4),
+        max_range=np.full(n, max_range),
+    )
 
 
 def axis(model, layer="occ", **kw):
@@ -91,8 +98,15 @@ def test_max_range_modes():
 
 
 def test_invalid_ranges_are_counted_and_skipped():
-    readings = Readings(t=np.zeros(4), x=np.zeros(4), y=np.zeros(4), theta=np.zeros(4),
-                        range=np.array([np.nan, 0.0, -1.0, np.inf]), fov=np.full(4, 0.4), max_range=np.full(4, 3.0))
+    readings = Readings(
+        t=np.zeros(4),
+        x=np.zeros(4),
+        y=np.zeros(4),
+        theta=np.zeros(4),
+        range=np.array([np.nan, 0.0, -1.0, np.inf]),
+        fov=np.full(4, 0.4),
+        max_range=np.full(4, 3.0),
+    )
     result = build_map(readings, GRID, build_model("p1"))
     assert result.readings_used == 0 and result.skipped_invalid == 4 and result.cells_touched == 0
 

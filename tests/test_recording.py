@@ -3,7 +3,6 @@ import signal
 import subprocess
 import sys
 import time
-from pathlib import Path
 
 import pytest
 from click.testing import CliRunner
@@ -49,7 +48,11 @@ def test_record_cli_writes_ros2_mcap_that_rosbags_reads(tmp_path):
         reader = make_reader(f)
         summary = reader.get_summary()
         assert {s.name for s in summary.schemas.values()} == {
-            "sensor_msgs/msg/Range", "nav_msgs/msg/Odometry", "tf2_msgs/msg/TFMessage", "sensor_msgs/msg/JointState"}
+            "sensor_msgs/msg/Range",
+            "nav_msgs/msg/Odometry",
+            "tf2_msgs/msg/TFMessage",
+            "sensor_msgs/msg/JointState",
+        }
         assert all(c.compression == "zstd" for c in summary.chunk_indexes)
         meta = {m.name: m for m in reader.iter_metadata()}
         assert meta["gridmap"].metadata["wheel_radius"] == "0.0985"
@@ -72,7 +75,9 @@ def test_same_seed_same_messages_other_seed_other_noise(tmp_path):
     b = _raw(simulate(8, tmp_path / "b.mcap", seed=5))
     c = _raw(simulate(8, tmp_path / "c.mcap", seed=6))
     assert a == b
-    assert a["/sonar_base"] != c["/sonar_base"] and a["/mobile_base_controller/odom"] != c["/mobile_base_controller/odom"]
+    assert (
+        a["/sonar_base"] != c["/sonar_base"] and a["/mobile_base_controller/odom"] != c["/mobile_base_controller/odom"]
+    )
 
 
 @settings(max_examples=12)
@@ -118,8 +123,11 @@ def test_ctrl_c_closes_the_file_with_its_index(tmp_path):
 
 def test_kill_9_loses_at_most_the_step_in_progress(tmp_path):
     out = tmp_path / "k.mcap"
-    proc = subprocess.Popen([sys.executable, "-m", "gridmap.cli", "record", "--steps", "100000", "-o", str(out)],
-                            stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "gridmap.cli", "record", "--steps", "100000", "-o", str(out)],
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.DEVNULL,
+    )
     deadline = time.time() + 30
     while time.time() < deadline and (not out.exists() or out.stat().st_size < 60_000):
         time.sleep(0.1)
@@ -133,8 +141,11 @@ def test_kill_9_loses_at_most_the_step_in_progress(tmp_path):
 
 def test_sigterm_finishes_the_file(tmp_path):
     out = tmp_path / "t.mcap"
-    proc = subprocess.Popen([sys.executable, "-m", "gridmap.cli", "record", "--steps", "100000", "-o", str(out)],
-                            stdout=subprocess.PIPE, stderr=subprocess.DEVNULL)
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "gridmap.cli", "record", "--steps", "100000", "-o", str(out)],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.DEVNULL,
+    )
     deadline = time.time() + 30
     while time.time() < deadline and (not out.exists() or out.stat().st_size < 30_000):
         time.sleep(0.1)

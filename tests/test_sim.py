@@ -12,10 +12,15 @@ from gridmap.sim.sonar import SonarPhysics, echo_range
 from gridmap.sim.teleop import Teleop, parse_keys
 from gridmap.world import load_world, parse_world
 
-CORRIDOR = "walls: [{from: [0, -2], to: [0, 2], thickness: 0.2}, {from: [0, -2], to: [8, -2]}, {from: [0, 2], to: [8, 2]}]"
+CORRIDOR = (
+    "walls: [{from: [0, -2], to: [0, 2], thickness: 0.2}, {from: [0, -2], to: [8, -2]}, {from: [0, 2], to: [8, 2]}]"
+)
 
 
-def ping(world, origin, heading, physics=SonarPhysics(range_noise=0.0, spurious_rate=0.0)):
+EXACT = SonarPhysics(range_noise=0.0, spurious_rate=0.0)
+
+
+def ping(world, origin, heading, physics=EXACT):
     return echo_range(world, np.array(origin), heading, math.radians(25), 0.05, 3.0, physics, np.random.default_rng(0))
 
 
@@ -84,7 +89,10 @@ def test_wander_avoids_obstacles():
 
 
 def test_a_rig_file_replaces_the_ring():
-    rig = parse_rig("aperture_deg: 15\nmax_range: 2.0\nsonars:\n  - {name: front, x: 0.2, y: 0, yaw_deg: 0}\n  - {name: back, x: -0.2, y: 0, yaw: 3.14159}\n")
+    rig = parse_rig(
+        "aperture_deg: 15\nmax_range: 2.0\nsonars:\n"
+        "  - {name: front, x: 0.2, y: 0, yaw_deg: 0}\n  - {name: back, x: -0.2, y: 0, yaw: 3.14159}\n"
+    )
     world = load_world("default")
     sim = Simulator(world, rig, Script([(10.0, 0.1, 0.0)]))
     step = next(sim.steps(1))

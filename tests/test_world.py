@@ -78,7 +78,9 @@ def test_rasterise_matches_the_box_walls():
     ],
 )
 def test_bad_world_files_name_the_problem(text, message):
-    with pytest.raises(InputError, match=message.replace("(", r"\(").replace(")", r"\)").replace("[", r"\[").replace("]", r"\]")):
+    with pytest.raises(
+        InputError, match=message.replace("(", r"\(").replace(")", r"\)").replace("[", r"\[").replace("]", r"\]")
+    ):
         parse_world(text, "w.yaml")
 
 

@@ -7,8 +7,16 @@ from typing import Any
 
 from .. import rosmsg
 from ..constants import (
-    TOPIC_GROUND_TRUTH, TOPIC_JOINT_STATES, TOPIC_ODOM, TOPIC_SONAR, TOPIC_TF_STATIC, TYPE_JOINT_STATE,
-    TYPE_LASER_SCAN, TYPE_ODOMETRY, TYPE_RANGE, TYPE_TF,
+    TOPIC_GROUND_TRUTH,
+    TOPIC_JOINT_STATES,
+    TOPIC_ODOM,
+    TOPIC_SONAR,
+    TOPIC_TF_STATIC,
+    TYPE_JOINT_STATE,
+    TYPE_LASER_SCAN,
+    TYPE_ODOMETRY,
+    TYPE_RANGE,
+    TYPE_TF,
 )
 from ..errors import RecordingError
 from ..extract import _base_frames, choose_pose, mount_lookup, sensor_topics, tf_mounts
@@ -22,7 +30,9 @@ def _odometry(message: Any, child: str) -> Any:
     pose = message.pose
     p = pose.pose if hasattr(pose, "pose") else pose
     t = stamp_of(message.header)
-    return t, rosmsg.odometry_msg(t, message.header.frame_id, child, (p.position.x, p.position.y, yaw_of(p.orientation)), (0.0, 0.0))
+    return t, rosmsg.odometry_msg(
+        t, message.header.frame_id, child, (p.position.x, p.position.y, yaw_of(p.orientation)), (0.0, 0.0)
+    )
 
 
 def read_bag(source: Path, *, rig: SonarRig | None = None) -> Converted:
@@ -56,7 +66,13 @@ def read_bag(source: Path, *, rig: SonarRig | None = None) -> Converted:
         topics[TOPIC_JOINT_STATES] = TYPE_JOINT_STATE
         for message in joints.decode():
             t = stamp_of(message.header)
-            messages.append((TOPIC_JOINT_STATES, t, rosmsg.joint_state_msg(t, list(message.name), list(message.position), list(message.velocity))))
+            messages.append(
+                (
+                    TOPIC_JOINT_STATES,
+                    t,
+                    rosmsg.joint_state_msg(t, list(message.name), list(message.position), list(message.velocity)),
+                )
+            )
     lookup = mount_lookup(tf_mounts(recording) if rig is None else {}, _base_frames(chosen[0]), rig, str(source))
     frames: dict[str, tuple[float, float, float]] = {}
     if ranges:
@@ -67,7 +83,9 @@ def read_bag(source: Path, *, rig: SonarRig | None = None) -> Converted:
             if frame not in frames:
                 frames[frame] = lookup(frame)
             t = stamp_of(m.header)
-            messages.append((TOPIC_SONAR, t, rosmsg.range_msg(t, frame, m.field_of_view, m.min_range, m.max_range, m.range)))
+            messages.append(
+                (TOPIC_SONAR, t, rosmsg.range_msg(t, frame, m.field_of_view, m.min_range, m.max_range, m.range))
+            )
     for index, topic in enumerate(scans):
         name = "/scan" if index == 0 else f"/scan_{index}"
         topics[name] = TYPE_LASER_SCAN
@@ -76,9 +94,23 @@ def read_bag(source: Path, *, rig: SonarRig | None = None) -> Converted:
             if frame not in frames:
                 frames[frame] = lookup(frame)
             t = stamp_of(m.header)
-            messages.append((name, t, rosmsg.laser_scan_msg(t, frame, m.angle_min, m.angle_increment, m.range_min,
-                                                             m.range_max, m.ranges, m.time_increment)))
-    messages.append((TOPIC_TF_STATIC, 0.0, rosmsg.tf_msg(
-        [rosmsg.transform_stamped(0.0, "base_footprint", frame, *mount) for frame, mount in frames.items()])))
+            messages.append(
+                (
+                    name,
+                    t,
+                    rosmsg.laser_scan_msg(
+                        t, frame, m.angle_min, m.angle_increment, m.range_min, m.range_max, m.ranges, m.time_increment
+                    ),
+                )
+            )
+    messages.append(
+        (
+            TOPIC_TF_STATIC,
+            0.0,
+            rosmsg.tf_msg(
+                [rosmsg.transform_stamped(0.0, "base_footprint", frame, *mount) for frame, mount in frames.items()]
+            ),
+        )
+    )
     notes.append(f"{len(ranges)} range topics -> {TOPIC_SONAR}" + (f", {len(scans)} scan topics" if scans else ""))
     return Converted(topics, messages, {"source": str(source), "source_format": "bag"}, notes)

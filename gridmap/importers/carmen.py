@@ -38,7 +38,7 @@ def _tail(parts: list[str], source: Path, line: int, policy: RowPolicy, count: i
     if len(parts) < count + 2:
         policy.bad(source, line, f"expected {count + 2} more fields, found {len(parts)}")
         return None
-    return float_fields(parts[-(count + 2):-2], source, line, policy)
+    return float_fields(parts[-(count + 2) : -2], source, line, policy)
 
 
 def read_carmen(source: Path, *, policy: RowPolicy, max_range: float = FLASER_MAX_RANGE) -> Converted:
@@ -65,18 +65,26 @@ def read_carmen(source: Path, *, policy: RowPolicy, max_range: float = FLASER_MA
             if len(parts) < 2 + n + 9:
                 policy.bad(source, number, f"{kind} with {n} readings needs {2 + n + 9} fields, found {len(parts)}")
                 continue
-            values = float_fields(parts[2:2 + n] + parts[2 + n:2 + n + 7], source, number, policy)
+            values = float_fields(parts[2 : 2 + n] + parts[2 + n : 2 + n + 7], source, number, policy)
             if values is None:
                 continue
             ranges, (x, y, theta, _ox, _oy, _oth, t) = values[:n], values[n:]
             increment = math.pi / (n - 1) if n > 1 else 0.0
             if kind == "FLASER":
-                messages.append(("/scan", t, rosmsg.laser_scan_msg(t, "laser", -math.pi / 2, increment, 0.0, max_range, ranges)))
+                messages.append(
+                    ("/scan", t, rosmsg.laser_scan_msg(t, "laser", -math.pi / 2, increment, 0.0, max_range, ranges))
+                )
                 # The front laser's pose is the track; the rear laser hangs off it, facing back.
                 messages.append((TOPIC_CORRECTED, t, rosmsg.odometry_msg(t, "map", "laser", (x, y, theta), (0.0, 0.0))))
                 mounts.setdefault("laser", ("base_link", 0.0, 0.0, 0.0))
             else:
-                messages.append(("/scan_rear", t, rosmsg.laser_scan_msg(t, "laser_rear", -math.pi / 2, increment, 0.0, max_range, ranges)))
+                messages.append(
+                    (
+                        "/scan_rear",
+                        t,
+                        rosmsg.laser_scan_msg(t, "laser_rear", -math.pi / 2, increment, 0.0, max_range, ranges),
+                    )
+                )
                 mounts.setdefault("laser_rear", ("laser", 0.0, 0.0, math.pi))
             counts["laser"] += 1
         elif kind == "ROBOTLASER1":
@@ -87,8 +95,8 @@ def read_carmen(source: Path, *, policy: RowPolicy, max_range: float = FLASER_MA
                 policy.bad(source, number, "ROBOTLASER1 needs reading and remission counts")
                 continue
             head = float_fields(parts[2:7], source, number, policy)
-            ranges = float_fields(parts[9:9 + n], source, number, policy)
-            tail = _tail(parts[10 + n + m:], source, number, policy, 12)
+            ranges = float_fields(parts[9 : 9 + n], source, number, policy)
+            tail = _tail(parts[10 + n + m :], source, number, policy, 12)
             if head is None or ranges is None or tail is None:
                 continue
             start, fov, resolution, laser_max, _accuracy = head
@@ -110,12 +118,19 @@ def read_carmen(source: Path, *, policy: RowPolicy, max_range: float = FLASER_MA
             x, y, theta = values[:3]
             t = values[-1]
             topic = TOPIC_ODOM if kind == "ODOM" else TOPIC_GROUND_TRUTH
-            messages.append((topic, t, rosmsg.odometry_msg(t, "odom" if kind == "ODOM" else "map", "base_link",
-                                                           (x, y, theta), (0.0, 0.0))))
+            messages.append(
+                (
+                    topic,
+                    t,
+                    rosmsg.odometry_msg(t, "odom" if kind == "ODOM" else "map", "base_link", (x, y, theta), (0.0, 0.0)),
+                )
+            )
             counts["odom" if kind == "ODOM" else "truepos"] += 1
     if not counts["laser"]:
         raise InputError(f"{source}: no FLASER, RLASER or ROBOTLASER1 lines: not a CARMEN laser log")
-    transforms = [rosmsg.transform_stamped(0.0, parent, frame, x, y, yaw) for frame, (parent, x, y, yaw) in mounts.items()]
+    transforms = [
+        rosmsg.transform_stamped(0.0, parent, frame, x, y, yaw) for frame, (parent, x, y, yaw) in mounts.items()
+    ]
     messages.append((TOPIC_TF_STATIC, 0.0, rosmsg.tf_msg(transforms)))
     topics = {TOPIC_TF_STATIC: TYPE_TF}
     for topic, _, _ in messages:

@@ -66,4 +66,3 @@ def _is_float(text: str) -> bool:
     except ValueError:
         return False
     return True
-

@@ -80,7 +80,9 @@ def _number(text: str) -> bool:
     return True
 
 
-def read_text(source: Path, *, rig: SonarRig, fmt: TextFormat, policy: RowPolicy, poses: Path | None = None) -> Converted:
+def read_text(
+    source: Path, *, rig: SonarRig, fmt: TextFormat, policy: RowPolicy, poses: Path | None = None
+) -> Converted:
     n = len(rig)
     messages: list[tuple[str, float, object]] = [(TOPIC_TF_STATIC, 0.0, mounts_message(rig))]
     if poses is None:
@@ -91,8 +93,19 @@ def read_text(source: Path, *, rig: SonarRig, fmt: TextFormat, policy: RowPolicy
         pose_rows = [(values[0], values[1:4]) for _, values in _rows(poses, fmt, 4, policy)]
         range_rows = [(values[0], values[1:]) for _, values in _rows(source, fmt, 1 + n, policy)]
     for t, (x, y, theta) in pose_rows:
-        messages.append((TOPIC_POSES, t, rosmsg.odometry_msg(
-            t, "odom", "base_footprint", (x * fmt.length_scale, y * fmt.length_scale, theta * fmt.angle_factor), (0.0, 0.0))))
+        messages.append(
+            (
+                TOPIC_POSES,
+                t,
+                rosmsg.odometry_msg(
+                    t,
+                    "odom",
+                    "base_footprint",
+                    (x * fmt.length_scale, y * fmt.length_scale, theta * fmt.angle_factor),
+                    (0.0, 0.0),
+                ),
+            )
+        )
     at_max = 0
     for t, ranges in range_rows:
         for i, value in enumerate(ranges):
@@ -100,8 +113,15 @@ def read_text(source: Path, *, rig: SonarRig, fmt: TextFormat, policy: RowPolicy
             if r >= rig.max_range[i]:
                 r = float(rig.max_range[i])
                 at_max += 1
-            messages.append((TOPIC_SONAR, t, rosmsg.range_msg(
-                t, rig.names[i], float(rig.aperture[i]), float(rig.min_range[i]), float(rig.max_range[i]), r)))
+            messages.append(
+                (
+                    TOPIC_SONAR,
+                    t,
+                    rosmsg.range_msg(
+                        t, rig.names[i], float(rig.aperture[i]), float(rig.min_range[i]), float(rig.max_range[i]), r
+                    ),
+                )
+            )
     notes = [f"{len(pose_rows)} poses, {len(range_rows)} range rows of {n} sonars ({at_max} at max range)"]
     topics = {TOPIC_TF_STATIC: TYPE_TF, TOPIC_POSES: TYPE_ODOMETRY, TOPIC_SONAR: TYPE_RANGE}
     return Converted(topics, messages, {"source": str(source), "source_format": "text"}, notes)

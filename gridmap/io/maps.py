@@ -51,7 +51,9 @@ def load_map(path: str | Path, *, model: str | None = None, fuse: str | None = N
         try:
             manifest = json.loads(manifest_path.read_text(encoding="utf-8"))
             g = manifest["grid"]
-            grid = GridSpec(float(g["origin"][0]), float(g["origin"][1]), float(g["resolution"]), int(g["rows"]), int(g["cols"]))
+            grid = GridSpec(
+                float(g["origin"][0]), float(g["origin"][1]), float(g["resolution"]), int(g["rows"]), int(g["cols"])
+            )
             sensor = build_model(manifest["model"], manifest["fuse"], eps=manifest["eps"], delta=manifest["delta"])
         except (OSError, ValueError, KeyError, TypeError):
             raise InputError(f"{manifest_path}: not a gridmap manifest") from None
@@ -66,7 +68,9 @@ def load_map(path: str | Path, *, model: str | None = None, fuse: str | None = N
             observed = occ != 0.5
         return LoadedMap(stem, f"{manifest['model']}/{manifest['fuse']}", grid, score, observed, manifest)
     if model is None:
-        raise InputError(f"{path}: no manifest {manifest_path.name} beside it; give --model (and --fuse) to say how to read the map")
+        raise InputError(
+            f"{path}: no manifest {manifest_path.name} beside it; give --model (and --fuse) to say how to read the map"
+        )
     label = f"{model}/{fuse}" if fuse else model
     yaml_path = folder / f"{stem}.yaml" if path.suffix != ".yaml" else path
     doc = read_map_yaml(yaml_path)

@@ -53,7 +53,11 @@ def decode_pgm(data: bytes, source: str = "PGM") -> tuple[np.ndarray, int]:
         pos += 1  # the single whitespace byte after maxval
         dtype = np.uint8 if maxval < 256 else np.dtype(">u2")
         count = rows * cols
-        levels = np.frombuffer(data, dtype=dtype, count=count, offset=pos) if len(data) - pos >= count * np.dtype(dtype).itemsize else None
+        levels = (
+            np.frombuffer(data, dtype=dtype, count=count, offset=pos)
+            if len(data) - pos >= count * np.dtype(dtype).itemsize
+            else None
+        )
         if levels is None:
             raise InputError(f"{source}: PGM image is truncated")
     else:

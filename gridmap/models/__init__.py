@@ -57,4 +57,13 @@ def build_model(
     return fuzzy.FuzzyModel(model, params, fusion=fuzzy.FUSIONS[fuse])
 
 
-__all__ = ["MODELS", "FUSIONS", "DEFAULT_FUSION", "MAX_RANGE_MODES", "ModelParams", "SensorModel", "build_model", "default_params"]
+__all__ = [
+    "MODELS",
+    "FUSIONS",
+    "DEFAULT_FUSION",
+    "MAX_RANGE_MODES",
+    "ModelParams",
+    "SensorModel",
+    "build_model",
+    "default_params",
+]

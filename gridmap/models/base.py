@@ -61,8 +61,9 @@ class SensorModel(Protocol):
     params: ModelParams
     fused_layers: tuple[str, ...]
 
-    def support(self, rho: np.ndarray, phi: np.ndarray, r: np.ndarray, half_fov: np.ndarray,
-                free: np.ndarray) -> Mapping[str, np.ndarray]:
+    def support(
+        self, rho: np.ndarray, phi: np.ndarray, r: np.ndarray, half_fov: np.ndarray, free: np.ndarray
+    ) -> Mapping[str, np.ndarray]:
         """Support of each fused layer at cells ``(K,)`` in a cone's free region (``free``) or echo band."""
         ...
 
@@ -96,11 +97,12 @@ def _sigmoid(x: np.ndarray) -> np.ndarray:
 
 
 BAYES = Fusion(
-    name="bayes", prior=0.5, reduce="add",
+    name="bayes",
+    prior=0.5,
+    reduce="add",
     encode=lambda s: _log(s) - _log(1.0 - s),
     decode=_sigmoid,
     combine=_bayes_combine,
 )
 PRODUCT = Fusion(name="product", prior=1.0, reduce="add", encode=_log, decode=np.exp, combine=lambda a, b: a * b)
 MINIMUM = Fusion(name="min", prior=1.0, reduce="min", encode=lambda s: s, decode=lambda s: s, combine=min)
-

@@ -29,7 +29,8 @@ class FuzzyModel:
         eps = self.params.eps
         if not 0.0 <= eps <= 1.0:
             raise ParameterError(
-                f"--eps for {self.name}/{self.fusion.name} must be in [0, 1]: memberships 1 - g must stay in [0, 1]; got {eps}"
+                f"--eps for {self.name}/{self.fusion.name} must be in [0, 1]: "
+                f"memberships 1 - g must stay in [0, 1]; got {eps}"
             )
 
     def _g(self, rho: np.ndarray, phi: np.ndarray, r: np.ndarray, half_fov: np.ndarray) -> np.ndarray:
@@ -37,8 +38,9 @@ class FuzzyModel:
             return np.full(rho.shape, 1.0 - self.params.eps)
         return confidence(rho, phi, r, half_fov) * (1.0 - self.params.eps)
 
-    def support(self, rho: np.ndarray, phi: np.ndarray, r: np.ndarray, half_fov: np.ndarray,
-                free: np.ndarray) -> Mapping[str, np.ndarray]:
+    def support(
+        self, rho: np.ndarray, phi: np.ndarray, r: np.ndarray, half_fov: np.ndarray, free: np.ndarray
+    ) -> Mapping[str, np.ndarray]:
         lowered = 1.0 - self._g(rho, phi, r, half_fov)
         return {"occ": np.where(free, 1.0, lowered), "ept": np.where(free, lowered, 1.0)}
 

@@ -32,8 +32,9 @@ class ProbabilityModel:
                 f"must stay above 0 and below 1; got {eps}"
             )
 
-    def support(self, rho: np.ndarray, phi: np.ndarray, r: np.ndarray, half_fov: np.ndarray,
-                free: np.ndarray) -> Mapping[str, np.ndarray]:
+    def support(
+        self, rho: np.ndarray, phi: np.ndarray, r: np.ndarray, half_fov: np.ndarray, free: np.ndarray
+    ) -> Mapping[str, np.ndarray]:
         eps = self.params.eps
         if self.name == "p1":
             return {"occ": np.where(free, eps, 1.0 - eps)}

@@ -104,7 +104,9 @@ def plan_tour(world: World, start: tuple[float, float], clearance: float) -> lis
     rows, cols = space.grid.shape
     for r0 in range(0, rows, block):
         for c0 in range(0, cols, block):
-            window = np.where(reachable[r0:r0 + block, c0:c0 + block], space.distance[r0:r0 + block, c0:c0 + block], -1.0)
+            window = np.where(
+                reachable[r0 : r0 + block, c0 : c0 + block], space.distance[r0 : r0 + block, c0 : c0 + block], -1.0
+            )
             if window.max() >= clearance:
                 r, c = np.unravel_index(np.argmax(window), window.shape)
                 candidates.append((r0 + int(r), c0 + int(c)))

@@ -71,8 +71,15 @@ def _advance(x: float, y: float, th: float, ds: float, dth: float) -> tuple[floa
 class Simulator:
     """Steps a robot through ``world``; ``steps(n)`` yields what every sensor saw in each step."""
 
-    def __init__(self, world: World, rig: SonarRig, motion: Motion, config: SimConfig | None = None,
-                 robot: RobotParams | None = None, start: tuple[float, float, float] | None = None) -> None:
+    def __init__(
+        self,
+        world: World,
+        rig: SonarRig,
+        motion: Motion,
+        config: SimConfig | None = None,
+        robot: RobotParams | None = None,
+        start: tuple[float, float, float] | None = None,
+    ) -> None:
         self.world, self.rig, self.motion = world, rig, motion
         self.config = config or SimConfig()
         self.robot = robot or RobotParams()
@@ -98,15 +105,25 @@ class Simulator:
         return max(1, round(self.config.period / self.config.tick))
 
     def sample(self) -> PoseSample:
-        return PoseSample(self.t, self.pose, self.true_twist, self.odom, self.odom_twist, (self.wheels[0], self.wheels[1]))
+        return PoseSample(
+            self.t, self.pose, self.true_twist, self.odom, self.odom_twist, (self.wheels[0], self.wheels[1])
+        )
 
     def fire(self, sonar: int) -> Echo:
         x, y, th = self.pose
         rig = self.rig
         c, s = math.cos(th), math.sin(th)
         origin = np.array([x + c * rig.x[sonar] - s * rig.y[sonar], y + s * rig.x[sonar] + c * rig.y[sonar]])
-        r = echo_range(self.world, origin, th + float(rig.yaw[sonar]), float(rig.aperture[sonar]),
-                       float(rig.min_range[sonar]), float(rig.max_range[sonar]), self.config.physics, self._sonar_rng)
+        r = echo_range(
+            self.world,
+            origin,
+            th + float(rig.yaw[sonar]),
+            float(rig.aperture[sonar]),
+            float(rig.min_range[sonar]),
+            float(rig.max_range[sonar]),
+            self.config.physics,
+            self._sonar_rng,
+        )
         self.ranges[sonar] = r
         return Echo(self.t, sonar, r)
 
@@ -123,7 +140,10 @@ class Simulator:
             travel_r = turn_r * robot.wheel_radius * (1 + cfg.radius_error[1]) * (1 + slip_r)
             ds, dth = (travel_l + travel_r) / 2, (travel_r - travel_l) / robot.wheel_separation
             candidate = _advance(*self.pose, ds, dth)
-            if attempt_v == 0.0 or self.world.clearance(np.array([candidate[0]]), np.array([candidate[1]]))[0] >= robot.body_radius:
+            if (
+                attempt_v == 0.0
+                or self.world.clearance(np.array([candidate[0]]), np.array([candidate[1]]))[0] >= robot.body_radius
+            ):
                 break
             # A bumper stop: the base refuses the move into the obstacle and only turns.
             self.collisions += 1

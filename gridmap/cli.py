@@ -212,6 +212,25 @@ def info(path: Path) -> None:
 # ---- compute ------------------------------------------------------------------
 
 
+MOUNTS_RIG_OPTION = click.option(
+    "--rig", "rig_path", type=click.Path(dir_okay=False, path_type=Path), help="Sonar mounts YAML instead of TF."
+)
+GRID_OPTIONS = [
+    click.option("--resolution", type=float, default=DEFAULT_RESOLUTION, show_default=True, help="Cell size, metres."),
+    click.option(
+        "--origin", type=(float, float), default=None, metavar="X Y", help="Lower-left corner of the grid, metres."
+    ),
+    click.option("--size", type=(int, int), default=None, metavar="ROWS COLS", help="Grid size in cells."),
+]
+
+
+def grid_options(f: Any) -> Any:
+    """--rig for the mounts and the grid's resolution, origin and size."""
+    for decorator in reversed([MOUNTS_RIG_OPTION, *GRID_OPTIONS]):
+        f = decorator(f)
+    return f
+
+
 def model_options(f: Any, *, with_rig: bool = True) -> Any:
     decorators = [
         click.option("--model", type=click.Choice(MODELS), default="p1", show_default=True, help="Support shape."),
@@ -244,19 +263,8 @@ def model_options(f: Any, *, with_rig: bool = True) -> Any:
             type=click.FloatRange(min=0, min_open=True),
             help="Aperture of a LaserScan beam, degrees [default: the beam spacing].",
         ),
-        rig_option := click.option(
-            "--rig",
-            "rig_path",
-            type=click.Path(dir_okay=False, path_type=Path),
-            help="Sonar mounts YAML instead of TF.",
-        ),
-        click.option(
-            "--resolution", type=float, default=DEFAULT_RESOLUTION, show_default=True, help="Cell size, metres."
-        ),
-        click.option(
-            "--origin", type=(float, float), default=None, metavar="X Y", help="Lower-left corner of the grid, metres."
-        ),
-        click.option("--size", type=(int, int), default=None, metavar="ROWS COLS", help="Grid size in cells."),
+        rig_option := MOUNTS_RIG_OPTION,
+        *GRID_OPTIONS,
     ]
     if not with_rig:
         # In `run` the rig, the pose topics and the sensors are the simulator's own.
@@ -523,14 +531,7 @@ def evaluate(
     show_default=True,
     help="Comma list of pose sources (ground-truth, odom, encoders; auto: as compute chooses).",
 )
-@click.option(
-    "--rig", "rig_path", type=click.Path(dir_okay=False, path_type=Path), help="Sonar mounts YAML instead of TF."
-)
-@click.option("--resolution", type=float, default=DEFAULT_RESOLUTION, show_default=True, help="Cell size, metres.")
-@click.option(
-    "--origin", type=(float, float), default=None, metavar="X Y", help="Lower-left corner of the grid, metres."
-)
-@click.option("--size", type=(int, int), default=None, metavar="ROWS COLS", help="Grid size in cells.")
+@grid_options
 @click.option(
     "-o",
     "--outdir",

@@ -27,6 +27,13 @@ def _cdr(data: bytes, typename: str) -> Any:
     return rosmsg.typestore().deserialize_cdr(data, typename)
 
 
+def _unsupported(encoding: str) -> Decoder:
+    def decode(data: bytes, typename: str) -> Any:
+        raise ValueError(f"messages encoded as {encoding!r}; gridmap reads ROS 2 (cdr) MCAP and ROS 1 .bag files")
+
+    return decode
+
+
 @dataclass
 class Topic:
     """Every message of one topic, still serialised: ``(log_time_ns, bytes)`` in file order."""
@@ -41,7 +48,11 @@ class Topic:
 
     def decode(self) -> Iterator[Any]:
         for _, data in self.raw:
-            yield self.decoder(data, self.typename)
+            try:
+                message = self.decoder(data, self.typename)
+            except Exception as exc:  # a foreign file's odd type or bytes: say which topic, not a traceback
+                raise InputError(f"cannot decode {self.name} ({self.typename}): {type(exc).__name__}: {exc}") from None
+            yield message
 
 
 @dataclass
@@ -127,7 +138,8 @@ def read_mcap(path: str | Path) -> Recording:
                         typename = schema.name if schema is not None else ""
                         if schema is not None and record.message_encoding == "cdr":
                             _register_schema(schema)
-                        topic = topics.setdefault(record.topic, Topic(record.topic, typename))
+                        decoder = _cdr if record.message_encoding == "cdr" else _unsupported(record.message_encoding)
+                        topic = topics.setdefault(record.topic, Topic(record.topic, typename, decoder=decoder))
                         channels[record.id] = topic
                 elif isinstance(record, Metadata):
                     metadata[record.name] = dict(record.metadata)

@@ -75,14 +75,19 @@ def read_bag(source: Path, *, rig: SonarRig | None = None) -> Converted:
             )
     lookup = mount_lookup(tf_mounts(recording) if rig is None else {}, _base_frames(chosen[0]), rig, str(source))
     frames: dict[str, tuple[float, float, float]] = {}
+
+    def frame_of(message: Any) -> str:
+        """The message's sensor frame, its mount looked up once."""
+        frame = message.header.frame_id.lstrip("/")
+        if frame not in frames:
+            frames[frame] = lookup(frame)
+        return frame
+
     if ranges:
         topics[TOPIC_SONAR] = TYPE_RANGE
     for topic in ranges:
         for m in topic.decode():
-            frame = m.header.frame_id.lstrip("/")
-            if frame not in frames:
-                frames[frame] = lookup(frame)
-            t = stamp_of(m.header)
+            frame, t = frame_of(m), stamp_of(m.header)
             messages.append(
                 (TOPIC_SONAR, t, rosmsg.range_msg(t, frame, m.field_of_view, m.min_range, m.max_range, m.range))
             )
@@ -90,10 +95,7 @@ def read_bag(source: Path, *, rig: SonarRig | None = None) -> Converted:
         name = "/scan" if index == 0 else f"/scan_{index}"
         topics[name] = TYPE_LASER_SCAN
         for m in topic.decode():
-            frame = m.header.frame_id.lstrip("/")
-            if frame not in frames:
-                frames[frame] = lookup(frame)
-            t = stamp_of(m.header)
+            frame, t = frame_of(m), stamp_of(m.header)
             messages.append(
                 (
                     name,

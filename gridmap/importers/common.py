@@ -55,12 +55,12 @@ def float_fields(parts: list[str], source: Path, line: int, policy: RowPolicy) -
     try:
         return [float(p) for p in parts]
     except ValueError:
-        bad = next(p for p in parts if not _is_float(p))
+        bad = next(p for p in parts if not is_number(p))
         policy.bad(source, line, f"{bad!r} is not a number")
         return None
 
 
-def _is_float(text: str) -> bool:
+def is_number(text: str) -> bool:
     try:
         float(text)
     except ValueError:

@@ -21,7 +21,7 @@ from ..constants import TOPIC_SONAR, TOPIC_TF_STATIC, TYPE_ODOMETRY, TYPE_RANGE,
 from ..errors import InputError
 from ..recorder import mounts_message
 from ..rig import SonarRig
-from .common import Converted, RowPolicy, float_fields
+from .common import Converted, RowPolicy, float_fields, is_number
 
 TOPIC_POSES = "/odom"
 
@@ -57,7 +57,7 @@ def _rows(path: Path, fmt: TextFormat, width: int, policy: RowPolicy) -> list[tu
             parts = [p.strip() for p in line.split(fmt.separator)]
         else:
             parts = line.replace(",", " ").split()
-        if header_allowed and not any(_number(p) for p in parts):
+        if header_allowed and not any(is_number(p) for p in parts):
             header_allowed = False  # a row of names before the data
             continue
         header_allowed = False
@@ -70,14 +70,6 @@ def _rows(path: Path, fmt: TextFormat, width: int, policy: RowPolicy) -> list[tu
     if not rows:
         raise InputError(f"{path}: no data rows")
     return rows
-
-
-def _number(text: str) -> bool:
-    try:
-        float(text)
-    except ValueError:
-        return False
-    return True
 
 
 def read_text(

@@ -172,6 +172,14 @@ def test_record_bad_input_is_one_line(args, message, tmp_path):
     assert len(lines) == 1 and message in lines[0] and "Traceback" not in result.output
 
 
+def test_malformed_rig_file_is_one_line(tmp_path):
+    bad = tmp_path / "rig.yaml"
+    bad.write_text("sonars:\n  - {name: a, x: 0.1, y: zero, yaw: 0}\n")
+    result = CliRunner().invoke(main, ["record", "--steps", "2", "--rig", str(bad), "-o", str(tmp_path / "r.mcap")])
+    assert result.exit_code == 1 and "sonars[0]: y must be a number" in result.output
+    assert len(result.output.strip().splitlines()) == 1 and not (tmp_path / "r.mcap").exists()
+
+
 def test_malformed_world_file_is_one_line(tmp_path):
     bad = tmp_path / "w.yaml"
     bad.write_text("walls: [{from: [0, 0], to: [1]}]\n")

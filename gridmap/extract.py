@@ -304,7 +304,8 @@ def _topics_seen(recording: Recording) -> str:
 def _wheel_topic(recording: Recording) -> Topic | None:
     candidates = recording.by_type(TYPE_JOINT_STATE)
     named = [t for t in candidates if t.name == TOPIC_JOINT_STATES]
-    return (named or candidates or [None])[0]
+    chosen = named or candidates
+    return chosen[0] if chosen else None
 
 
 def choose_pose(recording: Recording, pose: str | None, pose_topic: str | None = None) -> PoseChoice:
@@ -374,7 +375,7 @@ def wheel_parameters(recording: Recording) -> tuple[float, float, tuple[float, f
         start = (first.position.x, first.position.y, yaw_of(first.orientation))
     else:
         start = (0.0, 0.0, 0.0)
-    return (float(info.get("wheel_radius", WHEEL_RADIUS)), float(info.get("wheel_separation", WHEEL_SEPARATION)), start)  # type: ignore[return-value]
+    return (float(info.get("wheel_radius", WHEEL_RADIUS)), float(info.get("wheel_separation", WHEEL_SEPARATION)), start)
 
 
 def _base_frames(choice: PoseChoice) -> tuple[str, ...]:

@@ -6,6 +6,7 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 from .errors import ParameterError
 
@@ -55,13 +56,13 @@ class GridSpec:
         ys = self.origin_y + (np.arange(self.rows) + 0.5) * self.resolution
         return np.meshgrid(xs, ys)
 
-    def world_to_cell(self, x: np.ndarray, y: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    def world_to_cell(self, x: ArrayLike, y: ArrayLike) -> tuple[np.ndarray, np.ndarray]:
         """Row and column indices (int64) of the cells holding points ``x, y``; may be outside."""
         col = np.floor((np.asarray(x) - self.origin_x) / self.resolution).astype(np.int64)
         row = np.floor((np.asarray(y) - self.origin_y) / self.resolution).astype(np.int64)
         return row, col
 
-    def cell_to_world(self, row: np.ndarray, col: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    def cell_to_world(self, row: ArrayLike, col: ArrayLike) -> tuple[np.ndarray, np.ndarray]:
         """Centre ``x, y`` (metres) of cells ``row, col``."""
         x = self.origin_x + (np.asarray(col) + 0.5) * self.resolution
         y = self.origin_y + (np.asarray(row) + 0.5) * self.resolution

@@ -78,7 +78,7 @@ def describe(recording: Recording) -> list[str]:
         tf_topics = ", ".join(t.name for t in recording.by_type(TYPE_TF)) or "no TF topic"
         bases = _base_frames(choice) if choice is not None else ("base_footprint", "base_link")
         lookup = mount_lookup(edges, bases, None, str(recording.path))
-        mounts = {}
+        mounts: dict[str, tuple[float, float, float] | None] = {}
         for frame in frames:
             try:
                 mounts[frame] = lookup(frame)

@@ -3,10 +3,12 @@
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 from functools import lru_cache
 from typing import Any
 
 import numpy as np
+from numpy.typing import ArrayLike
 from rosbags.typesys import Stores, get_typestore
 from rosbags.typesys.store import Typestore
 
@@ -68,9 +70,7 @@ def range_msg(t: float, frame_id: str, fov: float, min_range: float, max_range: 
     )
 
 
-def odometry_msg(
-    t: float, frame_id: str, child: str, pose: tuple[float, float, float], twist: tuple[float, float]
-) -> Any:
+def odometry_msg(t: float, frame_id: str, child: str, pose: Sequence[float], twist: Sequence[float]) -> Any:
     types = typestore().types
     vec = types["geometry_msgs/msg/Vector3"]
     return types[TYPE_ODOMETRY](
@@ -125,7 +125,7 @@ def laser_scan_msg(
     angle_increment: float,
     range_min: float,
     range_max: float,
-    ranges: np.ndarray,
+    ranges: ArrayLike,
     time_increment: float = 0.0,
 ) -> Any:
     ranges = np.asarray(ranges, dtype=np.float32)

@@ -268,6 +268,6 @@ def parse_world(text: str, source: str = "world") -> World:
         rect_yaw=np.array(yaws, dtype=np.float64),
         circle_centre=np.array(circle_centres, dtype=np.float64).reshape(-1, 2),
         circle_radius=np.array(radii, dtype=np.float64),
-        start=start,  # type: ignore[arg-type]
+        start=start,
         source_text=text,
     )

@@ -95,14 +95,14 @@ def read_carmen(source: Path, *, policy: RowPolicy, max_range: float = FLASER_MA
                 policy.bad(source, number, "ROBOTLASER1 needs reading and remission counts")
                 continue
             head = float_fields(parts[2:7], source, number, policy)
-            ranges = float_fields(parts[9 : 9 + n], source, number, policy)
+            beams = float_fields(parts[9 : 9 + n], source, number, policy)
             tail = _tail(parts[10 + n + m :], source, number, policy, 12)
-            if head is None or ranges is None or tail is None:
+            if head is None or beams is None or tail is None:
                 continue
             start, fov, resolution, laser_max, _accuracy = head
             lx, ly, lth, rx, ry, rth = tail[:6]
             t = tail[11]
-            messages.append(("/scan", t, rosmsg.laser_scan_msg(t, "laser", start, resolution, 0.0, laser_max, ranges)))
+            messages.append(("/scan", t, rosmsg.laser_scan_msg(t, "laser", start, resolution, 0.0, laser_max, beams)))
             messages.append((TOPIC_CORRECTED, t, rosmsg.odometry_msg(t, "map", "laser", (lx, ly, lth), (0.0, 0.0))))
             # The robot pose only tells where the laser sits on the robot, for ODOM-based maps.
             c, s = math.cos(rth), math.sin(rth)

@@ -56,10 +56,17 @@ def confidence_scalar(rho: float, phi: float, r: float, half_fov: float) -> floa
 class SensorModel(Protocol):
     """An update rule: supports for the cells of one reading's cone, and their fusion."""
 
-    name: str
-    fusion: Fusion
-    params: ModelParams
-    fused_layers: tuple[str, ...]
+    @property
+    def name(self) -> str: ...
+
+    @property
+    def fusion(self) -> Fusion: ...
+
+    @property
+    def params(self) -> ModelParams: ...
+
+    @property
+    def fused_layers(self) -> tuple[str, ...]: ...
 
     def support(
         self, rho: np.ndarray, phi: np.ndarray, r: np.ndarray, half_fov: np.ndarray, free: np.ndarray

@@ -46,6 +46,7 @@ class RunSummary:
 class OnlineMapper:
     def __init__(self, sim: Simulator, options: ComputeOptions) -> None:
         self.options = options
+        self.world_text = sim.world.source_text
         self.model = options.sensor_model()
         self.pose = options.pose or "ground-truth"
         self.pose_topic = POSE_TOPICS[self.pose]
@@ -121,7 +122,7 @@ class OnlineMapper:
             extraction.warnings.append(
                 f"{self.builder.outside} echoes stamped outside the {self.pose_topic} time span were dropped"
             )
-        return Mapped(label, self.model, extraction, self.result(), 0.0)
+        return Mapped(label, self.model, extraction, self.result(), 0.0, self.world_text)
 
 
 def run_online(

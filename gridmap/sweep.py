@@ -218,6 +218,8 @@ def run_sweep(
                 results[i]["combo"].caption(varying(combos)) + f", {HEADLINE.upper()} {value:.3f} (#{rank})"
             )
     table = outdir / "sweep.csv"
+    if truth is not None:
+        rows = sorted(rows, key=lambda row: -_sortable(row[HEADLINE]))  # best map first
     write_atomic(table, csv_bytes(rows))
     sheet = outdir / "contact-sheet.png"
     write_atomic(sheet, contact_sheet(results, varying(combos), title=f"{path.name}: {len(results)} maps"))

@@ -54,8 +54,9 @@ def test_online_equals_offline_for_other_pose_sources(tmp_path, pose, model):
 
 
 def test_run_without_recording_writes_maps(tmp_path):
-    result = run("run", "--steps", "5", "-o", tmp_path)
+    result = run("run", "--steps", "5", "-o", tmp_path, "--evaluate")
     assert result.exit_code == 0, result.output
+    assert "AUC" in result.output and (tmp_path / "run.diff.png").exists()
     assert all((tmp_path / f"run.{suffix}").exists() for suffix in MAP_FILES)
     assert json.loads((tmp_path / "run.json").read_text())["readings"]["used"] == 60
 
@@ -110,6 +111,8 @@ def test_sweep_writes_every_map_a_contact_sheet_and_a_table(bundled, tmp_path):
     rows = list(csv.DictReader((out / "sweep.csv").open()))
     assert len(rows) == 9 and {r["eps"] for r in rows} == {"0.02", "0.1", "0.8"}
     assert all(r["readings_used"] == "6000" for r in rows)
+    f1 = [float(r["f1"]) for r in rows]
+    assert f1 == sorted(f1, reverse=True) and all(0 <= v <= 1 for v in f1)  # scored and sorted, best first
     from PIL import Image
 
     sheet = Image.open(out / "contact-sheet.png")

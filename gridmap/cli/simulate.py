@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import sys
 from contextlib import ExitStack
+from dataclasses import replace
 from pathlib import Path
 from typing import Any
 
@@ -114,6 +115,14 @@ add_alias(record, "save-data")
 @click.option("--name", help="Stem of the map files [default: the recording's stem, else 'run'].")
 @click.option("--ascii", is_flag=True, help="Write PGM as ASCII (P2) instead of binary (P5).")
 @click.option("--layers", help="Comma list of layers to write (occ, ept, score).")
+@click.option("--evaluate", is_flag=True, help="Score the map against the simulated world (metrics, STEM.diff.png).")
+@click.option(
+    "--margin",
+    type=click.FloatRange(0.0, 0.5, max_open=True),
+    default=0.1,
+    show_default=True,
+    help="Cells are called occupied above 0.5 + margin and free below 0.5 - margin.",
+)
 def run(
     world: str,
     rig_path: Path | None,
@@ -126,13 +135,15 @@ def run(
     record_path: Path | None,
     snapshot_every: int,
     name: str | None,
+    evaluate: bool,
+    margin: float,
     **kwargs: Any,
 ) -> None:
     """Drive the simulated robot and map online, step by step (DEFAULT mode)."""
     from ..compute import summary_line, write_maps, write_preview
     from ..online import OnlineMapper, run_online
 
-    options = compute_options(rig_path=None, **kwargs)
+    options = replace(compute_options(rig_path=None, **kwargs), evaluate=evaluate, margin=margin)
     stem = name or (record_path.stem if record_path is not None else "run")
     with ExitStack() as stack:
         sim, motion = build_simulation(world, rig_path, motion, script_path, period, seed, stack)

@@ -12,22 +12,23 @@ from ..constants import POSE_SOURCES
 from ..errors import InputError, ParameterError
 from ..models import FUSIONS, MAX_RANGE_MODES, MODELS
 from . import _error, _progress, add_alias, main, warn
-from .options import compute_options, grid_options, model_options, truth_options
+from .options import (
+    ASCII_OPTION,
+    LAYERS_OPTION,
+    compute_options,
+    grid_options,
+    model_options,
+    outdir_option,
+    truth_options,
+)
 
 
 @main.command()
 @click.argument("paths", nargs=-1, type=click.Path(path_type=Path))
 @model_options
-@click.option(
-    "-o",
-    "--outdir",
-    type=click.Path(file_okay=False, path_type=Path),
-    default=Path("maps"),
-    show_default=True,
-    help="Output folder.",
-)
-@click.option("--ascii", is_flag=True, help="Write PGM as ASCII (P2) instead of binary (P5).")
-@click.option("--layers", help="Comma list of layers to write (occ, ept, score) [default: all of the model's].")
+@outdir_option("maps")
+@ASCII_OPTION
+@LAYERS_OPTION
 @click.option(
     "-j",
     "--jobs",
@@ -192,14 +193,7 @@ def evaluate(
     help="Comma list of pose sources (ground-truth, odom, encoders; auto: as compute chooses).",
 )
 @grid_options
-@click.option(
-    "-o",
-    "--outdir",
-    type=click.Path(file_okay=False, path_type=Path),
-    default=Path("sweep"),
-    show_default=True,
-    help="Output folder.",
-)
+@outdir_option("sweep")
 @click.option(
     "-j", "--jobs", type=click.IntRange(min=1), help="Maps computed in parallel [default: the number of cores]."
 )

@@ -55,6 +55,30 @@ def motion_options(f: Any) -> Any:
     return f
 
 
+MARGIN_OPTION = click.option(
+    "--margin",
+    type=click.FloatRange(0.0, 0.5, max_open=True),
+    default=0.1,
+    show_default=True,
+    help="Cells are called occupied above 0.5 + margin and free below 0.5 - margin.",
+)
+ASCII_OPTION = click.option("--ascii", is_flag=True, help="Write PGM as ASCII (P2) instead of binary (P5).")
+LAYERS_OPTION = click.option(
+    "--layers", help="Comma list of layers to write (occ, ept, score) [default: all of the model's]."
+)
+
+
+def outdir_option(default: str) -> Any:
+    return click.option(
+        "-o",
+        "--outdir",
+        type=click.Path(file_okay=False, path_type=Path),
+        default=Path(default),
+        show_default=True,
+        help="Output folder.",
+    )
+
+
 MOUNTS_RIG_OPTION = click.option(
     "--rig", "rig_path", type=click.Path(dir_okay=False, path_type=Path), help="Sonar mounts YAML instead of TF."
 )
@@ -146,13 +170,7 @@ def truth_options(f: Any) -> Any:
                 type=click.Path(dir_okay=False, path_type=Path),
                 help="Ground truth: a map_server map YAML.",
             ),
-            click.option(
-                "--margin",
-                type=click.FloatRange(0.0, 0.5, max_open=True),
-                default=0.1,
-                show_default=True,
-                help="Cells are called occupied above 0.5 + margin and free below 0.5 - margin.",
-            ),
+            MARGIN_OPTION,
         ]
     ):
         f = decorator(f)

@@ -12,7 +12,15 @@ import click
 
 from ..errors import InputError
 from . import _progress, add_alias, main
-from .options import compute_options, mapping_options, motion_options
+from .options import (
+    ASCII_OPTION,
+    LAYERS_OPTION,
+    MARGIN_OPTION,
+    compute_options,
+    mapping_options,
+    motion_options,
+    outdir_option,
+)
 
 
 def build_simulation(
@@ -95,14 +103,7 @@ add_alias(record, "save-data")
 @main.command()
 @motion_options
 @mapping_options
-@click.option(
-    "-o",
-    "--outdir",
-    type=click.Path(file_okay=False, path_type=Path),
-    default=Path("maps"),
-    show_default=True,
-    help="Output folder.",
-)
+@outdir_option("maps")
 @click.option(
     "--record", "record_path", type=click.Path(dir_okay=False, path_type=Path), help="Also save the run as a recording."
 )
@@ -113,16 +114,10 @@ add_alias(record, "save-data")
     help="Rewrite the PNG preview every N steps (0: only at the end).",
 )
 @click.option("--name", help="Stem of the map files [default: the recording's stem, else 'run'].")
-@click.option("--ascii", is_flag=True, help="Write PGM as ASCII (P2) instead of binary (P5).")
-@click.option("--layers", help="Comma list of layers to write (occ, ept, score).")
+@ASCII_OPTION
+@LAYERS_OPTION
 @click.option("--evaluate", is_flag=True, help="Score the map against the simulated world (metrics, STEM.diff.png).")
-@click.option(
-    "--margin",
-    type=click.FloatRange(0.0, 0.5, max_open=True),
-    default=0.1,
-    show_default=True,
-    help="Cells are called occupied above 0.5 + margin and free below 0.5 - margin.",
-)
+@MARGIN_OPTION
 def run(
     world: str,
     rig_path: Path | None,

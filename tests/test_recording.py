@@ -121,18 +121,24 @@ def test_ctrl_c_closes_the_file_with_its_index(tmp_path):
     assert recording.complete and len(recording.topics["/sonar_base"]) == 5 * 12
 
 
-def test_kill_9_loses_at_most_the_step_in_progress(tmp_path):
-    out = tmp_path / "k.mcap"
+def _recording_in_background(out, min_size):
+    """A long `gridmap record` in another process, once its file has grown to ``min_size`` bytes."""
     proc = subprocess.Popen(
         [sys.executable, "-m", "gridmap.cli", "record", "--steps", "100000", "-o", str(out)],
-        stdout=subprocess.DEVNULL,
+        stdout=subprocess.PIPE,
         stderr=subprocess.DEVNULL,
     )
     deadline = time.time() + 30
-    while time.time() < deadline and (not out.exists() or out.stat().st_size < 60_000):
+    while time.time() < deadline and (not out.exists() or out.stat().st_size < min_size):
         time.sleep(0.1)
+    return proc
+
+
+def test_kill_9_loses_at_most_the_step_in_progress(tmp_path):
+    out = tmp_path / "k.mcap"
+    proc = _recording_in_background(out, 60_000)
     os.kill(proc.pid, signal.SIGKILL)
-    proc.wait()
+    proc.communicate()
     recording = read_recording(out)
     assert not recording.complete
     echoes = len(recording.topics["/sonar_base"])
@@ -141,14 +147,7 @@ def test_kill_9_loses_at_most_the_step_in_progress(tmp_path):
 
 def test_sigterm_finishes_the_file(tmp_path):
     out = tmp_path / "t.mcap"
-    proc = subprocess.Popen(
-        [sys.executable, "-m", "gridmap.cli", "record", "--steps", "100000", "-o", str(out)],
-        stdout=subprocess.PIPE,
-        stderr=subprocess.DEVNULL,
-    )
-    deadline = time.time() + 30
-    while time.time() < deadline and (not out.exists() or out.stat().st_size < 30_000):
-        time.sleep(0.1)
+    proc = _recording_in_background(out, 30_000)
     proc.send_signal(signal.SIGTERM)
     output, _ = proc.communicate(timeout=30)
     assert proc.returncode == 130 and b"closed cleanly" in output

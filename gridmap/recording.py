@@ -173,9 +173,9 @@ def read_with_rosbags(path: Path) -> Recording:
             for connection, timestamp, data in reader.messages():
                 topics[connection.topic].raw.append((timestamp, bytes(data)))
     except (AnyReaderError, Ros1Error, Ros2Error, OSError, ValueError, KeyError) as exc:
-        raise InputError(
-            f"cannot read {path}: {str(exc).splitlines()[0] if str(exc) else type(exc).__name__}"
-        ) from None
+        kind = "ROS 1 bag" if path.suffix.lower() == ".bag" else "rosbag2 folder"
+        detail = str(exc).splitlines()[0] if str(exc) else type(exc).__name__
+        raise InputError(f"cannot read {path} as a {kind}: {detail}") from None
     return Recording(path, topics, {}, {}, [], True)
 
 

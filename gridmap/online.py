@@ -23,10 +23,10 @@ from .readings import Readings
 from .recorder import (
     EncodedMessage,
     RecordingWriter,
-    _terminate_as_interrupt,
     encode_step,
     mounts_message,
     recording_metadata,
+    stop_on_signals,
 )
 from .sim.simulator import Simulator, Step
 
@@ -142,27 +142,30 @@ def run_online(
     Ctrl-C (or SIGTERM) ends the run early; the recording is closed and the map
     holds every step driven.
     """
-    writer = None
-    if record_path is not None:
-        metadata = recording_metadata(sim, world_name=world_name, motion=motion, steps=steps)
-        writer = RecordingWriter(record_path, sim.rig, metadata, sim.world.source_text)
     done = 0
     interrupted = False
-    try:
-        with _terminate_as_interrupt():
-            try:
-                for step in sim.steps(steps):
-                    messages = writer.write_step(step) if writer is not None else encode_step(step, sim.rig)
-                    mapper.feed(messages)
-                    done += 1
-                    if on_step is not None:
-                        on_step(step)
-                    if snapshot is not None and snapshot_every and done % snapshot_every == 0:
-                        snapshot(mapper, done)
-            except KeyboardInterrupt:
-                interrupted = True
-    finally:
-        if writer is not None:
-            writer.close()
+    # The writer closes inside the signal guard, so a second Ctrl-C cannot cut its index in half.
+    with stop_on_signals() as stop:
+        writer = None
+        if record_path is not None:
+            metadata = recording_metadata(sim, world_name=world_name, motion=motion, steps=steps)
+            writer = RecordingWriter(record_path, sim.rig, metadata, sim.world.source_text)
+        try:
+            for step in sim.steps(steps):
+                messages = writer.write_step(step) if writer is not None else encode_step(step, sim.rig)
+                mapper.feed(messages)
+                done += 1
+                if on_step is not None:
+                    on_step(step)
+                if snapshot is not None and snapshot_every and done % snapshot_every == 0:
+                    snapshot(mapper, done)
+                if stop.requested:
+                    interrupted = True
+                    break
+        except KeyboardInterrupt:  # raised by a caller's callback, not by a signal
+            interrupted = True
+        finally:
+            if writer is not None:
+                writer.close()
     mapper.finish()
     return RunSummary(done, sim.t, interrupted, record_path)

@@ -219,22 +219,36 @@ class RecordSummary:
     extra: dict[str, Any] = field(default_factory=dict)
 
 
+@dataclass
+class StopRequest:
+    """Set by Ctrl-C or SIGTERM; the loop stops at the next step boundary."""
+
+    requested: bool = False
+
+
 @contextmanager
-def _terminate_as_interrupt() -> Iterator[None]:
-    """Let SIGTERM close the recording the way Ctrl-C does."""
+def stop_on_signals() -> Iterator[StopRequest]:
+    """Turn Ctrl-C and SIGTERM into a request to stop after the step being written.
+
+    Raising from the signal handler could cut a chunk in half inside the MCAP
+    writer; a flag checked between steps always leaves a whole file.
+    """
+    stop = StopRequest()
 
     def handler(signum: int, frame: object) -> None:
-        raise KeyboardInterrupt
+        stop.requested = True
 
+    previous = {}
     try:
-        previous = signal.signal(signal.SIGTERM, handler)
+        for sig in (signal.SIGINT, signal.SIGTERM):
+            previous[sig] = signal.signal(sig, handler)
     except ValueError:  # not the main thread: leave signals alone
-        yield
-        return
+        pass
     try:
-        yield
+        yield stop
     finally:
-        signal.signal(signal.SIGTERM, previous)
+        for sig, old in previous.items():
+            signal.signal(sig, old)
 
 
 def recording_metadata(sim: Simulator, *, world_name: str, motion: str, steps: int) -> dict[str, str]:
@@ -270,14 +284,18 @@ def record(
     metadata = recording_metadata(sim, world_name=world_name, motion=motion, steps=steps)
     done = 0
     interrupted = False
-    with RecordingWriter(path, sim.rig, metadata, sim.world.source_text) as writer, _terminate_as_interrupt():
+    # The writer closes inside the signal guard, so a second Ctrl-C cannot cut its index in half.
+    with stop_on_signals() as stop, RecordingWriter(path, sim.rig, metadata, sim.world.source_text) as writer:
         try:
             for step in sim.steps(steps):
                 writer.write_step(step)
                 done += 1
                 if on_step is not None:
                     on_step(step)
-        except KeyboardInterrupt:
+                if stop.requested:
+                    interrupted = True
+                    break
+        except KeyboardInterrupt:  # raised by code of ours (or a caller's callback), not by a signal
             interrupted = True
     return RecordSummary(
         path=path,

@@ -154,3 +154,38 @@ def test_sweep_bad_values(small_recording, tmp_path):
     assert result.exit_code == 1 and "--eps: 'abc' is not a valid value" in result.output
     result = run("sweep", small_recording, "--model", "p1,p9", "-o", tmp_path)
     assert result.exit_code == 1 and "'p9' is not one of" in result.output
+
+
+def test_ctrl_c_ends_a_run_with_its_maps_and_recording(tmp_path):
+    import signal
+    import subprocess
+    import sys
+    import time
+
+    record_path = tmp_path / "r.mcap"
+    proc = subprocess.Popen(
+        [
+            sys.executable,
+            "-m",
+            "gridmap.cli",
+            "run",
+            "--steps",
+            "100000",
+            "-o",
+            str(tmp_path),
+            "--record",
+            str(record_path),
+        ],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.DEVNULL,
+    )
+    deadline = time.time() + 30
+    while time.time() < deadline and (not record_path.exists() or record_path.stat().st_size < 30_000):
+        time.sleep(0.1)
+    proc.send_signal(signal.SIGINT)
+    output, _ = proc.communicate(timeout=60)
+    assert proc.returncode == 130 and b"interrupted after" in output
+    from gridmap.recording import read_recording
+
+    assert read_recording(record_path).complete
+    assert all((tmp_path / f"r.{suffix}").exists() for suffix in MAP_FILES)

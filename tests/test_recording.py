@@ -145,10 +145,11 @@ def test_kill_9_loses_at_most_the_step_in_progress(tmp_path):
     assert echoes > 0 and echoes % 12 == 0
 
 
-def test_sigterm_finishes_the_file(tmp_path):
+@pytest.mark.parametrize("signum", [signal.SIGINT, signal.SIGTERM])
+def test_ctrl_c_and_sigterm_finish_the_file(tmp_path, signum):
     out = tmp_path / "t.mcap"
     proc = _recording_in_background(out, 30_000)
-    proc.send_signal(signal.SIGTERM)
+    proc.send_signal(signum)
     output, _ = proc.communicate(timeout=30)
     assert proc.returncode == 130 and b"closed cleanly" in output
     assert read_recording(out).complete

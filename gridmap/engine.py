@@ -21,6 +21,9 @@ from .readings import Readings
 
 CHUNK_CELLS = 1 << 20  # candidate cells per chunk: the engine's memory beyond the grid
 BOX_STEP = 8  # cone boxes are padded to multiples of this many cells
+MIN_PIECE_CELLS = 8  # radial pieces of a cone are at least this many cells long
+PIECE_WIDTHS = 3.0  # ... and this many times as long as the cone is wide: a sonar cone stays whole
+READINGS_PER_BLOCK = 100_000
 
 
 @dataclass
@@ -42,7 +45,13 @@ class MapResult:
 
 @dataclass(frozen=True)
 class _Prepared:
-    """Per-reading quantities the chunks need, for the readings that take part."""
+    """Per-piece quantities the chunks need: each usable reading's cone cut into radial pieces.
+
+    A long, narrow cone (a lidar beam, say) has a bounding box far larger than
+    itself; cut into pieces a few times as long as the cone is wide, each
+    piece's box stays close to the piece. A cell belongs to the piece whose ``[lo, hi)``
+    holds its rho (the last piece closed), so no cell is counted twice.
+    """
 
     x: np.ndarray
     y: np.ndarray
@@ -51,6 +60,9 @@ class _Prepared:
     half: np.ndarray
     reach: np.ndarray
     band_allowed: np.ndarray
+    lo: np.ndarray
+    hi: np.ndarray
+    last: np.ndarray
     row0: np.ndarray
     col0: np.ndarray
     height: np.ndarray
@@ -79,15 +91,31 @@ def usable(readings: Readings, model: SensorModel) -> tuple[np.ndarray, int, int
 
 
 def cone_boxes(
-    x: np.ndarray, y: np.ndarray, theta: np.ndarray, half: np.ndarray, reach: np.ndarray, grid: GridSpec
+    x: np.ndarray,
+    y: np.ndarray,
+    theta: np.ndarray,
+    half: np.ndarray,
+    reach: np.ndarray,
+    grid: GridSpec,
+    inner: np.ndarray | None = None,
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-    """Inclusive cell-index bounds (row0, row1, col0, col1) of the cells whose centres lie in each sector's box."""
+    """Inclusive cell-index bounds (row0, row1, col0, col1) of the cells whose centres lie in the box of each
+    sector, or of each annular sector from radius ``inner`` to ``reach``.
+
+    The extremes of an annular sector are among its four corners and the outer
+    arc's points at the cardinal directions it spans.
+    """
+    inner = np.zeros_like(reach) if inner is None else inner
     arc = np.stack([theta - half, theta + half], axis=1)
     cardinal = np.arange(4) * (np.pi / 2)
     inside = np.abs(wrap(cardinal[None, :] - theta[:, None])) <= half[:, None]
     angles = np.concatenate([arc, np.where(inside, cardinal[None, :], arc[:, :1])], axis=1)
-    px = np.concatenate([x[:, None], x[:, None] + reach[:, None] * np.cos(angles)], axis=1)
-    py = np.concatenate([y[:, None], y[:, None] + reach[:, None] * np.sin(angles)], axis=1)
+    px = np.concatenate(
+        [x[:, None] + inner[:, None] * np.cos(arc), x[:, None] + reach[:, None] * np.cos(angles)], axis=1
+    )
+    py = np.concatenate(
+        [y[:, None] + inner[:, None] * np.sin(arc), y[:, None] + reach[:, None] * np.sin(angles)], axis=1
+    )
     res = grid.resolution
     # A hair of slack so that rounding never drops a cell whose centre lies on the box edge.
     slack = 1e-9
@@ -107,18 +135,29 @@ def _prepare(readings: Readings, keep: np.ndarray, model: SensorModel, grid: Gri
     delta = model.params.delta
     r = readings.range[keep]
     max_range = readings.max_range[keep]
-    x, y, theta = readings.x[keep], readings.y[keep], readings.theta[keep]
     half = readings.fov[keep] / 2
     reach = np.minimum(r + delta, max_range)
     band_allowed = ~((r >= max_range) & (model.params.max_range == "skip-occupied"))
-    row0, row1, col0, col1 = cone_boxes(x, y, theta, half, reach, grid)
+    # Pieces a few times as long as the cone is wide at its far end, and no shorter than a few cells.
+    width_far = 2 * reach * np.sin(np.minimum(half, np.pi / 2))
+    piece = np.maximum(PIECE_WIDTHS * width_far, MIN_PIECE_CELLS * grid.resolution)
+    pieces = np.maximum(1, np.ceil(reach / piece)).astype(np.int64)
+    src = np.repeat(np.arange(len(r)), pieces)
+    k = np.arange(len(src)) - np.repeat(np.cumsum(pieces) - pieces, pieces)
+    n = pieces[src]
+    lo = reach[src] * k / n
+    hi = reach[src] * (k + 1) / n
+    x, y, theta = readings.x[keep][src], readings.y[keep][src], readings.theta[keep][src]
+    row0, row1, col0, col1 = cone_boxes(x, y, theta, half[src], hi, grid, inner=lo)
     height = np.maximum(row1 - row0 + 1, 0)
     width = np.maximum(col1 - col0 + 1, 0)
-    # A cone entirely off the grid gives an inverted box; clipping turns it into zero cells.
+    # A piece entirely off the grid gives an inverted box; clipping turns it into zero cells.
     off = (row1 < 0) | (col1 < 0) | (row0 > grid.rows - 1) | (col0 > grid.cols - 1)
     height[off] = 0
     width[off] = 0
-    return _Prepared(x, y, theta, r, half, reach, band_allowed, row0, col0, height, width)
+    return _Prepared(
+        x, y, theta, r[src], half[src], reach[src], band_allowed[src], lo, hi, k == n - 1, row0, col0, height, width
+    )
 
 
 def _groups(height: np.ndarray, width: np.ndarray, limit: int) -> list[tuple[int, int, np.ndarray]]:
@@ -171,7 +210,8 @@ class MapAccumulator:
         cos_t, sin_t = np.cos(prep.theta), np.sin(prep.theta)
         # The dense pass only pre-selects cells, with a little slack; the exact
         # rho and phi of the survivors decide, as in the reference.
-        reach2 = (prep.reach * (1 + 1e-9) + 1e-12) ** 2
+        reach2 = (prep.hi * (1 + 1e-9) + 1e-12) ** 2
+        inner2 = np.maximum(prep.lo * (1 - 1e-9) - 1e-12, 0.0) ** 2
         wide = prep.half >= np.pi / 2 - 1e-3
         tan_half = np.tan(np.where(wide, 0.0, prep.half + 1e-7))
         for hh, ww, idx in _groups(prep.height, prep.width, self.chunk_cells):
@@ -189,6 +229,10 @@ class MapAccumulator:
             across = (dy * c)[:, :, None] - (dx * s)[:, None, :]
             rho2 = (dx * dx)[:, None, :] + (dy * dy)[:, :, None]
             candidate = rho2 <= reach2[idx, None, None]
+            # Any piece of a cut cone in this chunk? Whole cones need no radial bounds.
+            split = bool((prep.lo[idx] > 0).any() or not prep.last[idx].all())
+            if split:
+                candidate &= rho2 >= inner2[idx, None, None]
             candidate &= (np.abs(across) <= along * tan_half[idx, None, None]) | wide[idx, None, None]
             picked = np.flatnonzero(candidate)
             k, rest = np.divmod(picked, hh * ww)
@@ -207,6 +251,8 @@ class MapAccumulator:
             free = rho < r - delta
             band = (np.abs(rho - r) <= delta) & prep.band_allowed[which]
             active = (phi <= half) & (rho <= prep.reach[which]) & (free | band)
+            if split:
+                active &= (rho >= prep.lo[which]) & ((rho < prep.hi[which]) | prep.last[which])
             flat = ((row0[k] + h) * grid.cols + col0[k] + w)[active]
             supports = model.support(rho[active], phi[active], r[active], half[active], free[active])
             for name, support in supports.items():
@@ -274,4 +320,8 @@ def build_map(
     on_chunk: Callable[[int], None] | None = None,
 ) -> MapResult:
     """Fold every usable reading into a map on ``grid`` with ``model``."""
-    return MapAccumulator(grid, model, chunk_cells=chunk_cells).add(readings, on_chunk).result()
+    accumulator = MapAccumulator(grid, model, chunk_cells=chunk_cells)
+    # Blocks of readings keep the per-piece arrays small for logs of millions of lidar beams.
+    for start in range(0, max(len(readings), 1), READINGS_PER_BLOCK):
+        accumulator.add(readings[start : start + READINGS_PER_BLOCK], on_chunk)
+    return accumulator.result()

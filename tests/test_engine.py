@@ -106,3 +106,24 @@ def test_cells_off_the_grid_are_skipped():
     )
     result = build_map(readings, grid, build_model("p1"))
     assert result.readings_used == 2 and 0 < result.cells_touched < 25
+
+
+@given(data=st.data())
+def test_long_narrow_beams_cut_into_pieces_equal_the_reference(data):
+    """Lidar-like beams: 0.5-2 deg wide and long, so the engine cuts each into radial pieces."""
+    n = data.draw(st.integers(1, 5))
+    floats = lambda lo, hi: st.lists(st.floats(lo, hi), min_size=n, max_size=n)  # noqa: E731
+    grid = GridSpec(-2.0, -2.0, 0.1, 40, 40)
+    readings = Readings(
+        t=np.arange(n, dtype=float),
+        x=np.array(data.draw(floats(-1.0, 1.0))),
+        y=np.array(data.draw(floats(-1.0, 1.0))),
+        theta=np.array(data.draw(floats(-np.pi, np.pi))),
+        range=np.array(data.draw(floats(0.2, 3.0))),
+        fov=np.radians(np.array(data.draw(floats(0.5, 2.0)))),
+        max_range=np.full(n, 2.5),
+    )
+    model = build_model("p2", "bayes", delta=data.draw(st.floats(0.0, 0.2)))
+    engine = build_map(readings, grid, model).layers
+    reference = reference_map(readings, grid, model)
+    np.testing.assert_allclose(engine["occ"], reference["occ"], rtol=0, atol=1e-9)

@@ -1,5 +1,6 @@
 from __future__ import annotations
 
+import os
 from pathlib import Path
 
 import pytest
@@ -12,8 +13,11 @@ from gridmap.sim.motion import Tour
 from gridmap.sim.simulator import BODY_RADIUS, SimConfig, Simulator, world_start
 from gridmap.world import load_world
 
-settings.register_profile("ci", max_examples=40, deadline=None)
-settings.load_profile("ci")
+# On a developer's machine hypothesis explores new examples every run; CI runs a
+# fixed set, so that its verdict does not depend on the draw.
+settings.register_profile("dev", max_examples=40, deadline=None)
+settings.register_profile("ci", max_examples=40, deadline=None, derandomize=True, database=None)
+settings.load_profile("ci" if os.environ.get("CI") else "dev")
 
 
 def simulate(steps: int, path: Path, seed: int = 0) -> Path:

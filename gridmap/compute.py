@@ -20,6 +20,7 @@ from .io.mapyaml import map_yaml
 from .io.pgm import encode_pgm
 from .io.png import encode_png, preview_rgb
 from .models import SensorModel, build_model
+from .readings import Readings
 from .recording import read_recording
 from .rig import SonarRig
 from .world import load_world, parse_world
@@ -33,6 +34,12 @@ class GridOptions:
     resolution: float = DEFAULT_RESOLUTION
     origin: tuple[float, float] | None = None
     size: tuple[int, int] | None = None
+
+    def fixed(self) -> GridSpec | None:
+        """The grid itself when origin and size are both given; else it is fitted to the readings."""
+        if self.origin is None or self.size is None:
+            return None
+        return GridSpec(self.origin[0], self.origin[1], self.resolution, self.size[0], self.size[1])
 
 
 @dataclass(frozen=True)
@@ -90,10 +97,11 @@ def bundled_recording() -> Path:
     raise InputError(f"the bundled recording recordings/{BUNDLED_NAME} is not here; give a recording PATH")
 
 
-def grid_for(extraction: Extraction, options: GridOptions) -> GridSpec:
-    readings = extraction.readings
-    if options.origin is not None and options.size is not None:
-        return GridSpec(options.origin[0], options.origin[1], options.resolution, options.size[0], options.size[1])
+def grid_for(readings: Readings, options: GridOptions) -> GridSpec:
+    """The grid of the options, or the one fitted to ``readings`` (sensor positions plus max range)."""
+    fixed = options.fixed()
+    if fixed is not None:
+        return fixed
     return fit_grid(
         readings.x,
         readings.y,
@@ -115,7 +123,7 @@ def map_recording(path: Path, options: ComputeOptions, model: SensorModel | None
     seconds_read = time.perf_counter() - started
     if len(extraction.readings) == 0:
         raise InputError(f"{path}: no sonar readings inside the pose track")
-    grid = grid_for(extraction, options.grid)
+    grid = grid_for(extraction.readings, options.grid)
     result = build_map(extraction.readings, grid, model)
     return Mapped(path, model, extraction, result, seconds_read, recording.world_text)
 

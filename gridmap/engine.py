@@ -274,7 +274,10 @@ class MapAccumulator:
         acc = {name: a.reshape(grid.shape) for name, a in self.acc.items()}
         hits = self.hits.reshape(grid.shape)
         if window is not None:
-            row0, col0 = _offset(grid, window)
+            offset = window.offset_in(grid)
+            if offset is None:
+                raise ValueError("window is not a block of the grid's cells")
+            row0, col0 = offset
             block = (slice(row0, row0 + window.rows), slice(col0, col0 + window.cols))
             acc = {name: a[block] for name, a in acc.items()}
             hits = hits[block]
@@ -291,24 +294,6 @@ class MapAccumulator:
             cell_updates=self.cell_updates,
             seconds=self.seconds,
         )
-
-
-def _offset(grid: GridSpec, window: GridSpec) -> tuple[int, int]:
-    """Row and column of ``window``'s first cell in ``grid``; both must share cells."""
-    col = (window.origin_x - grid.origin_x) / grid.resolution
-    row = (window.origin_y - grid.origin_y) / grid.resolution
-    rc, cc = round(row), round(col)
-    if (
-        abs(row - rc) > 1e-6
-        or abs(col - cc) > 1e-6
-        or window.resolution != grid.resolution
-        or rc < 0
-        or cc < 0
-        or rc + window.rows > grid.rows
-        or cc + window.cols > grid.cols
-    ):
-        raise ValueError("window is not a block of the grid's cells")
-    return rc, cc
 
 
 def build_map(

@@ -158,6 +158,7 @@ class ReadingsBuilder:
         self.mounts: dict[str, Mount] = {}
         self.outside = 0
         self._track: PoseTrack | None = None
+        self._table = np.empty((0, 4))  # the samples converted so far, so each take() converts only new ones
 
     def add_pose(self, message: Any) -> None:
         if self.pose == "encoders":
@@ -217,7 +218,10 @@ class ReadingsBuilder:
 
     def track(self) -> PoseTrack | None:
         if self._track is None and len(self.samples) >= (2 if self.pose == "encoders" else 1):
-            t, a, b, c = (np.array(col, dtype=np.float64) for col in zip(*self.samples, strict=True))
+            if len(self._table) < len(self.samples):
+                fresh = np.array(self.samples[len(self._table) :], dtype=np.float64).reshape(-1, 4)
+                self._table = np.concatenate([self._table, fresh])
+            t, a, b, c = self._table.T
             if self.pose == "encoders":
                 order = np.argsort(t, kind="stable")
                 self._track = integrate_wheels(
@@ -378,7 +382,7 @@ def wheel_parameters(recording: Recording) -> tuple[float, float, tuple[float, f
     return (float(info.get("wheel_radius", WHEEL_RADIUS)), float(info.get("wheel_separation", WHEEL_SEPARATION)), start)
 
 
-def _base_frames(choice: PoseChoice) -> tuple[str, ...]:
+def base_frames(choice: PoseChoice) -> tuple[str, ...]:
     if choice.topic.typename == TYPE_ODOMETRY:
         for message in choice.topic.decode():
             child = str(message.child_frame_id).lstrip("/")
@@ -417,7 +421,7 @@ def extract_readings(
     edges = tf_mounts(recording) if rig is None else {}
     builder = ReadingsBuilder(
         "encoders" if choice.source == "encoders" else "odometry",
-        mount_lookup(edges, _base_frames(choice), rig, str(recording.path)),
+        mount_lookup(edges, base_frames(choice), rig, str(recording.path)),
         wheel_radius=radius,
         wheel_separation=separation,
         start=start,

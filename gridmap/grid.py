@@ -68,6 +68,23 @@ class GridSpec:
         y = self.origin_y + (np.asarray(row) + 0.5) * self.resolution
         return x, y
 
+    def offset_in(self, outer: GridSpec) -> tuple[int, int] | None:
+        """Row and column of this grid's first cell in ``outer``, if this grid is a block of its cells."""
+        col = (self.origin_x - outer.origin_x) / outer.resolution
+        row = (self.origin_y - outer.origin_y) / outer.resolution
+        rc, cc = round(row), round(col)
+        if (
+            abs(row - rc) > 1e-6
+            or abs(col - cc) > 1e-6
+            or self.resolution != outer.resolution
+            or rc < 0
+            or cc < 0
+            or rc + self.rows > outer.rows
+            or cc + self.cols > outer.cols
+        ):
+            return None
+        return rc, cc
+
     def contains(self, row: np.ndarray, col: np.ndarray) -> np.ndarray:
         return (row >= 0) & (row < self.rows) & (col >= 0) & (col < self.cols)
 

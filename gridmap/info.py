@@ -4,9 +4,9 @@ from __future__ import annotations
 
 import math
 
-from .constants import POSE_SOURCES, TYPE_TF
+from .constants import BASE_FRAMES, POSE_SOURCES, TYPE_TF
 from .errors import GridmapError, RecordingError
-from .extract import _base_frames, choose_pose, mount_lookup, sensor_topics, tf_mounts
+from .extract import base_frames, choose_pose, mount_lookup, sensor_topics, tf_mounts
 from .recording import Recording, is_rosbag2
 from .world import parse_world
 
@@ -76,7 +76,7 @@ def describe(recording: Recording) -> list[str]:
     if frames:
         edges = tf_mounts(recording)
         tf_topics = ", ".join(t.name for t in recording.by_type(TYPE_TF)) or "no TF topic"
-        bases = _base_frames(choice) if choice is not None else ("base_footprint", "base_link")
+        bases = base_frames(choice) if choice is not None else BASE_FRAMES
         lookup = mount_lookup(edges, bases, None, str(recording.path))
         mounts: dict[str, tuple[float, float, float] | None] = {}
         for frame in frames:

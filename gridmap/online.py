@@ -14,11 +14,11 @@ from pathlib import Path
 import numpy as np
 
 from . import rosmsg
-from .compute import ComputeOptions, GridOptions, Mapped
+from .compute import ComputeOptions, Mapped, grid_for
 from .constants import BASE_FRAMES, POSE_TOPICS, TOPIC_SONAR, TYPE_JOINT_STATE, TYPE_ODOMETRY, TYPE_RANGE, TYPE_TF
 from .engine import MapAccumulator, MapResult
 from .extract import Edges, Extraction, ReadingsBuilder, add_tf_edges, mount_lookup
-from .grid import GridSpec, fit_grid
+from .grid import GridSpec
 from .readings import Readings
 from .recorder import (
     EncodedMessage,
@@ -62,10 +62,10 @@ class OnlineMapper:
             wheel_separation=robot.wheel_separation,
             start=tuple(sim.pose),  # type: ignore[arg-type]
         )
-        self.fixed = options.grid.origin is not None and options.grid.size is not None
-        if self.fixed:
-            g = options.grid
-            grid = GridSpec(g.origin[0], g.origin[1], g.resolution, g.size[0], g.size[1])  # type: ignore[index]
+        fixed = options.grid.fixed()
+        self.fixed = fixed is not None
+        if fixed is not None:
+            grid = fixed
         else:
             reach = float(np.max(sim.rig.max_range)) + ONLINE_MARGIN
             xmin, ymin, xmax, ymax = sim.world.bounds()
@@ -99,17 +99,8 @@ class OnlineMapper:
         grid = self.accumulator.grid
         if self.fixed or not len(readings):
             return grid
-        g: GridOptions = self.options.grid
-        fitted = fit_grid(
-            readings.x, readings.y, readings.max_range, resolution=g.resolution, origin=g.origin, size=g.size
-        )
-        inside = (
-            fitted.origin_x >= grid.origin_x
-            and fitted.origin_y >= grid.origin_y
-            and fitted.origin_x + fitted.cols * fitted.resolution <= grid.origin_x + grid.cols * grid.resolution + 1e-9
-            and fitted.origin_y + fitted.rows * fitted.resolution <= grid.origin_y + grid.rows * grid.resolution + 1e-9
-        )
-        return fitted if inside else grid
+        fitted = grid_for(readings, self.options.grid)
+        return fitted if fitted.offset_in(grid) is not None else grid
 
     def result(self) -> MapResult:
         return self.accumulator.result(self.window())

@@ -21,12 +21,12 @@ from typing import Any
 import numpy as np
 from PIL import Image, ImageDraw, ImageFont
 
-from .compute import ComputeOptions, Mapped, truth_for, write_maps
+from .compute import ComputeOptions, Mapped, grid_for, truth_for, write_maps
 from .engine import build_map
 from .errors import GridmapError, ParameterError
 from .evaluate import HEADLINE, METRIC_NAMES, Truth, metrics
 from .extract import Extraction, extract_readings
-from .grid import GridSpec, fit_grid
+from .grid import GridSpec
 from .io.atomic import write_atomic
 from .io.png import preview_rgb
 from .models import DEFAULT_FUSION, build_model
@@ -180,12 +180,7 @@ def run_sweep(
     every = Readings.concatenate([e.readings for e in extractions.values()])
     if not len(every):
         raise ParameterError(f"{path}: no sonar readings inside the pose track")
-    g = base.grid
-    grid = (
-        GridSpec(g.origin[0], g.origin[1], g.resolution, g.size[0], g.size[1])
-        if g.origin and g.size
-        else fit_grid(every.x, every.y, every.max_range, resolution=g.resolution, origin=g.origin, size=g.size)
-    )
+    grid = grid_for(every, base.grid)
     stem = path.stem
     truth = None
     if base.evaluate or base.truth_map is not None or base.truth_world is not None or recording.world_text is not None:

@@ -126,10 +126,10 @@ def evaluate(
     """
     import math
 
-    from ..evaluate import METRIC_NAMES, metrics, truth_from_map, truth_from_world
+    from ..compute import ComputeOptions, truth_for
+    from ..evaluate import METRIC_NAMES, metrics
     from ..io.maps import load_map
     from ..recording import read_recording
-    from ..world import load_world, parse_world
 
     paths: list[Path] = []
     for path in maps:
@@ -142,21 +142,21 @@ def evaluate(
             paths.append(path)
         else:
             raise InputError(f"map not found: {path}")
+    truth_options = ComputeOptions(truth_world=truth_world, truth_map=truth_map)
     rows = []
     for path in paths:
         loaded = load_map(path, model=model, fuse=fuse)
-        if truth_map is not None:
-            truth = truth_from_map(truth_map, loaded.grid)
-        elif truth_world is not None:
-            truth = truth_from_world(load_world(truth_world), loaded.grid)
-        else:
+        world_text = None
+        if truth_map is None and truth_world is None:
             source = Path(loaded.manifest["input"]) if loaded.manifest else None
             world_text = read_recording(source).world_text if source is not None and source.is_file() else None
             if world_text is None:
                 raise InputError(
                     f"{path}: no ground truth (its recording has no world, or is not here); give --world or --truth"
                 )
-            truth = truth_from_world(parse_world(world_text, f"{source} (attached world)"), loaded.grid)
+        truth = truth_for(
+            loaded.grid, truth_options, world_text, loaded.manifest["input"] if loaded.manifest else str(path)
+        )
         rows.append((loaded.name, loaded.label, metrics(loaded.score, loaded.observed, truth, margin=margin)))
     width = max(len(r[0]) for r in rows)
     header = f"{'map':{width}s}  {'model':16s} " + " ".join(

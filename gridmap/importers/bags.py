@@ -19,7 +19,7 @@ from ..constants import (
     TYPE_TF,
 )
 from ..errors import RecordingError
-from ..extract import _base_frames, choose_pose, mount_lookup, sensor_topics, tf_mounts
+from ..extract import base_frames, choose_pose, mount_lookup, sensor_topics, tf_mounts
 from ..recording import read_recording
 from ..rig import SonarRig
 from ..rosmsg import stamp_of, yaw_of
@@ -73,7 +73,7 @@ def read_bag(source: Path, *, rig: SonarRig | None = None) -> Converted:
                     rosmsg.joint_state_msg(t, list(message.name), list(message.position), list(message.velocity)),
                 )
             )
-    lookup = mount_lookup(tf_mounts(recording) if rig is None else {}, _base_frames(chosen[0]), rig, str(source))
+    lookup = mount_lookup(tf_mounts(recording) if rig is None else {}, base_frames(chosen[0]), rig, str(source))
     frames: dict[str, tuple[float, float, float]] = {}
 
     def frame_of(message: Any) -> str:

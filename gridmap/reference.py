@@ -1,70 +1,144 @@
 """The naive reference mapper, shaped like the course's base code.
 
 For every reading and every cell of the square window around the sensor
-(half side: the max range), compute rho and phi, ask the model for the
-cell's support and fuse it into the cell: one Python call per cell. It is the
-oracle the engine is tested against (to 1e-9) and the benchmark's baseline,
-and shares no code with the engine beyond the model's scalar support rule.
+(half side: the max range), compute rho and phi, ask the theory for the
+cell's support and fuse it into the cell: one Python call per cell, in
+reading order. Scan-ordered fusions collect, per scan, the first echo-band
+support of each cell (else its first free one) and apply them when the scan
+ends. Ray theories walk each reading's axis cell by cell.
+
+It is the oracle the engine is tested against (to 1e-9) and the benchmark's
+baseline, and shares no code with the engine beyond the theory's support
+rules and the fusion's plain ``combine``.
 """
 
 from __future__ import annotations
 
 import math
-from collections.abc import Mapping
+from typing import Any
 
 import numpy as np
 
+from .engine.policy import Prepared
 from .grid import GridSpec
-from .models.base import SensorModel
-from .readings import Readings
+from .models.base import Cells
 
 
-def reference_support(
-    model: SensorModel, rho: float, phi: float, r: float, half: float, reach: float, band_allowed: bool
-) -> Mapping[str, float]:
-    """The support of one cell: the model's rule inside the cone's regions, the prior elsewhere."""
-    delta = model.params.delta
-    if abs(phi) <= half and rho <= reach:
-        if rho < r - delta:
-            return model.support_scalar(rho, phi, r, half, True)
-        if abs(rho - r) <= delta and band_allowed:
-            return model.support_scalar(rho, phi, r, half, False)
-    return {name: model.fusion.prior for name in model.fused_layers}
-
-
-def reference_map(readings: Readings, grid: GridSpec, model: SensorModel) -> dict[str, np.ndarray]:
-    """Output layers ``(rows, cols)``, computed one cell at a time in reading order."""
-    fusion = model.fusion
-    fused = {name: [[fusion.prior] * grid.cols for _ in range(grid.rows)] for name in model.fused_layers}
-    delta = model.params.delta
-    mode = model.params.max_range
+def _centres(grid: GridSpec) -> tuple[list[float], list[float]]:
     res = grid.resolution
-    for i in range(len(readings)):
-        r = float(readings.range[i])
-        max_range = float(readings.max_range[i])
-        sx, sy, th = float(readings.x[i]), float(readings.y[i]), float(readings.theta[i])
-        fov = float(readings.fov[i])
-        if not (math.isfinite(r) and r > 0 and all(map(math.isfinite, (sx, sy, th, fov, max_range)))):
+    if grid.aligned:
+        kx, ky = grid.lattice
+        return [(kx + c + 0.5) * res for c in range(grid.cols)], [(ky + r + 0.5) * res for r in range(grid.rows)]
+    return (
+        [grid.origin_x + (c + 0.5) * res for c in range(grid.cols)],
+        [grid.origin_y + (r + 0.5) * res for r in range(grid.rows)],
+    )
+
+
+def ray_walk(
+    grid: GridSpec, sx: float, sy: float, ex: float, ey: float
+) -> tuple[list[tuple[int, int]], tuple[int, int]]:
+    """Lattice cells (col, row) a segment passes through before its end cell, and the end cell,
+    walked as OctoMap's computeRayKeys does (Amanatides and Woo, 1987)."""
+    res = grid.resolution
+    xbase = grid.lattice[0] * res if grid.aligned else grid.origin_x
+    ybase = grid.lattice[1] * res if grid.aligned else grid.origin_y
+    kx, ky = math.floor((sx - xbase) / res), math.floor((sy - ybase) / res)
+    end = (math.floor((ex - xbase) / res), math.floor((ey - ybase) / res))
+    if (kx, ky) == end:
+        return [], end
+    dx, dy = ex - sx, ey - sy
+    length = math.sqrt(dx * dx + dy * dy)
+    ux, uy = dx / length, dy / length
+    step_x = 1 if ux > 0 else (-1 if ux < 0 else 0)
+    step_y = 1 if uy > 0 else (-1 if uy < 0 else 0)
+
+    t_max_x = t_max_y = t_delta_x = t_delta_y = math.inf
+    if step_x:
+        cx = (grid.lattice[0] + kx + 0.5) * res if grid.aligned else grid.origin_x + (kx + 0.5) * res
+        t_max_x = (cx + step_x * res * 0.5 - sx) / ux
+        t_delta_x = res / abs(ux)
+    if step_y:
+        cy = (grid.lattice[1] + ky + 0.5) * res if grid.aligned else grid.origin_y + (ky + 0.5) * res
+        t_max_y = (cy + step_y * res * 0.5 - sy) / uy
+        t_delta_y = res / abs(uy)
+    cells = []
+    while True:
+        cells.append((kx, ky))
+        if t_max_x < t_max_y:
+            kx += step_x
+            t_max_x += t_delta_x
+        else:
+            ky += step_y
+            t_max_y += t_delta_y
+        if (kx, ky) == end or min(t_max_x, t_max_y) > length:
+            break
+    return cells, end
+
+
+def reference_map(prepared: Prepared, grid: GridSpec, theory: Any) -> dict[str, np.ndarray]:
+    """Output layers ``(rows, cols)``, computed one cell at a time in reading order."""
+    fusion = theory.fusion
+    state = [
+        [{name: fusion.prior_of(name) for name in theory.layers} for _ in range(grid.cols)] for _ in range(grid.rows)
+    ]
+    xs, ys = _centres(grid)
+    res = grid.resolution
+    scan_ordered = not fusion.order_free
+    pending: dict[tuple[int, int], tuple[bool, Any]] = {}
+    current_scan = None
+
+    def flush() -> None:
+        for (row, col), (_band, support) in pending.items():
+            state[row][col] = fusion.combine(state[row][col], support)
+        pending.clear()
+
+    def offer(row: int, col: int, band: bool, support: Any) -> None:
+        if not scan_ordered:
+            state[row][col] = fusion.combine(state[row][col], support)
+            return
+        held = pending.get((row, col))
+        if held is None or (band and not held[0]):
+            pending[(row, col)] = (band, support)
+
+    for i in range(len(prepared)):
+        sx, sy, th = float(prepared.x[i]), float(prepared.y[i]), float(prepared.theta[i])
+        half, r, max_range = float(prepared.half[i]), float(prepared.r[i]), float(prepared.max_range[i])
+        miss = bool(prepared.miss[i])
+        scan = int(prepared.scan[i])
+        if scan_ordered and scan != current_scan:
+            flush()
+            current_scan = scan
+        d = float(theory.band(r, res))
+        if theory.geometry == "ray":
+            walked, (ecol, erow) = ray_walk(grid, sx, sy, sx + r * math.cos(th), sy + r * math.sin(th))
+            cell = Cells(r=r, half=half, miss=miss)
+            if not miss and 0 <= erow < grid.rows and 0 <= ecol < grid.cols:
+                offer(erow, ecol, True, theory.echo(cell))
+            for col, row in walked:
+                if 0 <= row < grid.rows and 0 <= col < grid.cols:
+                    offer(row, col, False, theory.free(cell))
             continue
-        if fov <= 0 or max_range <= 0:
-            continue
-        at_max = r >= max_range
-        if at_max and mode == "skip":
-            continue
-        band_allowed = not (at_max and mode == "skip-occupied")
-        half = fov / 2
-        reach = min(r + delta, max_range)
-        col_lo = max(0, int(math.floor((sx - max_range - grid.origin_x) / res)))
-        col_hi = min(grid.cols - 1, int(math.floor((sx + max_range - grid.origin_x) / res)))
-        row_lo = max(0, int(math.floor((sy - max_range - grid.origin_y) / res)))
-        row_hi = min(grid.rows - 1, int(math.floor((sy + max_range - grid.origin_y) / res)))
+        reach = r if miss else min(r + d, max_range)
+        col_lo = max(0, math.floor((sx - max_range - grid.origin_x) / res))
+        col_hi = min(grid.cols - 1, math.floor((sx + max_range - grid.origin_x) / res))
+        row_lo = max(0, math.floor((sy - max_range - grid.origin_y) / res))
+        row_hi = min(grid.rows - 1, math.floor((sy + max_range - grid.origin_y) / res))
         for row in range(row_lo, row_hi + 1):
-            cy = grid.origin_y + (row + 0.5) * res
+            dy = ys[row] - sy
             for col in range(col_lo, col_hi + 1):
-                cx = grid.origin_x + (col + 0.5) * res
-                rho = math.hypot(cx - sx, cy - sy)
-                phi = (math.atan2(cy - sy, cx - sx) - th + math.pi) % (2 * math.pi) - math.pi
-                support = reference_support(model, rho, phi, r, half, reach, band_allowed)
-                for name, s in support.items():
-                    fused[name][row][col] = fusion.combine(fused[name][row][col], s)
-    return model.outputs({name: np.array(v, dtype=np.float64) for name, v in fused.items()})
+                dx = xs[col] - sx
+                rho = math.sqrt(dx * dx + dy * dy)
+                phi = abs((math.atan2(dy, dx) - th + math.pi) % (2 * math.pi) - math.pi)
+                if phi > half or rho > reach:
+                    continue
+                cell = Cells(rho=rho, phi=phi, r=r, half=half, miss=miss)
+                if rho < r - d:
+                    offer(row, col, False, theory.free(cell))
+                elif not miss and abs(rho - r) <= d:
+                    offer(row, col, True, theory.echo(cell))
+    flush()
+    fused = {
+        name: np.array([[cell[name] for cell in row] for row in state], dtype=np.float64) for name in theory.layers
+    }
+    return theory.outputs(fused)

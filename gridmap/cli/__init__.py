@@ -7,7 +7,9 @@ holds the group, its error handling and what the commands share.
 from __future__ import annotations
 
 import copy
+import signal
 import sys
+from types import FrameType
 from typing import Any
 
 import click
@@ -24,6 +26,15 @@ def warn(message: str) -> None:
     click.echo(f"gridmap: warning: {message}", err=True)
 
 
+def note(message: str) -> None:
+    click.echo(f"gridmap: note: {message}", err=True)
+
+
+def _terminate(signum: int, frame: FrameType | None) -> None:
+    # SIGTERM stops a command the way Ctrl-C does, so that nothing is left half-written.
+    raise KeyboardInterrupt
+
+
 class GridmapGroup(click.Group):
     """Turns the library's errors and bad usage into one clear line and a non-zero exit."""
 
@@ -38,6 +49,10 @@ class GridmapGroup(click.Group):
         if not standalone_mode:
             return super().main(args, prog_name, complete_var, standalone_mode, **extra)
         try:
+            previous = signal.signal(signal.SIGTERM, _terminate)
+        except ValueError:  # not the main thread
+            previous = None
+        try:
             status = super().main(args, prog_name, complete_var, False, **extra)
         except click.UsageError as exc:
             _error(f"{exc.format_message()} (see --help)")
@@ -45,9 +60,18 @@ class GridmapGroup(click.Group):
         except click.ClickException as exc:
             _error(exc.format_message())
             sys.exit(exc.exit_code)
-        except click.Abort:
+        except (click.Abort, KeyboardInterrupt):
             _error("interrupted")
             sys.exit(130)
+        except RecursionError:
+            _error("the input nests too deeply to read")
+            sys.exit(1)
+        except MemoryError:
+            _error("out of memory; try a coarser --resolution or a smaller input")
+            sys.exit(1)
+        finally:
+            if previous is not None:
+                signal.signal(signal.SIGTERM, previous)
         sys.exit(status if isinstance(status, int) else 0)
 
     def invoke(self, ctx: click.Context) -> Any:
@@ -72,9 +96,33 @@ def add_alias(command: click.Command, name: str) -> None:
     main.add_command(alias, name=name)
 
 
-def _progress(length: int, label: str) -> Any:
-    """click's progress bar on a terminal; a silent stand-in elsewhere."""
-    return click.progressbar(length=length, label=label, file=sys.stderr, hidden=not sys.stderr.isatty())
+class Progress:
+    """click's progress bar on a terminal (silent elsewhere), with lines printed above it, not into it."""
+
+    def __init__(self, length: int, label: str) -> None:
+        self.visible = sys.stderr.isatty() and length > 0
+        self.bar: Any = click.progressbar(length=max(length, 1), label=label, file=sys.stderr, hidden=not self.visible)
+
+    def __enter__(self) -> Progress:
+        self.bar.__enter__()
+        return self
+
+    def __exit__(self, *exc: Any) -> None:
+        self.bar.__exit__(*exc)
+
+    def update(self, steps: int = 1) -> None:
+        self.bar.update(steps)
+
+    def to(self, done: int) -> None:
+        self.bar.update(done - self.bar.pos)
+
+    def echo(self, line: str, *, err: bool = False) -> None:
+        if self.visible:
+            sys.stderr.write("\r\033[K")
+            sys.stderr.flush()
+        click.echo(line, err=err)
+        if self.visible:
+            self.bar.render_progress()
 
 
 # The commands register themselves on `main` when imported.

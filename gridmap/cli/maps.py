@@ -1,4 +1,4 @@
-"""Commands that make and judge maps: compute (COMP_GRID_FROM_DATA), evaluate, sweep."""
+"""Commands that make and judge maps: compute (COMP_GRID_FROM_DATA), evaluate, sweep, models."""
 
 from __future__ import annotations
 
@@ -9,12 +9,16 @@ from typing import Any
 import click
 
 from ..constants import POSE_SOURCES
-from ..errors import InputError, ParameterError
-from ..models import FUSIONS, MAX_RANGE_MODES, MODELS
-from . import _error, _progress, add_alias, main, warn
+from ..engine.policy import MAX_RANGE_MODES
+from ..errors import ParameterError
+from ..models.registry import FUSIONS, MODELS
+from . import Progress, _error, add_alias, main, note, warn
 from .options import (
     ASCII_OPTION,
+    FORCE_OPTION,
     LAYERS_OPTION,
+    OUTPUT_OPTIONS,
+    POSE_TOPIC_OPTION,
     compute_options,
     grid_options,
     model_options,
@@ -23,23 +27,47 @@ from .options import (
 )
 
 
+def _outputs(f: Any) -> Any:
+    for decorator in reversed([ASCII_OPTION, LAYERS_OPTION, *OUTPUT_OPTIONS, FORCE_OPTION]):
+        f = decorator(f)
+    return f
+
+
+def _warn_options(options: Any) -> None:
+    for text in options.theory().options.warnings():
+        warn(text)
+
+
 @main.command()
 @click.argument("paths", nargs=-1, type=click.Path(path_type=Path))
 @model_options
 @outdir_option("maps")
-@ASCII_OPTION
-@LAYERS_OPTION
+@_outputs
+@click.option(
+    "--snapshot-every",
+    type=click.IntRange(min=0),
+    default=0,
+    help="With --mcap: the map as it grew, every N scans, in the MCAP [default: 0, only the end].",
+)
 @click.option(
     "-j",
     "--jobs",
-    type=click.IntRange(min=1),
-    help="Recordings mapped in parallel, in processes [default: the number of cores].",
+    type=click.IntRange(min=1, max=256),
+    help="Processes for a batch, threads for one large log [default: the number of cores].",
 )
 @truth_options
 @click.option(
     "--evaluate",
     is_flag=True,
     help="Score each map against ground truth (metrics in the manifest and summary, STEM.diff.png).",
+)
+@click.option("--follow-symlinks", is_flag=True, help="In folders, also map links that lead out of the folder.")
+@click.option("--scheduler", help="Run on a Dask cluster: its address, or 'local' for a cluster on this machine.")
+@click.option(
+    "--split", type=click.IntRange(min=1, max=4096), help="With --scheduler: map one recording in N time slices."
+)
+@click.option(
+    "--shared-output", is_flag=True, help="With --scheduler: workers write into -o themselves (a shared filesystem)."
 )
 def compute(
     paths: tuple[Path, ...],
@@ -49,6 +77,16 @@ def compute(
     truth_world: str | None,
     truth_map: Path | None,
     margin: float,
+    ascii: bool,
+    layers: str | None,
+    fmt: str,
+    mcap: bool,
+    snapshot_every: int,
+    force: bool,
+    follow_symlinks: bool,
+    scheduler: str | None,
+    split: int | None,
+    shared_output: bool,
     **kwargs: Any,
 ) -> None:
     """Map recordings (files or folders) with a sensor model (COMP_GRID_FROM_DATA).
@@ -57,37 +95,86 @@ def compute(
     and their tree is mirrored under the output folder; a recording that fails
     does not stop the others, and the exit status says whether any failed.
     """
-    from dataclasses import replace
+    from ..app.batch import default_jobs, plan, run_jobs
+    from ..app.compute import bundled_recording
 
-    from ..batch import default_jobs, plan, run_jobs, summary_table
-    from ..compute import bundled_recording
-
-    options = replace(
-        compute_options(**kwargs),
-        evaluate=evaluate or truth_world is not None or truth_map is not None,
+    if split is not None and scheduler is None:
+        raise ParameterError("--split needs --scheduler (time slices run on a cluster's workers)")
+    if shared_output and scheduler is None:
+        raise ParameterError("--shared-output needs --scheduler")
+    if snapshot_every and not mcap:
+        raise ParameterError("--snapshot-every goes with --mcap (the snapshots are written into it)")
+    workers = jobs or default_jobs()
+    options = compute_options(
+        ascii=ascii,
+        layers=tuple(name.strip() for name in layers.split(",") if name.strip()) if layers else None,
+        format=fmt,
+        mcap=mcap,
+        snapshot_every=snapshot_every,
+        force=force,
+        evaluate=evaluate,
         truth_world=truth_world,
         truth_map=truth_map,
         margin=margin,
+        jobs=workers,
+        **kwargs,
     )
+    _warn_options(options)
     inputs = list(paths) if paths else [bundled_recording()]
-    planned, notes = plan(inputs, outdir)
-    for note in notes:
-        click.echo(f"gridmap: note: {note}", err=True)
+    planned, notes = plan(inputs, outdir, follow_symlinks=follow_symlinks)
+    for text in notes:
+        note(text)
+    if scheduler is not None:
+        from ..app.cluster import run_on_cluster
+
+        outcomes = run_on_cluster(scheduler, planned, options, split=split, shared_output=shared_output)
+        _report(outcomes, notes)
+        return
     if len(planned) == 1 and not notes:
         # One recording: its errors are the command's errors.
-        from ..compute import map_recording, summary_line, write_maps
+        from ..app.compute import map_recording, summary_line, write_maps
 
-        mapped = map_recording(planned[0].path, options)
+        job = planned[0]
+        with Progress(_messages(job.path), "reading") as bar:
+            mapped = map_recording(job.path, options, on_progress=lambda done, _total: bar.to(done))
+        written = write_maps(mapped, job.outdir)
         for warning in mapped.extraction.warnings:
             warn(warning)
-        written = write_maps(mapped, options, planned[0].outdir)
-        click.echo(f"{summary_line(written)} -> {planned[0].outdir / written.stem}.*")
+        click.echo(f"{summary_line(written)} -> {job.outdir / written.stem}.*")
         return
     outcomes = []
-    with _progress(len(planned), "mapping") as bar:
-        for outcome in run_jobs(planned, options, jobs or default_jobs()):
+    with Progress(len(planned), "mapping") as bar:
+        for outcome in run_jobs(planned, options, workers):
             outcomes.append(outcome)
             bar.update(1)
+            for warning in outcome.warnings:
+                bar.echo(f"gridmap: warning: {warning}", err=True)
+            bar.echo(outcome.line if outcome.ok else f"gridmap: error: {outcome.line}", err=not outcome.ok)
+    _report(outcomes, notes, echoed=True)
+
+
+def _messages(path: Path) -> int:
+    """Sensor messages in a recording, when its index says (for the progress bar); 0 if unknown."""
+    try:
+        from ..recording import open_recording
+
+        source = open_recording(path)
+    except Exception:  # the real error comes when mapping starts
+        return 0
+    try:
+        kinds = ("sensor_msgs/msg/Range", "sensor_msgs/msg/LaserScan")
+        return sum(max(c.count, 0) for c in source.channels.values() if c.typename in kinds)
+    finally:
+        source.close()
+
+
+def _report(outcomes: list[Any], notes: list[str], *, echoed: bool = False) -> None:
+    from ..app.batch import summary_table
+
+    if not echoed:
+        for outcome in outcomes:
+            for warning in outcome.warnings:
+                warn(warning)
             if outcome.ok:
                 click.echo(outcome.line)
             else:
@@ -109,7 +196,7 @@ add_alias(compute, "compute-grid")
 @click.argument("maps", nargs=-1, required=True, type=click.Path(path_type=Path))
 @truth_options
 @click.option("--model", type=click.Choice(MODELS), help="How to read a map that has no manifest.")
-@click.option("--fuse", type=click.Choice(tuple(FUSIONS)), help="Fusion of a map that has no manifest.")
+@click.option("--fuse", type=click.Choice(FUSIONS), help="Fusion of a map that has no manifest.")
 def evaluate(
     maps: tuple[Path, ...],
     truth_world: str | None,
@@ -124,53 +211,12 @@ def evaluate(
     them. The truth is --truth, else --world, else the world attached to each
     map's input recording.
     """
-    import math
+    from ..app.evaluate import evaluate_maps, table
+    from ..app.options import ComputeOptions
 
-    from ..compute import ComputeOptions, truth_for
-    from ..evaluate import METRIC_NAMES, metrics
-    from ..io.maps import load_map
-    from ..recording import read_recording
-
-    paths: list[Path] = []
-    for path in maps:
-        if path.is_dir():
-            found = sorted(path.rglob("*.json")) or sorted(path.rglob("*.yaml"))
-            if not found:
-                raise InputError(f"no maps (*.json manifests or *.yaml) in folder {path}")
-            paths.extend(found)
-        elif path.exists():
-            paths.append(path)
-        else:
-            raise InputError(f"map not found: {path}")
-    truth_options = ComputeOptions(truth_world=truth_world, truth_map=truth_map)
-    rows = []
-    for path in paths:
-        loaded = load_map(path, model=model, fuse=fuse)
-        world_text = None
-        if truth_map is None and truth_world is None:
-            source = Path(loaded.manifest["input"]) if loaded.manifest else None
-            world_text = read_recording(source).world_text if source is not None and source.is_file() else None
-            if world_text is None:
-                raise InputError(
-                    f"{path}: no ground truth (its recording has no world, or is not here); give --world or --truth"
-                )
-        truth = truth_for(
-            loaded.grid, truth_options, world_text, loaded.manifest["input"] if loaded.manifest else str(path)
-        )
-        rows.append((loaded.name, loaded.label, metrics(loaded.score, loaded.observed, truth, margin=margin)))
-    width = max(len(r[0]) for r in rows)
-    header = f"{'map':{width}s}  {'model':16s} " + " ".join(
-        f"{m:>9s}" for m in ("auc", "precision", "recall", "f1", "free_acc", "coverage", "brier", "map_score")
-    )
-    click.echo(header)
-    for name, label, values in rows:
-        cells = [values[m] for m in METRIC_NAMES if m != "map_score_per_cell"]
-        click.echo(
-            f"{name:{width}s}  {label:16s} "
-            + " ".join(
-                "      n/a" if math.isnan(v) else (f"{v:9.0f}" if i == 7 else f"{v:9.3f}") for i, v in enumerate(cells)
-            )
-        )
+    options = ComputeOptions(truth_world=truth_world, truth_map=truth_map, margin=margin)
+    rows = evaluate_maps(maps, options, model=model, fuse=fuse)
+    click.echo("\n".join(table(rows)))
 
 
 # ---- sweep --------------------------------------------------------------------
@@ -180,11 +226,17 @@ def evaluate(
 @click.argument("recording", type=click.Path(path_type=Path))
 @click.option("--model", "models", default="p1", show_default=True, help="Comma list of models.")
 @click.option("--fuse", "fuses", help="Comma list of fusions [default: each model's].")
-@click.option("--eps", "eps_list", help="Comma list of eps values [default: the report's].")
-@click.option("--delta", "delta_list", help="Comma list of delta values, metres [default: the report's].")
+@click.option("--eps", "eps_list", help="Comma list of eps values [default: each model's].")
+@click.option("--delta", "delta_list", help="Comma list of delta values, metres [default: each model's].")
 @click.option(
-    "--max-range", "max_ranges", default="use", show_default=True, help="Comma list of use, skip-occupied, skip."
+    "--max-range",
+    "max_ranges",
+    default=MAX_RANGE_MODES[0],
+    show_default=True,
+    help=f"Comma list of {', '.join(MAX_RANGE_MODES)}.",
 )
+@click.option("--clear-range", "clear_range", type=float, help="For --max-range clear: clear this far, metres.")
+@click.option("--range-cap", "range_cap", type=float, help="Ranges beyond this are max-range readings at the cap.")
 @click.option(
     "--pose",
     "poses",
@@ -192,11 +244,18 @@ def evaluate(
     show_default=True,
     help="Comma list of pose sources (ground-truth, odom, encoders; auto: as compute chooses).",
 )
+@POSE_TOPIC_OPTION
 @grid_options
 @outdir_option("sweep")
+@FORCE_OPTION
 @click.option(
-    "-j", "--jobs", type=click.IntRange(min=1), help="Maps computed in parallel [default: the number of cores]."
+    "-j",
+    "--jobs",
+    type=click.IntRange(min=1, max=256),
+    help="Maps computed in parallel [default: the number of cores].",
 )
+@click.option("--scheduler", help="Run the combinations on a Dask cluster: its address, or 'local'.")
+@click.option("--shared-output", is_flag=True, help="With --scheduler: workers write into -o themselves.")
 @truth_options
 def sweep(
     recording: Path,
@@ -205,13 +264,19 @@ def sweep(
     eps_list: str | None,
     delta_list: str | None,
     max_ranges: str,
+    clear_range: float | None,
+    range_cap: float | None,
     poses: str,
+    pose_topic: str | None,
     rig_path: Path | None,
     resolution: float,
     origin: tuple[float, float] | None,
     size: tuple[int, int] | None,
     outdir: Path,
+    force: bool,
     jobs: int | None,
+    scheduler: str | None,
+    shared_output: bool,
     truth_world: str | None,
     truth_map: Path | None,
     margin: float,
@@ -221,42 +286,66 @@ def sweep(
     Writes each map as `compute` does, plus contact-sheet.png (the maps in a
     labelled grid) and sweep.csv (one row per combination) in the output folder.
     """
-    from ..batch import default_jobs
-    from ..compute import ComputeOptions, GridOptions
+    from ..app.batch import default_jobs
+    from ..app.options import ComputeOptions, GridOptions
+    from ..app.sweep import combinations, parse_list, run_sweep
+    from ..engine.policy import ReadingPolicy
     from ..rig import load_rig
-    from ..sweep import combinations, parse_list, run_sweep
+
+    if shared_output and scheduler is None:
+        raise ParameterError("--shared-output needs --scheduler")
 
     def choice(allowed: tuple[str, ...], option: str) -> Any:
         def convert(item: str) -> str:
             if item not in allowed:
-                raise ParameterError(f"{option}: {item!r} is not one of {', '.join(allowed)}")
+                raise ParameterError(f"{option}: {item[:40]!r} is not one of {', '.join(allowed)}")
             return item
 
         return convert
 
+    modes = parse_list(max_ranges, choice(MAX_RANGE_MODES, "--max-range"), "--max-range")
+    if clear_range is not None and "clear" not in modes:
+        raise ParameterError("--clear-range applies to --max-range clear only")
     combos, refused = combinations(
         parse_list(models, choice(MODELS, "--model"), "--model"),
-        parse_list(fuses, choice(tuple(FUSIONS), "--fuse"), "--fuse"),
+        parse_list(fuses, choice(FUSIONS, "--fuse"), "--fuse"),
         parse_list(eps_list, float, "--eps"),
         parse_list(delta_list, float, "--delta"),
-        parse_list(max_ranges, choice(MAX_RANGE_MODES, "--max-range"), "--max-range"),
+        modes,
         parse_list(poses, choice((*POSE_SOURCES, "auto"), "--pose"), "--pose"),
     )
-    for note in refused:
-        click.echo(f"gridmap: note: skipping {note}", err=True)
+    for text in refused:
+        note(f"skipping {text}")
     if not combos:
         raise ParameterError("no valid combination of the listed models and parameters")
     base = ComputeOptions(
         grid=GridOptions(resolution=resolution, origin=origin, size=size),
+        policy=ReadingPolicy("clear" if clear_range is not None else modes[0], clear_range, range_cap),
+        pose_topic=pose_topic,
         rig=load_rig(rig_path) if rig_path is not None else None,
         truth_world=truth_world,
         truth_map=truth_map,
         margin=margin,
+        force=force,
     )
-    with _progress(len(combos), "sweeping") as bar:
-        result = run_sweep(
-            recording, combos, refused, base, outdir, jobs or default_jobs(), on_done=lambda _r: bar.update(1)
-        )
+    with Progress(len(combos), "sweeping") as bar:
+        if scheduler is not None:
+            from ..app.cluster import sweep_on_cluster
+
+            result = sweep_on_cluster(
+                scheduler,
+                recording,
+                combos,
+                refused,
+                base,
+                outdir,
+                shared_output=shared_output,
+                on_done=lambda _r: bar.update(1),
+            )
+        else:
+            result = run_sweep(
+                recording, combos, refused, base, outdir, jobs or default_jobs(), on_done=lambda _r: bar.update(1)
+            )
     for row in result.rows:
         scored = f", AUC {row['auc']:.3f}, F1 {row['f1']:.3f}" if "auc" in row else ""
         click.echo(
@@ -264,3 +353,14 @@ def sweep(
             f"{row['seconds']:.2f} s{scored}"
         )
     click.echo(f"{len(result.rows)} maps -> {outdir}; contact sheet {result.sheet}; table {result.table}")
+
+
+# ---- models -----------------------------------------------------------------------
+
+
+@main.command()
+def models() -> None:
+    """List every theory and fusion, their parameters with defaults and bounds, layers and sources."""
+    from ..app.models import describe_theories
+
+    click.echo("\n".join(describe_theories()))

@@ -1,17 +1,93 @@
-"""Options that several commands share."""
+"""Options that several commands share, and the parameter types that check them where they enter."""
 
 from __future__ import annotations
 
+import math
 from pathlib import Path
 from typing import Any
 
 import click
 
 from ..constants import POSE_SOURCES
+from ..engine.policy import MAX_RANGE_MODES
 from ..grid import DEFAULT_RESOLUTION
-from ..models import FUSIONS, MAX_RANGE_MODES, MODELS
+from ..models.registry import FUSIONS, MODELS, THEORIES
 
 MOTIONS = ("tour", "wander", "teleop", "script")
+MAX_PERIOD = 60.0  # seconds per step: longer steps are a typo, and would hold off Ctrl-C for minutes
+MAX_STEPS = 10_000_000
+
+
+class Finite(click.ParamType):
+    """A finite number (click's FloatRange lets NaN through), optionally bounded."""
+
+    name = "number"
+
+    def __init__(
+        self, lo: float | None = None, hi: float | None = None, *, lo_open: bool = False, hi_open: bool = False
+    ) -> None:
+        self.lo, self.hi, self.lo_open, self.hi_open = lo, hi, lo_open, hi_open
+
+    def convert(self, value: Any, param: click.Parameter | None, ctx: click.Context | None) -> float:
+        if isinstance(value, float) and math.isfinite(value):
+            number = value
+        else:
+            try:
+                number = float(value)
+            except (TypeError, ValueError):
+                self.fail(f"{str(value)[:30]!r} is not a number", param, ctx)
+            if not math.isfinite(number):
+                self.fail(f"{value} is not a finite number", param, ctx)
+        if self.lo is not None and (number <= self.lo if self.lo_open else number < self.lo):
+            self.fail(f"{number:g} is not {'>' if self.lo_open else '>='} {self.lo:g}", param, ctx)
+        if self.hi is not None and (number >= self.hi if self.hi_open else number > self.hi):
+            self.fail(f"{number:g} is not {'<' if self.hi_open else '<='} {self.hi:g}", param, ctx)
+        return number
+
+
+POSITIVE = Finite(0.0, lo_open=True)
+
+
+def model_help() -> str:
+    parts = []
+    for spec in THEORIES.values():
+        parts.append(f"{spec.name} ({'/'.join(spec.fusions)})")
+    return "Theory: " + ", ".join(parts) + "; `gridmap models` describes each."
+
+
+def defaults_help() -> str:
+    """Each report model's default numbers, for --help."""
+    from ..models.report import report_defaults
+
+    items = []
+    for fuse in ("bayes", "min", "product"):
+        p1, p2 = report_defaults("p1", fuse), report_defaults("p2", fuse)
+        if p1 == p2:
+            items.append(f"{fuse}: eps {p1['eps']:g}, delta {p1['delta']:g}")
+        else:
+            items.append(f"{fuse}: eps {p1['eps']:g}, delta {p1['delta']:g} (p1) or {p2['delta']:g} (p2)")
+    return "; ".join(items)
+
+
+def parse_sets(items: tuple[str, ...]) -> tuple[tuple[str, Any], ...]:
+    """``--set NAME=VALUE`` items: numbers as floats, true/false as booleans, other words as they are."""
+    out = []
+    for item in items:
+        name, sep, text = item.partition("=")
+        name = name.strip()
+        if not sep or not name.isidentifier():
+            raise click.BadParameter(f"{item[:40]!r}: give NAME=VALUE", param_hint="--set")
+        text = text.strip()
+        value: Any
+        if text.lower() in ("true", "false"):
+            value = text.lower() == "true"
+        else:
+            try:
+                value = float(text)
+            except ValueError:
+                value = text
+        out.append((name, value))
+    return tuple(out)
 
 
 def motion_options(f: Any) -> Any:
@@ -21,7 +97,7 @@ def motion_options(f: Any) -> Any:
                 "--world",
                 default="default",
                 show_default=True,
-                help="'default' (the built-in apartment) or a world YAML file.",
+                help="'default' (the apartment), a built-in world (office, corridor) or a world YAML file.",
             ),
             click.option(
                 "--rig",
@@ -40,15 +116,25 @@ def motion_options(f: Any) -> Any:
             ),
             click.option(
                 "--steps",
-                type=click.IntRange(min=1),
+                type=click.IntRange(min=1, max=MAX_STEPS),
                 default=500,
                 show_default=True,
                 help="Steps; each fires every sonar once.",
             ),
             click.option(
-                "--period", type=click.FloatRange(min=0.05), default=1.0, show_default=True, help="Seconds per step."
+                "--period",
+                type=Finite(0.05, MAX_PERIOD),
+                default=1.0,
+                show_default=True,
+                help=f"Seconds per step (0.05 to {MAX_PERIOD:g}).",
             ),
-            click.option("--seed", type=int, default=0, show_default=True, help="Seed of noise, slip and wander."),
+            click.option(
+                "--seed",
+                type=click.IntRange(min=0, max=2**63 - 1),
+                default=0,
+                show_default=True,
+                help="Seed of noise, slip and wander.",
+            ),
         ]
     ):
         f = decorator(f)
@@ -57,15 +143,25 @@ def motion_options(f: Any) -> Any:
 
 MARGIN_OPTION = click.option(
     "--margin",
-    type=click.FloatRange(0.0, 0.5, max_open=True),
+    type=Finite(0.0, 0.5, hi_open=True),
     default=0.1,
     show_default=True,
     help="Cells are called occupied above 0.5 + margin and free below 0.5 - margin.",
 )
 ASCII_OPTION = click.option("--ascii", is_flag=True, help="Write PGM as ASCII (P2) instead of binary (P5).")
-LAYERS_OPTION = click.option(
-    "--layers", help="Comma list of layers to write (occ, ept, score) [default: all of the model's]."
-)
+LAYERS_OPTION = click.option("--layers", help="Comma list of layers to write [default: all of the theory's].")
+FORCE_OPTION = click.option("--force", is_flag=True, help="Replace existing outputs made with other settings.")
+OUTPUT_OPTIONS = [
+    click.option(
+        "--format",
+        "fmt",
+        type=click.Choice(("gridmap", "map-saver")),
+        default="gridmap",
+        show_default=True,
+        help="map-saver also writes Nav2 map_saver's 8-bit files (STEM.saver.pgm, STEM.saver.yaml).",
+    ),
+    click.option("--mcap", is_flag=True, help="Also write STEM.map.mcap: the map on /map and the poses on /path."),
+]
 
 
 def outdir_option(default: str) -> Any:
@@ -75,67 +171,96 @@ def outdir_option(default: str) -> Any:
         type=click.Path(file_okay=False, path_type=Path),
         default=Path(default),
         show_default=True,
-        help="Output folder.",
+        help="Output folder (made if missing).",
     )
 
 
-MOUNTS_RIG_OPTION = click.option(
+RIG_OPTION = click.option(
     "--rig", "rig_path", type=click.Path(dir_okay=False, path_type=Path), help="Sonar mounts YAML instead of TF."
 )
+POSE_TOPIC_OPTION = click.option(
+    "--pose-topic",
+    help="Take the poses from this topic (Odometry, PoseStamped, PoseWithCovarianceStamped or JointState).",
+)
 GRID_OPTIONS = [
-    click.option("--resolution", type=float, default=DEFAULT_RESOLUTION, show_default=True, help="Cell size, metres."),
     click.option(
-        "--origin", type=(float, float), default=None, metavar="X Y", help="Lower-left corner of the grid, metres."
+        "--resolution", type=Finite(1e-4), default=DEFAULT_RESOLUTION, show_default=True, help="Cell size, metres."
     ),
-    click.option("--size", type=(int, int), default=None, metavar="ROWS COLS", help="Grid size in cells."),
+    click.option(
+        "--origin",
+        type=(Finite(), Finite()),
+        default=None,
+        metavar="X Y",
+        help="Lower-left corner of the grid, metres.",
+    ),
+    click.option(
+        "--size",
+        type=(click.IntRange(1), click.IntRange(1)),
+        default=None,
+        metavar="ROWS COLS",
+        help="Grid size in cells.",
+    ),
+]
+POLICY_OPTIONS = [
+    click.option(
+        "--max-range",
+        "max_range",
+        type=click.Choice(MAX_RANGE_MODES),
+        default=MAX_RANGE_MODES[0],
+        show_default=True,
+        help="Max-range readings: skip them (best on our worlds, see README), use them as echoes, let them only "
+        "clear (skip-occupied), or clear up to --clear-range.",
+    ),
+    click.option("--clear-range", type=POSITIVE, help="With --max-range clear: clear this far, metres."),
+    click.option("--range-cap", type=POSITIVE, help="Ranges beyond this (metres) are max-range readings at the cap."),
 ]
 
 
 def grid_options(f: Any) -> Any:
     """--rig for the mounts and the grid's resolution, origin and size."""
-    for decorator in reversed([MOUNTS_RIG_OPTION, *GRID_OPTIONS]):
+    for decorator in reversed([RIG_OPTION, *GRID_OPTIONS]):
         f = decorator(f)
     return f
 
 
-def model_options(f: Any, *, with_rig: bool = True) -> Any:
+def model_options(f: Any, *, recorded: bool = True) -> Any:
     decorators = [
-        click.option("--model", type=click.Choice(MODELS), default="p1", show_default=True, help="Support shape."),
+        click.option("--model", type=click.Choice(MODELS), default="p1", show_default=True, help=model_help()),
         click.option(
             "--fuse",
-            type=click.Choice(tuple(FUSIONS)),
-            help="bayes (probability) or min / product (fuzzy sets) [default: bayes; product for fuzzy].",
+            type=click.Choice(FUSIONS),
+            help="Fusion [default: the theory's first: bayes for p1/p2, product for fuzzy, dempster for ds].",
         ),
-        click.option("--eps", type=float, help="Support uncertainty [default: the report's for the model and fusion]."),
-        click.option("--delta", type=float, help="Half thickness of the echo band, metres [default: the report's]."),
         click.option(
-            "--max-range",
-            "max_range",
-            type=click.Choice(MAX_RANGE_MODES),
-            default="use",
-            show_default=True,
-            help="Max-range readings: use, only clear space (skip-occupied), or skip.",
+            "--eps", type=Finite(), help=f"Support uncertainty of the report's models [default: {defaults_help()}]."
         ),
-        pose_option := click.option(
-            "--pose",
-            type=click.Choice(POSE_SOURCES),
-            help="Pose source [default: a topic named like ground truth, else odometry, else any pose topic].",
+        click.option(
+            "--delta", type=Finite(0.0), help="Half thickness of the echo band, metres [default: as --eps says]."
         ),
-        topic_option := click.option(
-            "--pose-topic",
-            help="Take the poses from this topic (Odometry, PoseStamped, PoseWithCovarianceStamped or JointState).",
+        click.option(
+            "--set",
+            "sets",
+            multiple=True,
+            metavar="NAME=VALUE",
+            help="A theory's parameter (repeatable); `gridmap models` lists them.",
         ),
-        beam_option := click.option(
-            "--beam-fov",
-            type=click.FloatRange(min=0, min_open=True),
-            help="Aperture of a LaserScan beam, degrees [default: the beam spacing].",
-        ),
-        rig_option := MOUNTS_RIG_OPTION,
-        *GRID_OPTIONS,
+        *POLICY_OPTIONS,
     ]
-    if not with_rig:
+    if recorded:
+        decorators += [
+            click.option(
+                "--pose",
+                type=click.Choice(POSE_SOURCES),
+                help="Pose source [default: a topic named like ground truth, else odometry, else any pose topic].",
+            ),
+            POSE_TOPIC_OPTION,
+            click.option(
+                "--beam-fov", type=POSITIVE, help="Aperture of a LaserScan beam, degrees [default: the beam spacing]."
+            ),
+            RIG_OPTION,
+        ]
+    else:
         # In `run` the rig, the pose topics and the sensors are the simulator's own.
-        decorators = [d for d in decorators if d not in (rig_option, pose_option, topic_option, beam_option)]
         decorators.insert(
             0,
             click.option(
@@ -146,14 +271,15 @@ def model_options(f: Any, *, with_rig: bool = True) -> Any:
                 help="Pose source.",
             ),
         )
+    decorators += GRID_OPTIONS
     for decorator in reversed(decorators):
         f = decorator(f)
     return f
 
 
 def mapping_options(f: Any) -> Any:
-    """The model and grid options without --rig: in `run` the rig is the simulated one."""
-    return model_options(f, with_rig=False)
+    """The model and grid options of `run`: the rig, the poses and the sensors are the simulator's."""
+    return model_options(f, recorded=False)
 
 
 def truth_options(f: Any) -> Any:
@@ -162,7 +288,7 @@ def truth_options(f: Any) -> Any:
             click.option(
                 "--world",
                 "truth_world",
-                help="Ground truth: 'default' or a world YAML [default: the world attached to the recording].",
+                help="Ground truth: a world name or YAML [default: the world attached to the recording].",
             ),
             click.option(
                 "--truth",
@@ -182,20 +308,22 @@ def compute_options(
     fuse: str | None,
     eps: float | None,
     delta: float | None,
+    sets: tuple[str, ...],
     max_range: str,
-    pose: str | None,
-    rig_path: Path | None,
+    clear_range: float | None,
+    range_cap: float | None,
     resolution: float,
     origin: tuple[float, float] | None,
     size: tuple[int, int] | None,
-    ascii: bool = False,
-    layers: str | None = None,
+    pose: str | None = None,
     pose_topic: str | None = None,
     beam_fov: float | None = None,
+    rig_path: Path | None = None,
+    **extra: Any,
 ) -> Any:
-    import math
-
-    from ..compute import ComputeOptions, GridOptions
+    """The library's options from the command line's, checked before anything is read."""
+    from ..app.options import ComputeOptions, GridOptions
+    from ..engine.policy import ReadingPolicy
     from ..rig import load_rig
 
     options = ComputeOptions(
@@ -203,14 +331,14 @@ def compute_options(
         fuse=fuse,
         eps=eps,
         delta=delta,
-        max_range=max_range,
+        sets=parse_sets(sets),
+        policy=ReadingPolicy(max_range, clear_range, range_cap),
         pose=pose,
-        grid=GridOptions(resolution=resolution, origin=origin, size=size),
-        ascii=ascii,
-        layers=tuple(name.strip() for name in layers.split(",") if name.strip()) if layers else None,
-        rig=load_rig(rig_path) if rig_path is not None else None,
         pose_topic=pose_topic,
         beam_fov=math.radians(beam_fov) if beam_fov is not None else None,
+        rig=load_rig(rig_path) if rig_path is not None else None,
+        grid=GridOptions(resolution=resolution, origin=origin, size=size),
+        **extra,
     )
-    options.sensor_model()  # refuse bad parameters before reading anything
+    options.theory()  # refuse bad parameters before reading anything
     return options

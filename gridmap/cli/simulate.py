@@ -4,16 +4,16 @@ from __future__ import annotations
 
 import sys
 from contextlib import ExitStack
-from dataclasses import replace
 from pathlib import Path
 from typing import Any
 
 import click
 
-from ..errors import InputError
-from . import _progress, add_alias, main
+from ..errors import InputError, ParameterError
+from . import Progress, add_alias, main, warn
 from .options import (
     ASCII_OPTION,
+    FORCE_OPTION,
     LAYERS_OPTION,
     MARGIN_OPTION,
     compute_options,
@@ -54,14 +54,19 @@ def build_simulation(
     return sim, motion
 
 
+def world_label(world: str) -> str:
+    return world if "/" not in world and not world.endswith((".yaml", ".yml")) else Path(world).name
+
+
 @main.command()
 @motion_options
 @click.option(
     "-o",
     "--output",
     type=click.Path(dir_okay=False, path_type=Path),
-    help="Recording to write [default: gridmap-MOTION-seedSEED.mcap].",
+    help="Recording to write [default: gridmap-MOTION-seedSEED.mcap]; its folder is made if missing.",
 )
+@FORCE_OPTION
 def record(
     world: str,
     rig_path: Path | None,
@@ -71,20 +76,24 @@ def record(
     period: float,
     seed: int,
     output: Path | None,
+    force: bool,
 ) -> None:
     """Drive the simulated robot and record sonar and poses to MCAP (SAVE_DATA)."""
-    from ..recorder import record as run_record
+    from ..app.record import record as run_record
+    from ..recording.writer import check_output
 
     with ExitStack() as stack:
         sim, motion = build_simulation(world, rig_path, motion, script_path, period, seed, stack)
         output = output or Path(f"gridmap-{motion}-seed{seed}.mcap")
-        with _progress(steps, "recording") as bar:
+        check_output(output, force=force)
+        with Progress(steps, "recording") as bar:
             summary = run_record(
                 output,
                 sim,
                 steps,
-                world_name=world if world == "default" else Path(world).name,
+                world_name=world_label(world),
                 motion=motion,
+                force=force,
                 on_step=lambda _step: bar.update(1),
             )
     counts = ", ".join(f"{topic} {n}" for topic, n in summary.messages.items())
@@ -111,11 +120,13 @@ add_alias(record, "save-data")
     "--snapshot-every",
     type=click.IntRange(min=0),
     default=0,
-    help="Rewrite the PNG preview every N steps (0: only at the end).",
+    help="Every N steps: rewrite the PNG preview, and with --mcap add the map so far to the MCAP.",
 )
-@click.option("--name", help="Stem of the map files [default: the recording's stem, else 'run'].")
+@click.option("--name", help="Stem of the map files (a file name) [default: the recording's stem, else 'run'].")
 @ASCII_OPTION
 @LAYERS_OPTION
+@click.option("--mcap", is_flag=True, help="Also write STEM.map.mcap: the map on /map and the poses on /path.")
+@FORCE_OPTION
 @click.option("--evaluate", is_flag=True, help="Score the map against the simulated world (metrics, STEM.diff.png).")
 @MARGIN_OPTION
 def run(
@@ -130,32 +141,68 @@ def run(
     record_path: Path | None,
     snapshot_every: int,
     name: str | None,
+    ascii: bool,
+    layers: str | None,
+    mcap: bool,
+    force: bool,
     evaluate: bool,
     margin: float,
     **kwargs: Any,
 ) -> None:
     """Drive the simulated robot and map online, step by step (DEFAULT mode)."""
-    from ..compute import summary_line, write_maps, write_preview
-    from ..online import OnlineMapper, run_online
+    from ..app.compute import check_overwrite, summary_line, write_maps
+    from ..app.online import OnlineMapper, run_online
+    from ..io.atomic import write_atomic
+    from ..io.png import map_png
+    from ..recording.writer import check_output
 
-    options = replace(compute_options(rig_path=None, **kwargs), evaluate=evaluate, margin=margin)
+    if name is not None and (not name or "/" in name or "\\" in name or name in (".", "..") or name.startswith(".")):
+        raise ParameterError(f"--name must be a file name without folders, got {name[:60]!r}")
+    options = compute_options(
+        ascii=ascii,
+        layers=tuple(n.strip() for n in layers.split(",") if n.strip()) if layers else None,
+        mcap=mcap,
+        snapshot_every=snapshot_every if mcap else 0,
+        force=force,
+        evaluate=evaluate,
+        margin=margin,
+        **kwargs,
+    )
+    for text in options.theory().options.warnings():
+        warn(text)
     stem = name or (record_path.stem if record_path is not None else "run")
+    if record_path is not None:
+        check_output(record_path, force=force)
+    replaced = check_overwrite(outdir, stem, options.theory(), options)  # before snapshots write the PNG
+    snapshots: list[Any] = []
+
+    def snapshot(mapper: OnlineMapper, _done: int) -> None:
+        result = mapper.result()
+        if mcap:
+            snapshots.append((mapper.last_time, result))
+        write_atomic(outdir / f"{stem}.png", map_png(mapper.theory, result.layers, result.observed))
+
     with ExitStack() as stack:
         sim, motion = build_simulation(world, rig_path, motion, script_path, period, seed, stack)
         mapper = OnlineMapper(sim, options)
-        with _progress(steps, "mapping online") as bar:
+        with Progress(steps, "mapping online") as bar:
             summary = run_online(
                 sim,
                 steps,
                 mapper,
                 record_path=record_path,
+                force=force,
                 motion=motion,
-                world_name=world if world == "default" else Path(world).name,
+                world_name=world_label(world),
                 on_step=lambda _step: bar.update(1),
                 snapshot_every=snapshot_every,
-                snapshot=lambda m, _done: write_preview(m.result(), m.model, outdir / f"{stem}.png"),
+                snapshot=snapshot,
             )
-    written = write_maps(mapper.mapped(record_path or Path(stem)), options, outdir, stem)
+    if not mapper.ready():
+        raise InputError("the run ended before any reading reached the map")
+    mapped = mapper.mapped(record_path or Path(stem))
+    mapped.snapshots = snapshots
+    written = write_maps(mapped, outdir, stem, replaced=replaced)
     state = "interrupted after" if summary.interrupted else "drove"
     saved = f"; recording -> {record_path}" if record_path is not None else ""
     click.echo(f"{state} {summary.steps} steps ({summary.duration:.1f} s simulated){saved}")

@@ -15,8 +15,9 @@ The pose on a laser line (corrected, in a corrected log) becomes
 lines (simulator logs) ``/ground_truth_odom``. FLASER and RLASER scans span
 180 deg, right to left; their pose is the laser's own, so the laser frame is
 the robot base of ``/corrected_odom`` (and of ``/mobile_base_controller/odom``,
-taken as the laser's too), and the rear laser faces back from it. ROBOTLASER1 carries both poses, and the
-laser's mount is taken from the first such line.
+taken as the laser's too), and the rear laser faces back from it. ROBOTLASER1
+carries both poses, and the laser's mount is taken from the first such line.
+Every line either parses or is reported with its line number.
 """
 
 from __future__ import annotations
@@ -24,13 +25,33 @@ from __future__ import annotations
 import math
 from pathlib import Path
 
-from .. import rosmsg
 from ..constants import TOPIC_GROUND_TRUTH, TOPIC_ODOM, TOPIC_TF_STATIC, TYPE_LASER_SCAN, TYPE_ODOMETRY, TYPE_TF
 from ..errors import InputError
-from .common import Converted, RowPolicy, float_fields
+from ..recording import rosmsg
+from .common import MAX_LINE, Converted, RowPolicy, float_fields, stamp_field
 
 TOPIC_CORRECTED = "/corrected_odom"
 FLASER_MAX_RANGE = 81.0  # metres: the SICK LMS's "no return" in old CARMEN logs reads 81.83
+MAX_BEAMS = 100_000
+
+
+def _count(parts: list[str], index: int, source: Path, line: int, policy: RowPolicy, what: str) -> int | None:
+    try:
+        n = int(parts[index])
+    except (IndexError, ValueError):
+        policy.bad(source, line, f"{what} needs a whole-number count at field {index + 1}")
+        return None
+    if not 0 <= n <= MAX_BEAMS:
+        policy.bad(source, line, f"{what} count {n} is not in 0..{MAX_BEAMS}")
+        return None
+    return n
+
+
+def _finite(values: list[float], source: Path, line: int, policy: RowPolicy, what: str) -> bool:
+    if all(math.isfinite(v) for v in values):
+        return True
+    policy.bad(source, line, f"{what} is not finite")
+    return False
 
 
 def _tail(parts: list[str], source: Path, line: int, policy: RowPolicy, count: int) -> list[float] | None:
@@ -42,6 +63,8 @@ def _tail(parts: list[str], source: Path, line: int, policy: RowPolicy, count: i
 
 
 def read_carmen(source: Path, *, policy: RowPolicy, max_range: float = FLASER_MAX_RANGE) -> Converted:
+    if not (math.isfinite(max_range) and max_range > 0):
+        raise InputError(f"--scan-max-range must be a positive number of metres, got {max_range}")
     try:
         text = source.read_text(encoding="utf-8", errors="replace")
     except OSError as exc:
@@ -51,16 +74,17 @@ def read_carmen(source: Path, *, policy: RowPolicy, max_range: float = FLASER_MA
     measured = False  # whether the laser's mount came from a ROBOTLASER1 line
     counts = {"laser": 0, "odom": 0, "truepos": 0}
     for number, raw in enumerate(text.splitlines(), start=1):
+        if len(raw) > MAX_LINE:
+            policy.bad(source, number, f"a line of {len(raw)} characters")
+            continue
         line = raw.strip()
         if not line or line.startswith("#"):
             continue
         parts = line.split()
         kind = parts[0]
         if kind in ("FLASER", "RLASER"):
-            try:
-                n = int(parts[1])
-            except (IndexError, ValueError):
-                policy.bad(source, number, f"{kind} needs a reading count")
+            n = _count(parts, 1, source, number, policy, kind)
+            if n is None:
                 continue
             if len(parts) < 2 + n + 9:
                 policy.bad(source, number, f"{kind} with {n} readings needs {2 + n + 9} fields, found {len(parts)}")
@@ -69,41 +93,57 @@ def read_carmen(source: Path, *, policy: RowPolicy, max_range: float = FLASER_MA
             if values is None:
                 continue
             ranges, (x, y, theta, _ox, _oy, _oth, t) = values[:n], values[n:]
+            stamp = stamp_field(t, source, number, policy)
+            if stamp is None or not _finite([x, y, theta], source, number, policy, f"the {kind} pose"):
+                continue
             increment = math.pi / (n - 1) if n > 1 else 0.0
             if kind == "FLASER":
                 messages.append(
-                    ("/scan", t, rosmsg.laser_scan_msg(t, "laser", -math.pi / 2, increment, 0.0, max_range, ranges))
+                    (
+                        "/scan",
+                        stamp,
+                        rosmsg.laser_scan_msg(stamp, "laser", -math.pi / 2, increment, 0.0, max_range, ranges),
+                    )
                 )
                 # The front laser's pose is the track; the rear laser hangs off it, facing back.
-                messages.append((TOPIC_CORRECTED, t, rosmsg.odometry_msg(t, "map", "laser", (x, y, theta), (0.0, 0.0))))
+                messages.append(
+                    (TOPIC_CORRECTED, stamp, rosmsg.odometry_msg(stamp, "map", "laser", (x, y, theta), (0.0, 0.0)))
+                )
                 mounts.setdefault("laser", ("base_link", 0.0, 0.0, 0.0))
             else:
                 messages.append(
                     (
                         "/scan_rear",
-                        t,
-                        rosmsg.laser_scan_msg(t, "laser_rear", -math.pi / 2, increment, 0.0, max_range, ranges),
+                        stamp,
+                        rosmsg.laser_scan_msg(stamp, "laser_rear", -math.pi / 2, increment, 0.0, max_range, ranges),
                     )
                 )
                 mounts.setdefault("laser_rear", ("laser", 0.0, 0.0, math.pi))
             counts["laser"] += 1
         elif kind == "ROBOTLASER1":
-            try:
-                n = int(parts[8])
-                m = int(parts[9 + n])
-            except (IndexError, ValueError):
-                policy.bad(source, number, "ROBOTLASER1 needs reading and remission counts")
+            n = _count(parts, 8, source, number, policy, kind)
+            m = _count(parts, 9 + n, source, number, policy, kind + " remission") if n is not None else None
+            if n is None or m is None:
                 continue
             head = float_fields(parts[2:7], source, number, policy)
             beams = float_fields(parts[9 : 9 + n], source, number, policy)
             tail = _tail(parts[10 + n + m :], source, number, policy, 12)
             if head is None or beams is None or tail is None:
                 continue
-            start, fov, resolution, laser_max, _accuracy = head
+            start, _fov, resolution, laser_max, _accuracy = head
             lx, ly, lth, rx, ry, rth = tail[:6]
-            t = tail[11]
-            messages.append(("/scan", t, rosmsg.laser_scan_msg(t, "laser", start, resolution, 0.0, laser_max, beams)))
-            messages.append((TOPIC_CORRECTED, t, rosmsg.odometry_msg(t, "map", "laser", (lx, ly, lth), (0.0, 0.0))))
+            stamp = stamp_field(tail[11], source, number, policy)
+            if stamp is None or not _finite([*head, *tail[:6]], source, number, policy, "the ROBOTLASER1 geometry"):
+                continue
+            if not laser_max > 0:
+                policy.bad(source, number, f"ROBOTLASER1 max range {laser_max} is not positive")
+                continue
+            messages.append(
+                ("/scan", stamp, rosmsg.laser_scan_msg(stamp, "laser", start, resolution, 0.0, laser_max, beams))
+            )
+            messages.append(
+                (TOPIC_CORRECTED, stamp, rosmsg.odometry_msg(stamp, "map", "laser", (lx, ly, lth), (0.0, 0.0)))
+            )
             # The robot pose only tells where the laser sits on the robot, for ODOM-based maps.
             c, s = math.cos(rth), math.sin(rth)
             dx, dy = lx - rx, ly - ry
@@ -116,18 +156,15 @@ def read_carmen(source: Path, *, policy: RowPolicy, max_range: float = FLASER_MA
             if values is None:
                 continue
             x, y, theta = values[:3]
-            t = values[-1]
+            stamp = stamp_field(values[-1], source, number, policy)
+            if stamp is None or not _finite([x, y, theta], source, number, policy, f"the {kind} pose"):
+                continue
             topic = TOPIC_ODOM if kind == "ODOM" else TOPIC_GROUND_TRUTH
-            messages.append(
-                (
-                    topic,
-                    t,
-                    rosmsg.odometry_msg(t, "odom" if kind == "ODOM" else "map", "base_link", (x, y, theta), (0.0, 0.0)),
-                )
-            )
+            frame = "odom" if kind == "ODOM" else "map"
+            messages.append((topic, stamp, rosmsg.odometry_msg(stamp, frame, "base_link", (x, y, theta), (0.0, 0.0))))
             counts["odom" if kind == "ODOM" else "truepos"] += 1
     if not counts["laser"]:
-        raise InputError(f"{source}: no FLASER, RLASER or ROBOTLASER1 lines: not a CARMEN laser log")
+        raise InputError(f"{source}: no usable FLASER, RLASER or ROBOTLASER1 lines: not a CARMEN laser log")
     transforms = [
         rosmsg.transform_stamped(0.0, parent, frame, x, y, yaw) for frame, (parent, x, y, yaw) in mounts.items()
     ]

@@ -1,14 +1,18 @@
-"""What every importer shares: a bad-row policy and the writer of the converted recording."""
+"""What every importer shares: a bad-row policy, stamp checks, and the writer of the converted recording."""
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
 from .. import __version__
 from ..errors import InputError
-from ..recorder import RecordingWriter
+from ..recording import rosmsg
+from ..recording.writer import RecordingWriter
+
+MAX_LINE = 1 << 20  # characters: a longer "line" is binary or damage
 
 
 @dataclass
@@ -35,29 +39,21 @@ class Converted:
     notes: list[str] = field(default_factory=list)
 
 
-def write_converted(converted: Converted, out: Path) -> dict[str, int]:
-    """Write ``converted`` as a recording at ``out`` (a temporary file, renamed when complete)."""
-    tmp = out.with_name(f".{out.name}.part")
-    metadata = {"generator": f"gridmap {__version__} import", **converted.metadata}
-    try:
-        with RecordingWriter(tmp, None, metadata, None, topics=converted.topics) as writer:
-            for topic, t, message in sorted(converted.messages, key=lambda m: m[1]):
-                writer.write(topic, t, message)
-            counts = dict(writer.counts)
-        tmp.replace(out)
-    except BaseException:
-        tmp.unlink(missing_ok=True)
-        raise
-    return counts
+def shown(text: str) -> str:
+    """A field as an error message shows it: short, printable."""
+    text = text if len(text) <= 24 else text[:21] + "..."
+    return repr(text)
 
 
 def float_fields(parts: list[str], source: Path, line: int, policy: RowPolicy) -> list[float] | None:
-    try:
-        return [float(p) for p in parts]
-    except ValueError:
-        bad = next(p for p in parts if not is_number(p))
-        policy.bad(source, line, f"{bad!r} is not a number")
-        return None
+    values = []
+    for part in parts:
+        try:
+            values.append(float(part))
+        except ValueError:
+            policy.bad(source, line, f"{shown(part)} is not a number")
+            return None
+    return values
 
 
 def is_number(text: str) -> bool:
@@ -66,3 +62,53 @@ def is_number(text: str) -> bool:
     except ValueError:
         return False
     return True
+
+
+def stamp_field(value: float, source: Path, line: int, policy: RowPolicy) -> float | None:
+    """A stamp as it can go into a recording (finite, within +-2^31 s); negative ones are shifted later."""
+    if not math.isfinite(value) or abs(value) > rosmsg.MAX_STAMP:
+        policy.bad(source, line, f"time stamp {value} is not a finite number of seconds within 2^31")
+        return None
+    return value
+
+
+def settle_stamps(converted: Converted) -> None:
+    """Order the messages by time; shift every stamp when some are negative (a recording cannot hold them)."""
+    stamps = [t for topic, t, _ in converted.messages if t != 0.0 or not topic.endswith("tf_static")]
+    earliest = min(stamps, default=0.0)
+    if earliest < 0:
+        shift = -earliest
+        if max(stamps) + shift > rosmsg.MAX_STAMP:
+            raise InputError("the log's stamps span more than 2^31 s")
+        converted.messages = [
+            (topic, t if topic.endswith("tf_static") else t + shift, _restamp(m, t + shift))
+            for topic, t, m in converted.messages
+        ]
+        converted.notes.append(f"stamps shifted by +{shift:.3f} s: the log has negative stamps")
+    backwards = sum(1 for a, b in zip(stamps, stamps[1:], strict=False) if b < a)
+    if backwards:
+        converted.notes.append(f"{backwards} stamps went backwards; messages are written in time order")
+    converted.messages.sort(key=lambda m: m[1])
+
+
+def _restamp(message: Any, t: float) -> Any:
+    header = getattr(message, "header", None)
+    if header is not None:
+        ns = rosmsg.stamp_ns(t)
+        header.stamp.sec, header.stamp.nanosec = ns // 1_000_000_000, ns % 1_000_000_000
+    return message
+
+
+def write_converted(converted: Converted, out: Path, *, force: bool = False) -> dict[str, int]:
+    """Write ``converted`` as a recording at ``out`` (as ``out.part``, renamed when complete)."""
+    settle_stamps(converted)
+    metadata = {"generator": f"gridmap {__version__} import", **converted.metadata}
+    writer = RecordingWriter(out, converted.topics, metadata, None, force=force)
+    try:
+        for topic, t, message in converted.messages:
+            writer.write(topic, t, message)
+    except BaseException:
+        writer.abandon()
+        raise
+    writer.close()
+    return dict(writer.counts)

@@ -1,37 +1,107 @@
-"""Atomic file writes: a temporary file in the same folder, then a rename."""
+"""Atomic writes: single files, and map sets that are replaced as a whole.
+
+A set's files are first written under hidden temporary names
+(``.NAME.PID.XXXX.tmp``), then renamed into place one after another with
+Ctrl-C, SIGTERM and SIGHUP held back, the manifest last, and files of the old
+set that the new one does not have are removed. A full disk, Ctrl-C or
+SIGTERM while writing leaves the old set as it was and no temporary file
+(the CLI turns SIGTERM into the same clean stop as Ctrl-C). Only a kill that
+cannot be caught (SIGKILL) can leave a temporary file; the next write of the
+same file removes it.
+"""
 
 from __future__ import annotations
 
+import contextlib
 import os
+import signal
 import tempfile
+from collections.abc import Iterable, Iterator
 from pathlib import Path
 
 _UMASK = os.umask(0o022)
 os.umask(_UMASK)
+_HELD_SIGNALS = {signal.SIGINT, signal.SIGTERM, signal.SIGHUP}
+
+
+@contextlib.contextmanager
+def signals_held() -> Iterator[None]:
+    """Ctrl-C and SIGTERM wait until the block ends (then they act as usual)."""
+    try:
+        old = signal.pthread_sigmask(signal.SIG_BLOCK, _HELD_SIGNALS)
+    except (AttributeError, ValueError, OSError):  # no signal masks here: nothing to hold
+        yield
+        return
+    try:
+        yield
+    finally:
+        signal.pthread_sigmask(signal.SIG_SETMASK, old)
+
+
+def _clean_stale(path: Path) -> None:
+    """Remove temporaries of ``path`` left by processes that no longer run (a SIGKILL)."""
+    for stale in path.parent.glob(f".{glob_escape(path.name)}.*.tmp"):
+        parts = stale.name[len(path.name) + 2 :].split(".")
+        try:
+            pid = int(parts[0])
+            os.kill(pid, 0)
+        except (ValueError, IndexError):
+            continue
+        except ProcessLookupError:
+            stale.unlink(missing_ok=True)
+        except PermissionError:
+            continue
+
+
+def glob_escape(name: str) -> str:
+    return "".join(f"[{c}]" if c in "*?[" else c for c in name)
+
+
+class _Staged:
+    """One file's bytes on disk under a hidden temporary name."""
+
+    def __init__(self, path: Path, data: bytes) -> None:
+        self.path = path
+        _clean_stale(path)
+        fd, name = tempfile.mkstemp(prefix=f".{path.name}.{os.getpid()}.", suffix=".tmp", dir=path.parent)
+        self.tmp: Path | None = Path(name)
+        try:
+            os.fchmod(fd, 0o666 & ~_UMASK)  # mkstemp makes owner-only files; maps follow the umask
+            with os.fdopen(fd, "wb") as f:
+                f.write(data)
+        except BaseException:
+            self.discard()
+            raise
+
+    def commit(self) -> None:
+        assert self.tmp is not None
+        os.replace(self.tmp, self.path)
+        self.tmp = None
+
+    def discard(self) -> None:
+        if self.tmp is not None:
+            self.tmp.unlink(missing_ok=True)
+            self.tmp = None
 
 
 def write_atomic(path: Path, data: bytes) -> None:
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
-    try:
-        # mkstemp makes owner-only files; maps are ordinary files, so follow the umask.
-        os.chmod(tmp, 0o666 & ~_UMASK)
-        with os.fdopen(fd, "wb") as f:
-            f.write(data)
-        os.replace(tmp, path)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
+    write_set({path: data})
 
 
-def write_all_atomic(files: dict[Path, bytes]) -> None:
-    """Write every file or, on failure, remove the ones this call already wrote."""
-    written: list[Path] = []
+def write_set(files: dict[Path, bytes], *, remove: Iterable[Path] = ()) -> None:
+    """Write every file of ``files`` (in order; put the manifest last), then remove ``remove``;
+    on failure before the renames nothing has changed."""
+    staged: list[_Staged] = []
     try:
         for path, data in files.items():
-            write_atomic(path, data)
-            written.append(path)
-    except BaseException:
-        for path in written:
-            path.unlink(missing_ok=True)
-        raise
+            path.parent.mkdir(parents=True, exist_ok=True)
+            staged.append(_Staged(path, data))
+        with signals_held():
+            for item in staged:
+                item.commit()
+            for path in remove:
+                if path not in files:
+                    path.unlink(missing_ok=True)
+    finally:
+        for item in staged:
+            item.discard()

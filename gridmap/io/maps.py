@@ -9,64 +9,121 @@ from typing import Any
 
 import numpy as np
 
-from ..errors import InputError
+from ..errors import GridmapError, InputError
 from ..grid import GridSpec
-from ..models import build_model
-from .mapyaml import read_map_yaml
+from ..models.registry import build_model
+from .mapyaml import inside, map_image_path, read_map_yaml
 from .pgm import read_pgm
+
+SUFFIXES = (".json", ".yaml", ".png", ".diff.png", ".map.mcap", ".saver.yaml", ".saver.pgm")
+MAX_MANIFEST_BYTES = 4 << 20
 
 
 @dataclass
 class LoadedMap:
     name: str
-    label: str  # model/fusion
+    label: str  # model/fusion and parameters
     grid: GridSpec
     score: np.ndarray  # (rows, cols), row 0 at the bottom
     observed: np.ndarray  # (rows, cols) bool
     manifest: dict[str, Any] | None
 
 
-def _stem(path: Path) -> tuple[Path, str]:
+def stem_of(path: Path) -> tuple[Path, str]:
     name = path.name
-    for suffix in (".json", ".yaml", ".png", ".diff.png", ".occ.pgm", ".ept.pgm", ".score.pgm"):
+    for suffix in SUFFIXES:
         if name.endswith(suffix):
             return path.parent, name[: -len(suffix)]
+    if name.endswith(".pgm") and name.count(".") >= 2:
+        return path.parent, name.rsplit(".", 2)[0]
     return path.parent, path.stem
 
 
-def _layer(folder: Path, manifest: dict[str, Any], name: str) -> np.ndarray:
-    file = manifest.get("files", {}).get(name)
-    if file is None:
-        raise InputError(f"{folder}: the manifest lists no {name} layer")
-    levels, maxval = read_pgm(folder / file)
+def read_manifest(path: Path) -> dict[str, Any]:
+    try:
+        if path.stat().st_size > MAX_MANIFEST_BYTES:
+            raise InputError(f"{path}: over 4 MB, not a gridmap manifest")
+        manifest = json.loads(path.read_text(encoding="utf-8"))
+    except (OSError, ValueError, UnicodeDecodeError, RecursionError):
+        raise InputError(f"{path}: not a gridmap manifest (not readable JSON)") from None
+    if not isinstance(manifest, dict) or not isinstance(manifest.get("grid"), dict):
+        raise InputError(f"{path}: not a gridmap manifest")
+    return manifest
+
+
+def theory_of(manifest: dict[str, Any], source: Path) -> Any:
+    """The theory a manifest names, with its options (manifests of earlier versions: eps and delta)."""
+    values = manifest.get("options")
+    if not isinstance(values, dict):
+        values = {k: manifest[k] for k in ("eps", "delta") if k in manifest}
+    try:
+        return build_model(str(manifest.get("model")), manifest.get("fuse"), values=values)
+    except GridmapError as exc:
+        raise InputError(f"{source}: the manifest names a theory gridmap cannot rebuild ({exc})") from None
+
+
+def _grid(manifest: dict[str, Any], source: Path) -> GridSpec:
+    g = manifest["grid"]
+    try:
+        return GridSpec(
+            float(g["origin"][0]), float(g["origin"][1]), float(g["resolution"]), int(g["rows"]), int(g["cols"])
+        )
+    except (KeyError, TypeError, ValueError, IndexError):
+        raise InputError(f"{source}: the manifest's grid is not origin, resolution, rows and cols") from None
+    except GridmapError as exc:
+        raise InputError(f"{source}: the manifest's grid: {exc}") from None
+
+
+def _layer(folder: Path, manifest: dict[str, Any], name: str, grid: GridSpec, source: Path) -> np.ndarray:
+    file = manifest.get("files", {}).get(name) if isinstance(manifest.get("files"), dict) else None
+    if not isinstance(file, str):
+        raise InputError(f"{source}: the manifest lists no {name} layer")
+    levels, maxval = read_pgm(inside(folder, file, f"{source}: the {name} layer"))
+    if levels.shape != grid.shape:
+        raise InputError(
+            f"{source}: the {name} layer is {levels.shape[1]} x {levels.shape[0]}, the grid {grid.cols} x {grid.rows}"
+        )
     return levels[::-1].astype(np.float64) / maxval
 
 
 def load_map(path: str | Path, *, model: str | None = None, fuse: str | None = None) -> LoadedMap:
     """A map written by `gridmap compute` (found by its manifest), or with ``model`` a map_server map."""
     path = Path(path)
-    folder, stem = _stem(path)
+    folder, stem = stem_of(path)
     manifest_path = folder / f"{stem}.json"
     if manifest_path.is_file():
+        manifest = read_manifest(manifest_path)
+        grid = _grid(manifest, manifest_path)
+        theory = theory_of(manifest, manifest_path)
+        names = [n for n in manifest.get("layers", []) if isinstance(n, str)] or ["occ", "ept"]
+        layers = {}
+        for name in names:
+            if isinstance(manifest.get("files"), dict) and name in manifest["files"]:
+                layers[name] = _layer(folder, manifest, name, grid, manifest_path)
         try:
-            manifest = json.loads(manifest_path.read_text(encoding="utf-8"))
-            g = manifest["grid"]
-            grid = GridSpec(
-                float(g["origin"][0]), float(g["origin"][1]), float(g["resolution"]), int(g["rows"]), int(g["cols"])
-            )
-            sensor = build_model(manifest["model"], manifest["fuse"], eps=manifest["eps"], delta=manifest["delta"])
-        except (OSError, ValueError, KeyError, TypeError):
-            raise InputError(f"{manifest_path}: not a gridmap manifest") from None
-        if "score" in sensor.fused_layers or sensor.fusion.name in ("min", "product"):
-            occ, ept = _layer(folder, manifest, "occ"), _layer(folder, manifest, "ept")
-            score = sensor.score({"occ": occ, "ept": ept})
-            observed = ~((occ == 1.0) & (ept == 1.0))
-        else:
-            occ = _layer(folder, manifest, "occ")
-            score = occ
-            # Cells still at the prior 0.5 are the ones no reading changed.
-            observed = occ != 0.5
-        return LoadedMap(stem, f"{manifest['model']}/{manifest['fuse']}", grid, score, observed, manifest)
+            score = np.asarray(theory.score(layers), dtype=np.float64)
+        except KeyError as exc:
+            raise InputError(
+                f"{manifest_path}: the layers written do not include {exc}, which the score needs"
+            ) from None
+        prior = theory.outputs(
+            {
+                name: np.full((1, 1), theory.fusion.decode(np.float64(theory.fusion.identity(name))))
+                for name in theory.layers
+            }
+        )
+        # Cells still at the prior in every layer written are the ones no reading changed.
+        observed = np.zeros(grid.shape, dtype=bool)
+        for name, values in layers.items():
+            if name in prior:
+                observed |= np.abs(values - np.round(float(prior[name].ravel()[0]) * 100) / 100) > 1e-9
+        from ..app.compute import options_text
+
+        label = f"{theory.name}/{theory.fusion.name} {options_text(theory)}"
+        policy = manifest.get("max_range")
+        if isinstance(policy, str):
+            label += f" max-range {policy}"
+        return LoadedMap(stem, label, grid, score, observed, manifest)
     if model is None:
         raise InputError(
             f"{path}: no manifest {manifest_path.name} beside it; give --model (and --fuse) to say how to read the map"
@@ -74,10 +131,10 @@ def load_map(path: str | Path, *, model: str | None = None, fuse: str | None = N
     label = f"{model}/{fuse}" if fuse else model
     yaml_path = folder / f"{stem}.yaml" if path.suffix != ".yaml" else path
     doc = read_map_yaml(yaml_path)
-    levels, maxval = read_pgm(yaml_path.parent / str(doc["image"]))
+    levels, maxval = read_pgm(map_image_path(yaml_path, doc))
     value = levels[::-1].astype(np.float64) / maxval
-    score = value if int(doc.get("negate", 0)) else 1.0 - value
+    score = value if doc["negate"] else 1.0 - value
     rows, cols = score.shape
-    grid = GridSpec(float(doc["origin"][0]), float(doc["origin"][1]), float(doc["resolution"]), rows, cols)
+    grid = GridSpec(doc["origin"][0], doc["origin"][1], doc["resolution"], rows, cols)
     observed = np.abs(score - 0.5) > 0.5 / maxval
     return LoadedMap(stem, label, grid, score, observed, None)

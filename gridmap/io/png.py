@@ -1,35 +1,76 @@
-"""PNG previews: the occupancy score in grey, cells no reading reached in a pale blue."""
+"""PNG previews: the occupancy score in grey (black = occupied), never-observed cells pale blue;
+theories with several layers get one labelled panel per layer beside the score."""
 
 from __future__ import annotations
 
 import io
 import math
+from collections.abc import Mapping, Sequence
 
 import numpy as np
-from PIL import Image
 
 UNKNOWN_RGB = (196, 214, 236)
 MIN_PREVIEW_PIXELS = 600
 MAX_SCALE = 8
+LABEL_HEIGHT = 22
+PANEL_GAP = 6
 
 
 def preview_rgb(score: np.ndarray, observed: np.ndarray) -> np.ndarray:
     """``(rows, cols, 3)`` uint8, top row first: free white, occupied black."""
-    grey = np.clip(np.rint(255 * (1.0 - score)), 0, 255).astype(np.uint8)
+    return brightness_rgb(1.0 - np.asarray(score, dtype=np.float64), observed)
+
+
+def brightness_rgb(values: np.ndarray, observed: np.ndarray) -> np.ndarray:
+    """``(rows, cols, 3)`` uint8, top row first: a value in [0, 1] as brightness (white = 1)."""
+    grey = np.clip(np.rint(255 * np.asarray(values, dtype=np.float64)), 0, 255).astype(np.uint8)
     rgb = np.repeat(grey[..., None], 3, axis=2)
     rgb[~observed] = UNKNOWN_RGB
     return rgb[::-1]
 
 
-def scale_for(shape: tuple[int, int]) -> int:
-    return max(1, min(MAX_SCALE, math.ceil(MIN_PREVIEW_PIXELS / max(shape))))
+def scale_for(shape: tuple[int, ...]) -> int:
+    return max(1, min(MAX_SCALE, math.ceil(MIN_PREVIEW_PIXELS / max(shape[:2]))))
 
 
 def encode_png(rgb: np.ndarray, *, scale: int | None = None) -> bytes:
-    image = Image.fromarray(rgb, mode="RGB")
-    factor = scale_for(rgb.shape[:2]) if scale is None else scale
+    from PIL import Image
+
+    image = Image.fromarray(np.ascontiguousarray(rgb), mode="RGB")
+    factor = scale_for(rgb.shape) if scale is None else scale
     if factor > 1:
         image = image.resize((image.width * factor, image.height * factor), Image.Resampling.NEAREST)
     out = io.BytesIO()
     image.save(out, format="PNG", optimize=True)
     return out.getvalue()
+
+
+def panels_png(panels: Sequence[tuple[str, np.ndarray]], *, scale: int | None = None) -> bytes:
+    """Panels side by side, each with its label above it."""
+    from PIL import Image, ImageDraw, ImageFont
+
+    factor = scale_for(panels[0][1].shape) if scale is None else scale
+    height, width = panels[0][1].shape[:2]
+    w, h = width * factor, height * factor
+    sheet = Image.new("RGB", (len(panels) * (w + PANEL_GAP) - PANEL_GAP, h + LABEL_HEIGHT), "white")
+    draw = ImageDraw.Draw(sheet)
+    font = ImageFont.load_default(size=14)
+    for k, (label, rgb) in enumerate(panels):
+        x = k * (w + PANEL_GAP)
+        tile = Image.fromarray(np.ascontiguousarray(rgb), mode="RGB").resize((w, h), Image.Resampling.NEAREST)
+        sheet.paste(tile, (x, LABEL_HEIGHT))
+        draw.text((x + 2, 3), label, fill="black", font=font)
+    out = io.BytesIO()
+    sheet.save(out, format="PNG", optimize=True)
+    return out.getvalue()
+
+
+def map_png(theory: object, layers: Mapping[str, np.ndarray], observed: np.ndarray) -> bytes:
+    """The preview `gridmap compute` writes: the score, and each preview layer of a multi-layer theory."""
+    score = theory.score(layers)  # type: ignore[attr-defined]
+    preview: tuple[str, ...] = getattr(theory, "preview", ())
+    if not preview:
+        return encode_png(preview_rgb(score, observed))
+    panels = [("score (black = occupied)", preview_rgb(score, observed))]
+    panels += [(f"{name} (white = 1)", brightness_rgb(layers[name], observed)) for name in preview]
+    return panels_png(panels)

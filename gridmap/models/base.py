@@ -1,60 +1,235 @@
-"""The sensor-model interface: what the engine needs from an uncertainty theory.
+"""What the engine needs from an uncertainty theory: options, supports per region, a fusion, outputs.
 
-A model gives, for the cells a reading reaches, the support of each of its
-fused layers; a :class:`Fusion` says how supports combine. The engine works in
-the fusion's *encoded* space, where combining is a sum or a minimum, so that
-readings can be folded in with ``np.bincount`` / ``np.minimum.at`` in any order.
+A *theory* instance is one update rule with its options fixed (Cartographer's
+``RangeDataInserter``): for the cells of a cone's free region and of its echo
+band it gives the support of each fused layer (:meth:`Theory.free`,
+:meth:`Theory.echo`), written once with plain arithmetic so that the engine
+calls it on arrays and the naive reference on single floats. A :class:`Fusion`
+says how supports combine: order-free fusions are folded in an encoded space by
+sum or minimum, in any order; scan-ordered fusions are applied scan by scan in
+time order, each cell at most once per scan.
 """
 
 from __future__ import annotations
 
+import math
 from collections.abc import Callable, Mapping
-from dataclasses import dataclass
-from typing import Literal, Protocol
+from dataclasses import dataclass, fields
+from typing import Any, ClassVar, Literal, Protocol
 
 import numpy as np
 
-MaxRangeMode = Literal["use", "skip-occupied", "skip"]
-MAX_RANGE_MODES: tuple[str, ...] = ("use", "skip-occupied", "skip")
+from ..errors import ParameterError
+
+Value = Any  # a float (reference) or an (K,) float64 array (engine)
+
+
+# ---- options ------------------------------------------------------------------------
 
 
 @dataclass(frozen=True)
-class ModelParams:
-    """``eps`` the support's uncertainty, ``delta`` the half thickness (m) of the echo band."""
+class Param:
+    """One option of a theory: its bounds are checked when the options are built."""
 
-    eps: float
-    delta: float
-    max_range: MaxRangeMode = "use"
+    name: str
+    help: str
+    lo: float | None = None
+    hi: float | None = None
+    lo_open: bool = True
+    hi_open: bool = True
+    unit: str = ""
+    choices: tuple[str, ...] = ()  # a word-valued option
+    optional: bool = False  # None allowed (its help says what None means)
+
+    def check(self, value: Any) -> Any:
+        if value is None:
+            if self.optional:
+                return None
+            raise ParameterError(f"{self.name} needs a value")
+        if self.choices:
+            if value not in self.choices:
+                raise ParameterError(f"{self.name} must be one of {', '.join(self.choices)}; got {str(value)[:40]!r}")
+            return value
+        if isinstance(value, bool):
+            return value
+        try:
+            number = float(value)
+        except (TypeError, ValueError):
+            raise ParameterError(f"{self.name} must be a number; got {str(value)[:40]!r}") from None
+        if not math.isfinite(number):
+            raise ParameterError(f"{self.name} must be a finite number; got {number}")
+        below = self.lo is not None and (number <= self.lo if self.lo_open else number < self.lo)
+        above = self.hi is not None and (number >= self.hi if self.hi_open else number > self.hi)
+        if below or above:
+            raise ParameterError(f"{self.name} must be in {self.bounds()}; got {number:g}")
+        return number
+
+    def bounds(self) -> str:
+        if self.choices:
+            return " | ".join(self.choices)
+        lo = "-inf" if self.lo is None else f"{self.lo:g}"
+        hi = "inf" if self.hi is None else f"{self.hi:g}"
+        opening = "(" if self.lo_open or self.lo is None else "["
+        closing = ")" if self.hi_open or self.hi is None else "]"
+        return f"{opening}{lo}, {hi}{closing}"
+
+
+@dataclass(frozen=True)
+class Options:
+    """Base of each theory's frozen options; subclasses list their :class:`Param` in ``PARAMS``.
+
+    Values are checked against their bounds at construction, so a theory never
+    sees an option it cannot use.
+    """
+
+    PARAMS: ClassVar[tuple[Param, ...]] = ()
+
+    def __post_init__(self) -> None:
+        params = {p.name: p for p in self.PARAMS}
+        for field in fields(self):
+            param = params.get(field.name)
+            if param is not None:
+                object.__setattr__(self, field.name, param.check(getattr(self, field.name)))
+        self.check()
+
+    def check(self) -> None:
+        """Checks that tie several values together; raise ParameterError."""
+
+    def warnings(self) -> list[str]:
+        """Values that are allowed but give a map the user probably did not want."""
+        return []
+
+    def as_dict(self) -> dict[str, Any]:
+        return {field.name: getattr(self, field.name) for field in fields(self)}
+
+
+# ---- cells and fusions --------------------------------------------------------------
+
+
+@dataclass(frozen=True)
+class Cells:
+    """Cells of one region of some cones: their distance ``rho`` (m) and absolute bearing ``phi``
+    (rad) from the sensor, the reading's range ``r`` (m) and half aperture ``half`` (rad), and
+    ``miss`` (the reading is a max-range miss that only clears space).
+
+    The engine fills arrays ``(K,)`` (only the fields the theory ``needs``); the
+    naive reference fills floats.
+    """
+
+    rho: Value = None
+    phi: Value = None
+    r: Value = None
+    half: Value = None
+    miss: Value = None
 
 
 @dataclass(frozen=True)
 class Fusion:
-    """How supports combine: ``combine`` one by one, or ``encode``, reduce, ``decode`` in bulk."""
+    """How supports combine.
+
+    ``kind`` "add" or "min": order-free, folded in the encoded space by sum or
+    minimum. ``kind`` "scan": applied scan by scan in time order; ``apply``
+    takes the encoded state of distinct cells and their supports, all layers at once.
+    ``combine`` is the same rule for one cell, written plainly, for the reference.
+    """
 
     name: str
-    prior: float
-    reduce: Literal["add", "min"]
-    encode: Callable[[np.ndarray], np.ndarray]
-    decode: Callable[[np.ndarray], np.ndarray]
-    combine: Callable[[float, float], float]
+    kind: Literal["add", "min", "scan"]
+    prior: Mapping[str, float] | float
+    encode: Callable[[Any], Any]
+    decode: Callable[[Any], Any]
+    combine: Callable[[dict[str, float], Mapping[str, float]], dict[str, float]]
+    apply: Callable[[dict[str, np.ndarray], Mapping[str, Any]], dict[str, np.ndarray]] | None = None
+    summary: str = ""
 
     @property
-    def identity(self) -> float:
+    def order_free(self) -> bool:
+        return self.kind != "scan"
+
+    def prior_of(self, layer: str) -> float:
+        return float(self.prior[layer]) if isinstance(self.prior, Mapping) else float(self.prior)
+
+    def identity(self, layer: str) -> float:
         """The encoded value of a cell no reading has touched."""
-        return float(self.encode(np.array(self.prior)))
+        return float(self.encode(np.float64(self.prior_of(layer))))
 
 
-def confidence(rho: np.ndarray, phi: np.ndarray, r: np.ndarray, half_fov: np.ndarray) -> np.ndarray:
+def log(x: Any) -> Any:
+    with np.errstate(divide="ignore"):
+        return np.log(x)
+
+
+def logit(s: Any) -> Any:
+    with np.errstate(divide="ignore"):
+        return np.log(s / (1.0 - s))
+
+
+def sigmoid(x: Any) -> Any:
+    with np.errstate(over="ignore"):
+        return 1.0 / (1.0 + np.exp(-x))
+
+
+def _per_layer(
+    rule: Callable[[float, float], float],
+) -> Callable[[dict[str, float], Mapping[str, float]], dict[str, float]]:
+    def combine(state: dict[str, float], support: Mapping[str, float]) -> dict[str, float]:
+        out = dict(state)
+        for layer, s in support.items():
+            out[layer] = rule(state[layer], float(s))
+        return out
+
+    return combine
+
+
+def bayes_rule(p: float, s: float) -> float:
+    num = s * p
+    den = s * p + (1 - s) * (1 - p)
+    return num / den if den > 0 else p
+
+
+BAYES = Fusion(
+    name="bayes",
+    kind="add",
+    prior=0.5,
+    encode=logit,
+    decode=sigmoid,
+    combine=_per_layer(bayes_rule),
+    summary="Bayes' rule on P(occ), from 0.5: sums of log-odds, order-free",
+)
+PRODUCT = Fusion(
+    name="product",
+    kind="add",
+    prior=1.0,
+    encode=log,
+    decode=np.exp,
+    combine=_per_layer(lambda a, b: a * b),
+    summary="product t-norm of memberships, from 1: sums of logs, order-free",
+)
+MINIMUM = Fusion(
+    name="min",
+    kind="min",
+    prior=1.0,
+    encode=lambda s: s,
+    decode=lambda s: s,
+    combine=_per_layer(min),
+    summary="minimum t-norm of memberships, from 1: order-free",
+)
+
+
+def confidence(rho: Value, phi: Value, r: Value, half: Value) -> Value:
     """The report's weight ``f`` (DESIGN section 6): high on the axis far before the echo."""
-    return np.clip((np.abs(r - rho) / r + (half_fov - np.abs(phi)) / half_fov) / 2, 0.0, 1.0)
+    if np.ndim(rho) == 0:
+        return min(max((abs(r - rho) / r + (half - phi) / half) / 2, 0.0), 1.0)
+    f = np.abs(r - rho)
+    f /= r
+    f += 1.0 - phi / half
+    f *= 0.5
+    np.clip(f, 0.0, 1.0, out=f)
+    return f
 
 
-def confidence_scalar(rho: float, phi: float, r: float, half_fov: float) -> float:
-    return min(max((abs(r - rho) / r + (half_fov - abs(phi)) / half_fov) / 2, 0.0), 1.0)
-
-
-class SensorModel(Protocol):
-    """An update rule: supports for the cells of one reading's cone, and their fusion."""
+class Theory(Protocol):
+    """One update rule with its options: what the engine and the writers need."""
 
     @property
     def name(self) -> str: ...
@@ -63,53 +238,39 @@ class SensorModel(Protocol):
     def fusion(self) -> Fusion: ...
 
     @property
-    def params(self) -> ModelParams: ...
+    def options(self) -> Options: ...
 
     @property
-    def fused_layers(self) -> tuple[str, ...]: ...
-
-    def support(
-        self, rho: np.ndarray, phi: np.ndarray, r: np.ndarray, half_fov: np.ndarray, free: np.ndarray
-    ) -> Mapping[str, np.ndarray]:
-        """Support of each fused layer at cells ``(K,)`` in a cone's free region (``free``) or echo band."""
+    def layers(self) -> tuple[str, ...]:
+        """The fused layers, the state the engine keeps per cell."""
         ...
 
-    def support_scalar(self, rho: float, phi: float, r: float, half_fov: float, free: bool) -> Mapping[str, float]:
-        """The same rule for one cell, written plainly: the tests' and benchmark's reference."""
+    @property
+    def needs(self) -> frozenset[str]:
+        """Which :class:`Cells` fields :meth:`free` and :meth:`echo` read."""
+        ...
+
+    @property
+    def geometry(self) -> str:
+        """``cone`` (every cell of the cone) or ``ray`` (the cells along its axis)."""
+        ...
+
+    def band(self, r: Any, resolution: float) -> Any:
+        """Half width (m) of each reading's echo band, per reading range ``r``."""
+        ...
+
+    def free(self, cells: Cells) -> Mapping[str, Value]:
+        """Supports in the free region; layers left out keep their value."""
+        ...
+
+    def echo(self, cells: Cells) -> Mapping[str, Value]:
+        """Supports in the echo band."""
         ...
 
     def outputs(self, fused: Mapping[str, np.ndarray]) -> dict[str, np.ndarray]:
-        """The layers written to disk, from the fused layers."""
+        """The layers written to disk, from the decoded fused layers."""
         ...
 
-    def score(self, layers: Mapping[str, np.ndarray]) -> np.ndarray:
-        """One occupancy score per cell in [0, 1], 0.5 = unknown."""
+    def score(self, outputs: Mapping[str, np.ndarray]) -> np.ndarray:
+        """One occupancy score per cell in [0, 1], 0.5 = unknown, from the output layers."""
         ...
-
-
-def _log(x: np.ndarray) -> np.ndarray:
-    with np.errstate(divide="ignore"):
-        return np.log(x)
-
-
-def _bayes_combine(p: float, s: float) -> float:
-    num = s * p
-    den = s * p + (1 - s) * (1 - p)
-    return num / den if den > 0 else p
-
-
-def _sigmoid(x: np.ndarray) -> np.ndarray:
-    with np.errstate(over="ignore"):
-        return 1.0 / (1.0 + np.exp(-x))
-
-
-BAYES = Fusion(
-    name="bayes",
-    prior=0.5,
-    reduce="add",
-    encode=lambda s: _log(s) - _log(1.0 - s),
-    decode=_sigmoid,
-    combine=_bayes_combine,
-)
-PRODUCT = Fusion(name="product", prior=1.0, reduce="add", encode=_log, decode=np.exp, combine=lambda a, b: a * b)
-MINIMUM = Fusion(name="min", prior=1.0, reduce="min", encode=lambda s: s, decode=lambda s: s, combine=min)

@@ -1,4 +1,10 @@
-"""Fuzzy sets (the report's Task 2): memberships mu(occ), mu(ept), fused by a t-norm."""
+"""Fuzzy sets (the report's Task 2): memberships mu(occ), mu(ept) from 1, fused by a t-norm.
+
+With ``g = 1 - eps`` for ``p1`` and ``g = f (1 - eps)`` for the other shapes,
+the echo band lowers mu(occ) to ``1 - g`` and the free region lowers mu(ept)
+to ``1 - g`` (DESIGN section 6). ``fuzzy`` is the report's fuzzy model: the p2
+shape under a t-norm.
+"""
 
 from __future__ import annotations
 
@@ -7,50 +13,41 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..errors import ParameterError
-from .base import MINIMUM, PRODUCT, Fusion, ModelParams, confidence, confidence_scalar
+from .base import PRODUCT, Cells, Fusion, Value, confidence
+from .report import FuzzyOptions
 
-SHAPES = ("p1", "p2", "p2-literal", "fuzzy")
-DEFAULTS = {"min": (0.02, 0.02), "product": (0.80, 0.02)}
-FUSIONS = {"min": MINIMUM, "product": PRODUCT}
+GEOMETRY = frozenset({"rho", "phi", "r", "half"})
 
 
 @dataclass(frozen=True)
 class FuzzyModel:
-    """``g = 1 - eps`` for ``p1``, ``g = f (1 - eps)`` otherwise; the echo band lowers mu(occ) to
-    ``1 - g`` and the free region lowers mu(ept) to ``1 - g`` (DESIGN section 6)."""
-
     name: str
-    params: ModelParams
+    options: FuzzyOptions
     fusion: Fusion = PRODUCT
-    fused_layers: tuple[str, ...] = ("occ", "ept")
+    layers: tuple[str, ...] = ("occ", "ept")
+    geometry: str = "cone"
+    map_layer: str = "score"
+    preview: tuple[str, ...] = ("ept", "occ")
 
-    def __post_init__(self) -> None:
-        eps = self.params.eps
-        if not 0.0 <= eps <= 1.0:
-            raise ParameterError(
-                f"--eps for {self.name}/{self.fusion.name} must be in [0, 1]: "
-                f"memberships 1 - g must stay in [0, 1]; got {eps}"
-            )
+    @property
+    def needs(self) -> frozenset[str]:
+        return frozenset() if self.name == "p1" else GEOMETRY
 
-    def _g(self, rho: np.ndarray, phi: np.ndarray, r: np.ndarray, half_fov: np.ndarray) -> np.ndarray:
-        if self.name == "p1":
-            return np.full(rho.shape, 1.0 - self.params.eps)
-        return confidence(rho, phi, r, half_fov) * (1.0 - self.params.eps)
+    def band(self, r: Value, resolution: float) -> Value:
+        return self.options.delta
 
-    def support(
-        self, rho: np.ndarray, phi: np.ndarray, r: np.ndarray, half_fov: np.ndarray, free: np.ndarray
-    ) -> Mapping[str, np.ndarray]:
-        lowered = 1.0 - self._g(rho, phi, r, half_fov)
-        return {"occ": np.where(free, 1.0, lowered), "ept": np.where(free, lowered, 1.0)}
+    def _lowered(self, c: Cells) -> Value:
+        keep = 1.0 - self.options.eps
+        return 1.0 - (keep if self.name == "p1" else confidence(c.rho, c.phi, c.r, c.half) * keep)
 
-    def support_scalar(self, rho: float, phi: float, r: float, half_fov: float, free: bool) -> Mapping[str, float]:
-        eps = self.params.eps
-        g = 1.0 - eps if self.name == "p1" else confidence_scalar(rho, phi, r, half_fov) * (1.0 - eps)
-        return {"occ": 1.0, "ept": 1.0 - g} if free else {"occ": 1.0 - g, "ept": 1.0}
+    def free(self, c: Cells) -> Mapping[str, Value]:
+        return {"ept": self._lowered(c)}
+
+    def echo(self, c: Cells) -> Mapping[str, Value]:
+        return {"occ": self._lowered(c)}
 
     def outputs(self, fused: Mapping[str, np.ndarray]) -> dict[str, np.ndarray]:
         return {"occ": fused["occ"], "ept": fused["ept"], "score": self.score(fused)}
 
-    def score(self, layers: Mapping[str, np.ndarray]) -> np.ndarray:
-        return (1.0 + layers["ept"] - layers["occ"]) / 2
+    def score(self, outputs: Mapping[str, np.ndarray]) -> np.ndarray:
+        return (1.0 + outputs["ept"] - outputs["occ"]) / 2

@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 import math
-from collections.abc import Iterator
+from collections.abc import Callable, Iterator
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -158,13 +158,18 @@ class Simulator:
         self.odom = _advance(*self.odom, ods, odth)
         self.odom_twist = (ods / dt, odth / dt)
 
-    def steps(self, count: int) -> Iterator[Step]:
+    def steps(self, count: int, stop: Callable[[], bool] | None = None) -> Iterator[Step]:
+        """``count`` steps; ``stop`` is asked between ticks, so a request to stop is honoured within a tick."""
         n = len(self.rig)
         per_step = self.ticks_per_step
         fire_tick = [i * per_step // n for i in range(n)]
         for index in range(count):
             step = Step(index, [], [])
             for tick in range(per_step):
+                if stop is not None and stop():
+                    if step.samples or step.echoes:
+                        yield step
+                    return
                 if self.ticks % self.config.publish_every == 0:
                     step.samples.append(self.sample())
                 for sonar in range(n):

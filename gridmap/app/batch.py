@@ -6,12 +6,14 @@ import multiprocessing
 import os
 from collections.abc import Callable, Iterator
 from concurrent.futures import ProcessPoolExecutor
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
+from typing import Any
 
-from .compute import RECORDING_SUFFIXES, ComputeOptions, map_recording, summary_line, write_maps
-from .errors import GridmapError, InputError
-from .recording import is_rosbag2
+from ..errors import GridmapError, InputError
+from ..recording import RECORDING_SUFFIXES, is_rosbag2
+from .compute import map_recording, summary_line, write_maps
+from .options import ComputeOptions
 
 
 @dataclass(frozen=True)
@@ -29,15 +31,17 @@ class Outcome:
     readings: int = 0
     cells: int = 0
     seconds: float = 0.0
+    warnings: tuple[str, ...] = ()
+    files: dict[str, bytes] | None = None  # the written files' bytes, when a remote worker sends them back
 
 
 def is_recording(path: Path) -> bool:
     return (path.is_file() and path.suffix.lower() in RECORDING_SUFFIXES) or is_rosbag2(path)
 
 
-def _walk(folder: Path) -> Iterator[Path]:
+def _walk(folder: Path, follow: bool) -> Iterator[Path]:
     """Files under ``folder``, and rosbag2 folders as one item each (their insides are the bag's)."""
-    for root, dirs, files in os.walk(folder):
+    for root, dirs, files in os.walk(folder, followlinks=follow):
         here = Path(root)
         bags = [d for d in dirs if is_rosbag2(here / d)]
         for d in sorted(bags):
@@ -47,22 +51,35 @@ def _walk(folder: Path) -> Iterator[Path]:
             yield here / name
 
 
-def plan(paths: list[Path], outdir: Path) -> tuple[list[Job], list[str]]:
+def _outside(path: Path, tree: Path) -> bool:
+    try:
+        resolved = path.resolve()
+    except OSError:
+        return True
+    return resolved != tree and tree not in resolved.parents
+
+
+def plan(paths: list[Path], outdir: Path, *, follow_symlinks: bool = False) -> tuple[list[Job], list[str]]:
     """Jobs for every recording named or found in folders, and a note for each file skipped.
 
     A single folder's tree is mirrored directly under ``outdir``; with several
-    paths, each folder's tree goes under ``outdir/FOLDER_NAME``.
+    paths, each folder's tree goes under ``outdir/FOLDER_NAME``. Links that
+    lead out of a folder are not followed unless ``follow_symlinks``.
     """
     jobs: list[Job] = []
     notes: list[str] = []
     for path in paths:
         if path.is_dir() and not is_rosbag2(path):
             base = outdir if len(paths) == 1 else outdir / path.resolve().name
+            tree = path.resolve()
             found = 0
-            for file in sorted(_walk(path)):
+            for file in sorted(_walk(path, follow_symlinks)):
                 rel = file.relative_to(path)
                 if any(part.startswith(".") for part in rel.parts):
                     continue  # hidden files: editor and OS leftovers
+                if not follow_symlinks and file.is_symlink() and _outside(file, tree):
+                    notes.append(f"skipping {path / rel}: a link out of {path} (give --follow-symlinks to map it)")
+                    continue
                 if is_recording(file):
                     jobs.append(Job(file, base / rel.parent, str(path / rel)))
                     found += 1
@@ -80,20 +97,36 @@ def plan(paths: list[Path], outdir: Path) -> tuple[list[Job], list[str]]:
 def run_job(job: Job, options: ComputeOptions) -> Outcome:
     """Map and write one recording; any failure becomes an outcome, never an exception."""
     try:
-        mapped = map_recording(job.path, options)
-        written = write_maps(mapped, options, job.outdir)
+        mapped = map_recording(job.path, replace(options, jobs=1))
+        written = write_maps(mapped, job.outdir)
     except GridmapError as exc:
         return Outcome(job, False, str(exc))
     except Exception as exc:  # one broken recording must not stop the batch
-        return Outcome(job, False, f"{job.path}: cannot be mapped ({type(exc).__name__}: {exc})")
-    lines = [f"warning: {w}" for w in mapped.extraction.warnings]
-    lines.append(f"{summary_line(written)} -> {job.outdir / written.stem}.*")
+        return Outcome(job, False, f"{job.path}: cannot be mapped ({type(exc).__name__}: {str(exc)[:200]})")
     r = mapped.result
-    return Outcome(job, True, "\n".join(lines), r.readings_used, r.cells_touched, mapped.seconds_read + r.seconds)
+    return Outcome(
+        job,
+        True,
+        f"{summary_line(written)} -> {job.outdir / written.stem}.*",
+        r.readings_used,
+        r.cells_touched,
+        mapped.seconds_read + r.seconds,
+        tuple(mapped.extraction.warnings),
+    )
 
 
 def default_jobs() -> int:
     return len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else (os.cpu_count() or 1)
+
+
+def process_pool(
+    workers: int, initializer: Callable[..., object] | None = None, initargs: tuple[Any, ...] = ()
+) -> ProcessPoolExecutor:
+    method = "fork" if "fork" in multiprocessing.get_all_start_methods() else "spawn"
+    context = multiprocessing.get_context(method)
+    if initializer is None:
+        return ProcessPoolExecutor(max_workers=workers, mp_context=context)
+    return ProcessPoolExecutor(max_workers=workers, mp_context=context, initializer=initializer, initargs=initargs)
 
 
 def run_jobs(jobs: list[Job], options: ComputeOptions, workers: int) -> Iterator[Outcome]:
@@ -102,8 +135,7 @@ def run_jobs(jobs: list[Job], options: ComputeOptions, workers: int) -> Iterator
         for job in jobs:
             yield run_job(job, options)
         return
-    context = multiprocessing.get_context("fork" if "fork" in multiprocessing.get_all_start_methods() else "spawn")
-    with ProcessPoolExecutor(max_workers=min(workers, len(jobs)), mp_context=context) as pool:
+    with process_pool(min(workers, len(jobs))) as pool:
         yield from pool.map(run_job, jobs, [options] * len(jobs))
 
 
@@ -116,16 +148,7 @@ def summary_table(outcomes: list[Outcome], notes: list[str]) -> list[str]:
         else:
             lines.append(f"{o.job.label:{width}s}  {'FAILED':7s} {o.line}")
     for note in notes:
-        lines.append(f"{note.removeprefix('skipping ').split(': ')[0]:{width}s}  {'skipped':7s} not a recording")
+        lines.append(
+            f"{note.removeprefix('skipping ').split(': ')[0]:{width}s}  {'skipped':7s} {note.split(': ', 1)[-1]}"
+        )
     return lines
-
-
-def map_all(
-    paths: list[Path], outdir: Path, options: ComputeOptions, workers: int, report: Callable[[Outcome], None]
-) -> tuple[list[Outcome], list[str]]:
-    jobs, notes = plan(paths, outdir)
-    outcomes = []
-    for outcome in run_jobs(jobs, options, workers):
-        report(outcome)
-        outcomes.append(outcome)
-    return outcomes, notes

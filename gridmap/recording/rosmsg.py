@@ -12,7 +12,7 @@ from numpy.typing import ArrayLike
 from rosbags.typesys import Stores, get_typestore
 from rosbags.typesys.store import Typestore
 
-from .constants import TYPE_JOINT_STATE, TYPE_ODOMETRY, TYPE_RANGE, TYPE_TF
+from ..constants import TYPE_JOINT_STATE, TYPE_ODOMETRY, TYPE_RANGE, TYPE_TF
 
 ULTRASOUND = 0
 _ZERO_COVARIANCE = np.zeros(36, dtype=np.float64)
@@ -141,3 +141,30 @@ def laser_scan_msg(
         ranges=ranges,
         intensities=np.zeros(0, dtype=np.float32),
     )
+
+
+def _pose(x: float, y: float, yaw: float) -> Any:
+    types = typestore().types
+    return types["geometry_msgs/msg/Pose"](
+        position=types["geometry_msgs/msg/Point"](x=x, y=y, z=0.0), orientation=_quaternion(yaw)
+    )
+
+
+def pose_stamped_msg(t: float, frame_id: str, pose: Sequence[float]) -> Any:
+    return typestore().types["geometry_msgs/msg/PoseStamped"](header=_header(t, frame_id), pose=_pose(*pose[:3]))
+
+
+def pose_covariance_msg(t: float, frame_id: str, pose: Sequence[float]) -> Any:
+    types = typestore().types
+    return types["geometry_msgs/msg/PoseWithCovarianceStamped"](
+        header=_header(t, frame_id),
+        pose=types["geometry_msgs/msg/PoseWithCovariance"](pose=_pose(*pose[:3]), covariance=_ZERO_COVARIANCE),
+    )
+
+
+MAX_STAMP = 2.0**31 - 1  # seconds: ROS 2 Time holds an int32
+
+
+def stamp_ok(t: float) -> bool:
+    """A stamp a recording can hold: finite, not negative, within ROS 2's int32 seconds."""
+    return math.isfinite(t) and 0.0 <= t <= MAX_STAMP

@@ -1,0 +1,389 @@
+"""COMP_GRID_FROM_DATA: a recording in, a map set out (DESIGN section 8).
+
+A recording is mapped as it is decoded (:class:`~gridmap.inputs.extract.InputStream`
+into a growing :class:`~gridmap.engine.MapAccumulator`), so memory stays at
+the grid plus a batch of messages however long the log. The map set
+(layers, YAML, PNG, manifest, and on request the difference picture, the
+Nav2 files and the MCAP) is written as a whole, and never over a map made
+with other settings unless the user asks.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import time
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from .. import __version__
+from ..engine import MapAccumulator, MapResult, Prepared, build_map, fitted_grid, prepare
+from ..engine.accumulate import cone_extent, reach_of
+from ..engine.parallel import map_in_rows
+from ..engine.policy import Counts
+from ..errors import InputError, ParameterError
+from ..evaluate import Truth, difference_rgb, format_metrics, metrics, truth_from_map, truth_from_world
+from ..grid import GridSpec
+from ..inputs.extract import Extraction, InputStream
+from ..io.atomic import write_set
+from ..io.mapyaml import map_yaml
+from ..io.pgm import encode_pgm
+from ..io.png import encode_png, map_png
+from ..readings import Readings
+from ..world import load_world, parse_world
+from .options import ComputeOptions
+
+BUNDLED_NAME = "tour-default-seed0.mcap"
+PARALLEL_MIN_UPDATES = 5_000_000  # below this many expected cell updates, threads cost more than they save
+
+
+@dataclass
+class Mapped:
+    """One recording mapped, not yet written."""
+
+    path: Path
+    theory: Any
+    options: ComputeOptions
+    extraction: Extraction
+    result: MapResult
+    seconds_read: float
+    world_text: str | None = None  # the recording's attached world, if any
+    snapshots: list[tuple[float, MapResult]] = field(default_factory=list)  # (stamp, map so far)
+
+    @property
+    def label(self) -> str:
+        return theory_label(self.theory)
+
+
+@dataclass
+class Written:
+    mapped: Mapped
+    stem: str
+    files: list[Path]
+    manifest: dict[str, Any]
+
+
+def bundled_recording() -> Path:
+    """The recording that ships in ``recordings/`` of the source tree."""
+    candidates = [
+        Path(__file__).resolve().parents[2] / "recordings" / BUNDLED_NAME,
+        Path.cwd() / "recordings" / BUNDLED_NAME,
+    ]
+    for candidate in candidates:
+        if candidate.is_file():
+            return candidate
+    raise InputError(f"the bundled recording recordings/{BUNDLED_NAME} is not here; give a recording PATH")
+
+
+def theory_label(theory: Any) -> str:
+    return f"{theory.name}/{theory.fusion.name}"
+
+
+def options_text(theory: Any) -> str:
+    values = theory.options.as_dict()
+    return " ".join(f"{k} {v:g}" if isinstance(v, float) else f"{k} {v}" for k, v in values.items() if v is not None)
+
+
+def fit_partial(extent: tuple[float, float, float, float], options: ComputeOptions) -> GridSpec:
+    """The grid when only one of --origin and --size is given: the other fitted to ``extent``."""
+    g = options.grid
+    res = g.resolution
+    fitted = GridSpec.around(extent[0] - res, extent[1] - res, extent[2] + res, extent[3] + res, res)
+    if g.origin is not None:
+        ox, oy = g.origin
+        cols = max(1, math.ceil((extent[2] + res - ox) / res - 1e-9))
+        rows = max(1, math.ceil((extent[3] + res - oy) / res - 1e-9))
+        return GridSpec(ox, oy, res, rows, cols)
+    assert g.size is not None
+    return GridSpec(fitted.origin_x, fitted.origin_y, res, g.size[0], g.size[1])
+
+
+def map_recording(
+    path: Path,
+    options: ComputeOptions,
+    theory: Any | None = None,
+    *,
+    on_progress: Callable[[int, int], None] | None = None,
+) -> Mapped:
+    """Read, extract and map one recording; nothing is written.
+
+    ``on_progress(done, total)`` is told the messages read so far (total: the
+    recording's message count where known, else 0).
+    """
+    theory = theory or options.theory()
+    started = time.perf_counter()
+    stream = InputStream(
+        path, pose=options.pose, pose_topic=options.pose_topic, rig=options.rig, beam_fov=options.beam_fov
+    )
+    fixed = options.grid.fixed()
+    whole = theory.geometry == "forward" or options.grid.partial or (options.jobs > 1 and fixed is None)
+    accumulator = None if whole else MapAccumulator(theory, fixed, resolution=options.grid.resolution)
+    parts: list[Prepared] = []
+    counts = Counts()
+    snapshots: list[tuple[float, MapResult]] = []
+    total = sum(max(c.count, 0) for c in stream.sensors)
+    done = 0
+    next_snapshot = options.snapshot_every
+    try:
+        for readings in stream:
+            prepared, batch_counts = prepare(readings, options.policy)
+            done += len(readings)
+            if accumulator is None:
+                parts.append(prepared)
+                counts += batch_counts
+            else:
+                accumulator.add(prepared, batch_counts)
+                if options.snapshot_every and accumulator.grid is not None and len(readings):
+                    while int(readings.scan[-1]) + 1 >= next_snapshot:
+                        snapshots.append((float(readings.t[-1]), accumulator.result()))
+                        next_snapshot += options.snapshot_every
+            if on_progress is not None:
+                on_progress(done, total)
+        world_text = stream.source.world_text  # attachments are read on the way
+    finally:
+        stream.source.close()
+    extraction = stream.extraction()
+    if accumulator is None:
+        whole_log = Prepared.concatenate(parts) if parts else None
+        result = _map_whole(whole_log, counts, theory, options, str(path), extraction.pose_topic)
+    else:
+        if accumulator.grid is None:
+            raise InputError(_nothing_to_map(str(path), accumulator.counts, extraction.pose_topic))
+        result = accumulator.result()
+    seconds = time.perf_counter() - started - result.seconds
+    return Mapped(path, theory, options, extraction, result, seconds, world_text, snapshots)
+
+
+def _nothing_to_map(source: str, counts: Counts, pose_topic: str) -> str:
+    if counts.skipped_max_range and not counts.used:
+        return (
+            f"{source}: all {counts.skipped_max_range} readings are max-range readings, which --max-range skip "
+            "leaves out; try --max-range clear or use"
+        )
+    if counts.skipped_invalid and not counts.used:
+        return f"{source}: none of the {counts.skipped_invalid} readings is usable (range, pose or aperture not finite)"
+    return f"{source}: no sonar readings inside the time span of the poses ({pose_topic})"
+
+
+def _map_whole(
+    prepared: Prepared | None, counts: Counts, theory: Any, options: ComputeOptions, source: str, pose_topic: str
+) -> MapResult:
+    """Map readings held in memory: grids fitted only in part, row bands in threads, whole-log theories."""
+    if prepared is None or not len(prepared):
+        raise InputError(_nothing_to_map(source, counts, pose_topic))
+    grid = options.grid.fixed()
+    if grid is None:
+        _, reach = reach_of(theory, prepared, options.grid.resolution)
+        half = np.zeros_like(reach) if theory.geometry == "ray" else prepared.half
+        extent = cone_extent(prepared.x, prepared.y, prepared.theta, half, reach)
+        assert extent is not None
+        grid = fit_partial(extent, options) if options.grid.partial else fitted_grid(extent, options.grid.resolution)
+    if theory.geometry == "forward":
+        return theory.map(prepared, grid, counts=counts)
+    return map_in_rows(prepared, grid, theory, counts=counts, jobs=options.jobs)
+
+
+def map_readings(readings: Readings, grid: GridSpec | None, theory: Any, options: ComputeOptions) -> MapResult:
+    """Map a readings table held in memory (sweeps, tests)."""
+    prepared, counts = prepare(readings, options.policy)
+    return build_map(prepared, grid, theory, counts=counts, resolution=options.grid.resolution)
+
+
+# ---- evaluation ----------------------------------------------------------------------
+
+
+def truth_for(grid: GridSpec, options: ComputeOptions, world_text: str | None, source: str) -> Truth:
+    """Ground truth on ``grid``: --truth, else --world, else the world attached to the recording."""
+    if options.truth_map is not None:
+        return truth_from_map(options.truth_map, grid)
+    if options.truth_world is not None:
+        return truth_from_world(load_world(options.truth_world), grid)
+    if world_text is not None:
+        return truth_from_world(parse_world(world_text, f"{source} (attached world)"), grid)
+    raise InputError(f"{source}: no ground truth (no world attached); give --world or --truth")
+
+
+def has_truth(options: ComputeOptions, world_text: str | None) -> bool:
+    return options.truth_map is not None or options.truth_world is not None or world_text is not None
+
+
+def evaluation(mapped: Mapped, options: ComputeOptions) -> tuple[dict[str, float], bytes]:
+    """The metrics of a mapped recording and its difference picture."""
+    result = mapped.result
+    truth = truth_for(result.grid, options, mapped.world_text, str(mapped.path))
+    score = mapped.theory.score(result.layers)
+    values = metrics(score, result.observed, truth, margin=options.margin, resolution=result.grid.resolution)
+    picture = encode_png(difference_rgb(score, result.observed, truth, margin=options.margin))
+    return values, picture
+
+
+# ---- the map set -----------------------------------------------------------------------
+
+
+def identity(theory: Any, options: ComputeOptions) -> dict[str, Any]:
+    """What makes one map differ from another made from the same recording."""
+    policy = options.policy
+    return {
+        "model": theory.name,
+        "fuse": theory.fusion.name,
+        "options": theory.options.as_dict(),
+        "max_range": policy.max_range,
+        "clear_range": policy.clear_range,
+        "range_cap": policy.range_cap,
+        "pose": options.pose,
+        "pose_topic": options.pose_topic,
+        "resolution": options.grid.resolution,
+    }
+
+
+def manifest_for(mapped: Mapped, files: dict[str, str]) -> dict[str, Any]:
+    theory, result, grid, options = mapped.theory, mapped.result, mapped.result.grid, mapped.options
+    counts = result.counts
+    return {
+        "generator": f"gridmap {__version__}",
+        "input": str(mapped.path.resolve()) if mapped.path.exists() else str(mapped.path),
+        **identity(theory, options),
+        "map_layer": theory.map_layer,
+        "layers": list(result.layers),
+        "pose_source": mapped.extraction.pose_source,
+        "pose_used": mapped.extraction.pose_topic,
+        "sonar_topics": mapped.extraction.sensor_topics,
+        "grid": {
+            "origin": [grid.origin_x, grid.origin_y],
+            "resolution": grid.resolution,
+            "rows": grid.rows,
+            "cols": grid.cols,
+        },
+        "readings": {
+            "used": counts.used,
+            "only_clearing": counts.misses,
+            "skipped_invalid": counts.skipped_invalid,
+            "skipped_max_range": counts.skipped_max_range,
+            "capped": counts.capped,
+            "outside_pose_span": mapped.extraction.outside_pose_span,
+        },
+        "cells_touched": result.cells_touched,
+        "cell_updates": result.cell_updates,
+        "seconds": {"read": round(mapped.seconds_read, 4), "engine": round(result.seconds, 4)},
+        "files": files,
+        "warnings": mapped.extraction.warnings,
+    }
+
+
+def map_files(mapped: Mapped, outdir: Path, stem: str) -> tuple[dict[Path, bytes], dict[str, Any]]:
+    """Every output file's bytes (the manifest last), and the manifest."""
+    theory, result, options = mapped.theory, mapped.result, mapped.options
+    layers = result.layers
+    wanted = options.layers or tuple(layers)
+    unknown = [name for name in wanted if name not in layers]
+    if unknown:
+        raise ParameterError(f"--layers: {', '.join(unknown)} not made by {mapped.label}; it makes {', '.join(layers)}")
+    files: dict[Path, bytes] = {}
+    names: dict[str, str] = {}
+    for name in wanted:
+        path = outdir / f"{stem}.{name}.pgm"
+        files[path] = encode_pgm(layers[name], ascii=options.ascii, comment=f"gridmap {mapped.label} layer {name}")
+        names[name] = path.name
+    # map_server needs one image of P(occ)-like values: the theory's map layer.
+    image = outdir / f"{stem}.{theory.map_layer}.pgm"
+    if image not in files:
+        files[image] = encode_pgm(layers[theory.map_layer], ascii=options.ascii)
+        names[theory.map_layer] = image.name
+    files[outdir / f"{stem}.yaml"] = map_yaml(image.name, result.grid)
+    files[outdir / f"{stem}.png"] = map_png(theory, layers, result.observed)
+    names.update(yaml=f"{stem}.yaml", png=f"{stem}.png", manifest=f"{stem}.json")
+    if options.format == "map-saver":
+        from ..io.mapsaver import saver_files
+
+        for path, data in saver_files(theory.score(layers), result.observed, result.grid, outdir, stem).items():
+            files[path] = data
+            names[path.name.removeprefix(stem + ".").replace(".", "_")] = path.name
+    if options.mcap:
+        from ..io.map_mcap import map_mcap
+
+        path = outdir / f"{stem}.map.mcap"
+        files[path] = map_mcap(mapped)
+        names["mcap"] = path.name
+    values = None
+    if options.wants_truth:
+        if has_truth(options, mapped.world_text):
+            values, picture = evaluation(mapped, options)
+            files[outdir / f"{stem}.diff.png"] = picture
+            names["diff"] = f"{stem}.diff.png"
+        else:
+            mapped.extraction.warnings.append(
+                f"{mapped.path}: no ground truth to evaluate against (no world attached); give --world or --truth"
+            )
+    manifest = manifest_for(mapped, names)
+    if values is not None:
+        manifest["metrics"] = {k: (None if math.isnan(v) else v) for k, v in values.items()}
+        manifest["metrics_margin"] = options.margin
+    files[outdir / f"{stem}.json"] = (json.dumps(manifest, indent=2) + "\n").encode()
+    return files, manifest
+
+
+def _old_set(outdir: Path, stem: str) -> tuple[dict[str, Any] | None, list[Path]]:
+    """The manifest and files of a map set already at ``outdir/stem``, if any."""
+    path = outdir / f"{stem}.json"
+    if not path.is_file():
+        return None, []
+    try:
+        old = json.loads(path.read_text(encoding="utf-8"))
+        listed = [outdir / Path(name).name for name in old.get("files", {}).values() if isinstance(name, str)]
+    except (OSError, ValueError, AttributeError):
+        return {}, []
+    return old if isinstance(old, dict) else {}, listed
+
+
+def check_overwrite(outdir: Path, stem: str, theory: Any, options: ComputeOptions) -> list[Path]:
+    """The files of an old set to replace; refuses a set made with other settings unless --force."""
+    old, listed = _old_set(outdir, stem)
+    if old is None:
+        clash = [p for p in (outdir / f"{stem}.yaml", outdir / f"{stem}.png") if p.exists()]
+        if clash and not options.force:
+            raise ParameterError(
+                f"{clash[0]} is already there and was not written by gridmap; give --force to replace it, or another -o"
+            )
+        return []
+    new = identity(theory, options)
+    same = {k: old.get(k) for k in new} == json.loads(json.dumps(new))
+    if not same and not options.force:
+        made = f"{old.get('model')}/{old.get('fuse')}" if old else "another tool"
+        raise ParameterError(
+            f"{outdir / stem}.* holds a map made with {made} and other settings; "
+            "give --force to replace it, or choose another -o"
+        )
+    return listed
+
+
+def write_maps(mapped: Mapped, outdir: Path, stem: str | None = None, *, replaced: list[Path] | None = None) -> Written:
+    """Write the map set; ``replaced``: the old set's files, when :func:`check_overwrite` ran before."""
+    stem = stem or mapped.path.stem
+    started = time.perf_counter()
+    if replaced is None:
+        replaced = check_overwrite(outdir, stem, mapped.theory, mapped.options)
+    files, manifest = map_files(mapped, outdir, stem)
+    try:
+        write_set(files, remove=replaced)
+    except OSError as exc:
+        raise InputError(f"cannot write maps to {outdir}: {exc.strerror or exc}") from None
+    manifest["seconds"]["write"] = round(time.perf_counter() - started, 4)
+    return Written(mapped, stem, list(files), manifest)
+
+
+def summary_line(written: Written) -> str:
+    m, r = written.mapped, written.mapped.result
+    counts = r.counts
+    clearing = f" ({counts.misses} only clearing)" if counts.misses else ""
+    line = (
+        f"{m.path.name}: {m.label} {options_text(m.theory)}, {m.options.policy.describe()}, "
+        f"pose {m.extraction.pose.label()}: {counts.used} readings used{clearing}, {counts.skipped} skipped, "
+        f"{r.cells_touched} cells touched, {m.seconds_read + r.seconds:.2f} s"
+    )
+    if "metrics" in written.manifest:
+        line += "; " + format_metrics({k: math.nan if v is None else v for k, v in written.manifest["metrics"].items()})
+    return line

@@ -1,0 +1,855 @@
+/* Compiled kernels of the mapping engine.
+ *
+ * The engine's Python side hands over plain arrays (through the buffer
+ * protocol, so no numpy headers are needed to build this) and gets back cell
+ * lists; the sensor models stay in Python, each in its own file.
+ *
+ *   cone_cells     cells of each reading's cone, split into free region and echo band
+ *   ray_cells      cells each reading's axis passes through (Amanatides-Woo), and its end cell
+ *   fold_*         fold encoded supports into a layer: sum or minimum, per cell or constant
+ *   mark           set the observed flag of cells
+ *   scan_winners   one update per cell per scan, echo band before free region
+ *   edt            exact Euclidean distance transform of a mask (Felzenszwalb-Huttenlocher)
+ *   label8         8-connected components of a mask
+ *
+ * Geometry is computed with the very expressions of the naive reference
+ * (gridmap/reference.py), so both take the same cells and the same rho and
+ * phi bit for bit. Build with -ffp-contract=off: a fused multiply-add would
+ * change the last bit and move a cell across a region boundary.
+ */
+#define PY_SSIZE_T_CLEAN
+#include <Python.h>
+#include <math.h>
+#include <stdint.h>
+#include <stdlib.h>
+#include <string.h>
+
+/* ---- buffers ------------------------------------------------------------------ */
+
+typedef struct {
+    Py_buffer view;
+    int held;
+} Buf;
+
+static int get_buf(PyObject *obj, Buf *b, char kind, int writable, const char *name)
+{
+    int flags = PyBUF_C_CONTIGUOUS | PyBUF_FORMAT | (writable ? PyBUF_WRITABLE : 0);
+    b->held = 0;
+    if (PyObject_GetBuffer(obj, &b->view, flags) < 0) {
+        PyErr_Format(PyExc_TypeError, "%s: expected a %scontiguous array", name, writable ? "writable " : "");
+        return -1;
+    }
+    b->held = 1;
+    const char *fmt = b->view.format ? b->view.format : "B";
+    if (*fmt == '<' || *fmt == '=' || *fmt == '@') fmt++;
+    Py_ssize_t size = b->view.itemsize;
+    int ok = 0;
+    switch (kind) {
+    case 'd': ok = (*fmt == 'd' && size == 8); break;
+    case 'i': ok = ((*fmt == 'i' || *fmt == 'l') && size == 4); break;
+    case 'q': ok = ((*fmt == 'q' || *fmt == 'l') && size == 8); break;
+    case 'B': ok = ((*fmt == 'B' || *fmt == '?' || *fmt == 'b') && size == 1); break;
+    }
+    if (!ok) {
+        PyErr_Format(PyExc_TypeError, "%s: wrong element type '%s' (itemsize %zd), expected '%c'", name,
+                     b->view.format ? b->view.format : "B", size, kind);
+        PyBuffer_Release(&b->view);
+        b->held = 0;
+        return -1;
+    }
+    return 0;
+}
+
+static void release(Buf *bufs, int n)
+{
+    for (int i = 0; i < n; i++)
+        if (bufs[i].held) PyBuffer_Release(&bufs[i].view);
+}
+
+#define LEN(b, T) ((int64_t)((b).view.len / (Py_ssize_t)sizeof(T)))
+#define PTR(b, T) ((T *)(b).view.buf)
+
+/* ---- grid ---------------------------------------------------------------------- */
+
+typedef struct {
+    double ox, oy, res, ax, ay;
+    int aligned;
+    int64_t rows, cols, row_lo, row_hi;
+} Grid;
+
+/* Cell centres as GridSpec computes them: on the resolution lattice when the
+ * origin lies on it, so that two grids sharing the lattice agree to the bit. */
+static inline double centre_x(const Grid *g, int64_t col)
+{
+    return g->aligned ? (g->ax + (double)col + 0.5) * g->res : g->ox + ((double)col + 0.5) * g->res;
+}
+
+static inline double centre_y(const Grid *g, int64_t row)
+{
+    return g->aligned ? (g->ay + (double)row + 0.5) * g->res : g->oy + ((double)row + 0.5) * g->res;
+}
+
+static int parse_grid(PyObject *t, Grid *g)
+{
+    if (!PyArg_ParseTuple(t, "dddpddLLLL", &g->ox, &g->oy, &g->res, &g->aligned, &g->ax, &g->ay, &g->rows, &g->cols,
+                          &g->row_lo, &g->row_hi))
+        return -1;
+    if (!(g->res > 0) || g->rows <= 0 || g->cols <= 0 || g->row_lo < 0 || g->row_hi > g->rows) {
+        PyErr_SetString(PyExc_ValueError, "bad grid");
+        return -1;
+    }
+    return 0;
+}
+
+/* Python's float modulo (the sign follows the divisor), as the reference's wrap uses. */
+static inline double py_mod(double vx, double wx)
+{
+    double mod = fmod(vx, wx);
+    if (mod) {
+        if ((wx < 0) != (mod < 0)) mod += wx;
+    } else {
+        mod = copysign(0.0, wx);
+    }
+    return mod;
+}
+
+static inline double abs_bearing(double dy, double dx, double theta)
+{
+    double a = (atan2(dy, dx) - theta) + M_PI;
+    return fabs(py_mod(a, 2.0 * M_PI) - M_PI);
+}
+
+/* atan(y / x) for y >= 0, to a few ulps: a table of atan(k / 8) and a short series
+ * around the nearest entry (|u| <= 1/16, so the series' 8th term is below 1e-17). */
+static double atan_table[9];
+static void init_atan(void)
+{
+    for (int k = 0; k <= 8; k++) atan_table[k] = atan(k / 8.0);
+}
+
+static inline double atan_series(double t) /* 0 <= t <= 1 */
+{
+    int k = (int)(t * 8.0 + 0.5);
+    double c = k / 8.0;
+    double u = (t - c) / (1.0 + t * c), u2 = u * u;
+    double p = u * (1.0 + u2 * (-1.0 / 3 + u2 * (1.0 / 5 + u2 * (-1.0 / 7 + u2 * (1.0 / 9 + u2 * (-1.0 / 11 + u2 * (1.0 / 13)))))));
+    return atan_table[k] + p;
+}
+
+static inline double fast_atan2_pos(double y, double x) /* y >= 0: the angle in [0, pi] */
+{
+    if (y == 0 && x >= 0) return 0.0;
+    double ax = fabs(x);
+    double a = y <= ax ? atan_series(y / ax) : M_PI_2 - atan_series(ax / y);
+    return x < 0 ? M_PI - a : a;
+}
+
+/* ---- cone cells ---------------------------------------------------------------- */
+
+/* A reading's cells: every cell of the grid (rows row_lo..row_hi-1) whose centre
+ * is within `reach` of the sensor and within `half` of its axis; free when
+ * rho < r - d, echo band when |rho - r| <= d and band_ok. Free cells fill the
+ * output from the front, band cells from the back, both in reading order.
+ * Stops when the output is full and says where to resume (reading, row, column). */
+static PyObject *cone_cells(PyObject *self, PyObject *args)
+{
+    PyObject *o[13], *gridt;
+    long long start, start_row, start_col;
+    int want_geom;
+    if (!PyArg_ParseTuple(args, "OOOOOOOOLLLOpOOOO", &o[0], &o[1], &o[2], &o[3], &o[4], &o[5], &o[6], &o[7], &start,
+                          &start_row, &start_col, &gridt, &want_geom, &o[8], &o[9], &o[10], &o[11]))
+        return NULL;
+    Grid g;
+    if (parse_grid(gridt, &g) < 0) return NULL;
+    Buf b[12];
+    memset(b, 0, sizeof b);
+    const char kinds[12] = {'d', 'd', 'd', 'd', 'd', 'd', 'd', 'B', 'i', 'i', 'd', 'd'};
+    const char *names[12] = {"x", "y", "theta", "half", "r", "d", "reach", "band_ok", "cell", "reading", "rho", "phi"};
+    for (int i = 0; i < 12; i++) {
+        if (get_buf(o[i], &b[i], kinds[i], i >= 8, names[i]) < 0) {
+            release(b, 12);
+            return NULL;
+        }
+    }
+    int64_t n = LEN(b[0], double);
+    int64_t cap = LEN(b[8], int32_t);
+    for (int i = 1; i < 8; i++) {
+        if (b[i].view.len / b[i].view.itemsize != n) {
+            release(b, 12);
+            PyErr_SetString(PyExc_ValueError, "reading columns differ in length");
+            return NULL;
+        }
+    }
+    if (LEN(b[9], int32_t) < cap || (want_geom && (LEN(b[10], double) < cap || LEN(b[11], double) < cap))) {
+        release(b, 12);
+        PyErr_SetString(PyExc_ValueError, "output arrays too short");
+        return NULL;
+    }
+    const double *x = PTR(b[0], double), *y = PTR(b[1], double), *th = PTR(b[2], double);
+    const double *half = PTR(b[3], double), *rr = PTR(b[4], double), *dd = PTR(b[5], double);
+    const double *reach = PTR(b[6], double);
+    const uint8_t *band_ok = PTR(b[7], uint8_t);
+    int32_t *cell = PTR(b[8], int32_t), *which = PTR(b[9], int32_t);
+    double *rho_out = PTR(b[10], double), *phi_out = PTR(b[11], double);
+    int64_t nf = 0, nb = 0, i = start, resume_row = -1, resume_col = -1;
+    int64_t first_row = start_row, first_col = start_col;
+
+    Py_BEGIN_ALLOW_THREADS
+    for (; i < n; i++) {
+        double R = reach[i], h = half[i], sx = x[i], sy = y[i], theta = th[i], r = rr[i], d = dd[i];
+        if (!(R > 0) || !(h > 0)) continue;
+        double slack = 1e-7 * (1.0 + R + fabs(sx) + fabs(sy));
+        int64_t r0 = (int64_t)ceil((sy - R - slack - (g.aligned ? g.ay * g.res : g.oy)) / g.res - 0.5);
+        int64_t r1 = (int64_t)floor((sy + R + slack - (g.aligned ? g.ay * g.res : g.oy)) / g.res - 0.5);
+        if (r0 < g.row_lo) r0 = g.row_lo;
+        if (r1 > g.row_hi - 1) r1 = g.row_hi - 1;
+        int64_t skip_row = -1, skip_col = -1; /* resuming inside this reading */
+        if (first_row >= 0) {
+            if (first_row > r0) r0 = first_row;
+            skip_row = first_row;
+            skip_col = first_col;
+            first_row = -1;
+        }
+        int wedge = h < 1.5697963267948966; /* below pi/2 - 1e-3 the cone is a convex wedge */
+        double u1x = cos(theta - h), u1y = sin(theta - h), u2x = cos(theta + h), u2y = sin(theta + h);
+        double ct = cos(theta), st = sin(theta), tan_h = tan(h);
+        double xbase = g.aligned ? g.ax * g.res : g.ox;
+        for (int64_t row = r0; row <= r1; row++) {
+            double cy = centre_y(&g, row);
+            double dy = cy - sy;
+            double d2 = R * R - dy * dy;
+            if (d2 < -slack * (R + 1.0)) continue;
+            double span = sqrt(d2 > 0 ? d2 : 0.0);
+            double lo = -span, hi = span;
+            if (wedge) {
+                /* left of the right edge (u1) and right of the left edge (u2) */
+                if (u1y > 1e-12) {
+                    double bnd = u1x * dy / u1y;
+                    if (bnd < hi) hi = bnd;
+                } else if (u1y < -1e-12) {
+                    double bnd = u1x * dy / u1y;
+                    if (bnd > lo) lo = bnd;
+                } else if (u1x * dy < -slack) {
+                    continue;
+                }
+                if (u2y > 1e-12) {
+                    double bnd = dy * u2x / u2y;
+                    if (bnd > lo) lo = bnd;
+                } else if (u2y < -1e-12) {
+                    double bnd = dy * u2x / u2y;
+                    if (bnd < hi) hi = bnd;
+                } else if (dy * u2x > slack) {
+                    continue;
+                }
+                if (lo > hi + 2 * slack) continue;
+            }
+            double c0f = ceil((sx + lo - slack - xbase) / g.res - 0.5);
+            double c1f = floor((sx + hi + slack - xbase) / g.res - 0.5);
+            if (c0f < 0) c0f = 0;
+            if (c1f > (double)(g.cols - 1)) c1f = (double)(g.cols - 1);
+            if (c1f < c0f) continue;
+            int64_t c0 = (int64_t)c0f, c1 = (int64_t)c1f;
+            if (row == skip_row && skip_col > c0) c0 = skip_col;
+            for (int64_t col = c0; col <= c1; col++) {
+                double cx = centre_x(&g, col);
+                double dx = cx - sx;
+                double phi = -1.0;
+                if (wedge) {
+                    /* The cone test without trigonometry, unless the cell lies within rounding of the
+                     * cone's edge (or on the sensor): there the reference's own formula decides. */
+                    double along = dx * ct + dy * st, across = fabs(dy * ct - dx * st);
+                    double margin = across - along * tan_h, scale = 1e-9 * (fabs(along) + across + 1e-300);
+                    if (along <= 0 && !(dx == 0 && dy == 0)) {
+                        if (along < -scale) continue;
+                        phi = abs_bearing(dy, dx, theta);
+                    } else if (margin > scale) {
+                        continue;
+                    } else if (margin >= -scale || (dx == 0 && dy == 0)) {
+                        phi = abs_bearing(dy, dx, theta);
+                    }
+                    if (phi > h) continue;
+                } else {
+                    phi = abs_bearing(dy, dx, theta);
+                    if (phi > h) continue;
+                }
+                double rho = sqrt(dx * dx + dy * dy);
+                if (rho > R) continue;
+                int64_t k;
+                if (nf + nb >= cap) {
+                    resume_row = row;
+                    resume_col = col;
+                    goto done;
+                }
+                if (rho < r - d) {
+                    k = nf++;
+                } else if (band_ok[i] && fabs(rho - r) <= d) {
+                    k = cap - 1 - nb++;
+                } else {
+                    continue;
+                }
+                cell[k] = (int32_t)(row * g.cols + col);
+                which[k] = (int32_t)i;
+                if (want_geom) {
+                    rho_out[k] = rho;
+                    /* Off the edge the angle itself is only needed for the supports: one atan2 of
+                     * the cell's offsets along and across the axis gives it to the last bits. */
+                    phi_out[k] = phi >= 0 ? phi : fast_atan2_pos(fabs(dy * ct - dx * st), dx * ct + dy * st);
+                }
+            }
+        }
+    }
+done:
+    Py_END_ALLOW_THREADS
+    release(b, 12);
+    return Py_BuildValue("LLLLL", (long long)nf, (long long)nb, (long long)i, (long long)resume_row,
+                         (long long)resume_col);
+}
+
+/* ---- ray cells ----------------------------------------------------------------- */
+
+/* Cells each reading's axis passes through from the sensor to its range, as
+ * OctoMap's computeRayKeys walks them (Amanatides-Woo): the sensor's cell and
+ * every cell up to, not including, the end cell are misses; the end cell is
+ * the hit unless the reading is a miss (`hit` 0). Misses fill the output from
+ * the front, hits from the back. */
+static PyObject *ray_cells(PyObject *self, PyObject *args)
+{
+    PyObject *o[7], *gridt;
+    long long start;
+    if (!PyArg_ParseTuple(args, "OOOOOLOOO", &o[0], &o[1], &o[2], &o[3], &o[4], &start, &gridt, &o[5], &o[6]))
+        return NULL;
+    Grid g;
+    if (parse_grid(gridt, &g) < 0) return NULL;
+    Buf b[7];
+    memset(b, 0, sizeof b);
+    const char kinds[7] = {'d', 'd', 'd', 'd', 'B', 'i', 'i'};
+    const char *names[7] = {"x", "y", "theta", "r", "hit", "cell", "reading"};
+    for (int i = 0; i < 7; i++) {
+        if (get_buf(o[i], &b[i], kinds[i], i >= 5, names[i]) < 0) {
+            release(b, 7);
+            return NULL;
+        }
+    }
+    int64_t n = LEN(b[0], double), cap = LEN(b[5], int32_t);
+    for (int i = 1; i < 5; i++) {
+        if (b[i].view.len / b[i].view.itemsize != n) {
+            release(b, 7);
+            PyErr_SetString(PyExc_ValueError, "reading columns differ in length");
+            return NULL;
+        }
+    }
+    if (LEN(b[6], int32_t) < cap) {
+        release(b, 7);
+        PyErr_SetString(PyExc_ValueError, "output arrays too short");
+        return NULL;
+    }
+    const double *x = PTR(b[0], double), *y = PTR(b[1], double), *th = PTR(b[2], double), *rr = PTR(b[3], double);
+    const uint8_t *hit = PTR(b[4], uint8_t);
+    int32_t *cell = PTR(b[5], int32_t), *which = PTR(b[6], int32_t);
+    int64_t nm = 0, nh = 0, i = start;
+    double xbase = g.aligned ? g.ax * g.res : g.ox, ybase = g.aligned ? g.ay * g.res : g.oy;
+
+    Py_BEGIN_ALLOW_THREADS
+    for (; i < n; i++) {
+        double sx = x[i], sy = y[i], r = rr[i];
+        double ex = sx + r * cos(th[i]), ey = sy + r * sin(th[i]);
+        double bound = fabs(ex - sx) / g.res + fabs(ey - sy) / g.res + 4;
+        if ((double)(nm + nh) + bound > (double)cap) break; /* the caller sizes cap for the longest ray */
+        int64_t kx = (int64_t)floor((sx - xbase) / g.res), ky = (int64_t)floor((sy - ybase) / g.res);
+        int64_t ekx = (int64_t)floor((ex - xbase) / g.res), eky = (int64_t)floor((ey - ybase) / g.res);
+        if (hit[i] && ekx >= 0 && ekx < g.cols && eky >= g.row_lo && eky < g.row_hi) {
+            int64_t k = cap - 1 - nh++;
+            cell[k] = (int32_t)(eky * g.cols + ekx);
+            which[k] = (int32_t)i;
+        }
+        if (kx == ekx && ky == eky) continue;
+        double dx = ex - sx, dy = ey - sy, length = sqrt(dx * dx + dy * dy);
+        double ux = dx / length, uy = dy / length;
+        int sxs = ux > 0 ? 1 : (ux < 0 ? -1 : 0), sys = uy > 0 ? 1 : (uy < 0 ? -1 : 0);
+        double tmx = INFINITY, tmy = INFINITY, tdx = INFINITY, tdy = INFINITY;
+        if (sxs) {
+            double border = centre_x(&g, kx) + sxs * g.res * 0.5;
+            tmx = (border - sx) / ux;
+            tdx = g.res / fabs(ux);
+        }
+        if (sys) {
+            double border = centre_y(&g, ky) + sys * g.res * 0.5;
+            tmy = (border - sy) / uy;
+            tdy = g.res / fabs(uy);
+        }
+        for (;;) {
+            if (kx >= 0 && kx < g.cols && ky >= g.row_lo && ky < g.row_hi) {
+                cell[nm] = (int32_t)(ky * g.cols + kx);
+                which[nm] = (int32_t)i;
+                nm++;
+            }
+            if (tmx < tmy) {
+                kx += sxs;
+                tmx += tdx;
+            } else {
+                ky += sys;
+                tmy += tdy;
+            }
+            if (kx == ekx && ky == eky) break;
+            double travelled = tmx < tmy ? tmx : tmy;
+            if (travelled > length) break; /* rounding at the end cell, as OctoMap checks */
+        }
+    }
+    Py_END_ALLOW_THREADS
+    release(b, 7);
+    return Py_BuildValue("LLL", (long long)nm, (long long)nh, (long long)i);
+}
+
+/* ---- folds --------------------------------------------------------------------- */
+
+static PyObject *fold(PyObject *args, int use_min, int constant)
+{
+    PyObject *acc_o, *cells_o, *terms_o = NULL;
+    double value = 0;
+    if (constant) {
+        if (!PyArg_ParseTuple(args, "OOd", &acc_o, &cells_o, &value)) return NULL;
+    } else {
+        if (!PyArg_ParseTuple(args, "OOO", &acc_o, &cells_o, &terms_o)) return NULL;
+    }
+    Buf b[3];
+    memset(b, 0, sizeof b);
+    if (get_buf(acc_o, &b[0], 'd', 1, "acc") < 0 || get_buf(cells_o, &b[1], 'i', 0, "cells") < 0 ||
+        (!constant && get_buf(terms_o, &b[2], 'd', 0, "terms") < 0)) {
+        release(b, 3);
+        return NULL;
+    }
+    double *acc = PTR(b[0], double);
+    const int32_t *cells = PTR(b[1], int32_t);
+    int64_t size = LEN(b[0], double), n = LEN(b[1], int32_t);
+    if (!constant && LEN(b[2], double) != n) {
+        release(b, 3);
+        PyErr_SetString(PyExc_ValueError, "cells and terms differ in length");
+        return NULL;
+    }
+    for (int64_t k = 0; k < n; k++) {
+        if (cells[k] < 0 || cells[k] >= size) {
+            release(b, 3);
+            PyErr_SetString(PyExc_IndexError, "cell index outside the layer");
+            return NULL;
+        }
+    }
+    const double *terms = constant ? NULL : PTR(b[2], double);
+    Py_BEGIN_ALLOW_THREADS
+    if (use_min) {
+        for (int64_t k = 0; k < n; k++) {
+            double t = constant ? value : terms[k];
+            double *a = &acc[cells[k]];
+            if (t < *a) *a = t;
+        }
+    } else {
+        for (int64_t k = 0; k < n; k++) acc[cells[k]] += constant ? value : terms[k];
+    }
+    Py_END_ALLOW_THREADS
+    release(b, 3);
+    Py_RETURN_NONE;
+}
+
+/* Fold a chunk's free and band updates into one layer in reading order, so
+ * that every cell sees its updates in the same order however the readings
+ * were cut into chunks or the rows shared between threads (sums then round
+ * the same way). The band list comes as the kernels write it, last reading
+ * first. A term array of length 0 means the constant given beside it. */
+static PyObject *fold2(PyObject *self, PyObject *args)
+{
+    PyObject *o[8];
+    double fconst, bconst;
+    int use_min;
+    if (!PyArg_ParseTuple(args, "OOOOdOOOdpO", &o[0], &o[1], &o[2], &o[3], &fconst, &o[4], &o[5], &o[6], &bconst,
+                          &use_min, &o[7]))
+        return NULL;
+    Buf b[8];
+    memset(b, 0, sizeof b);
+    const char kinds[8] = {'d', 'i', 'i', 'd', 'i', 'i', 'd', 'B'};
+    const char *names[8] = {"acc", "free_cells", "free_reading", "free_terms", "band_cells", "band_reading",
+                            "band_terms", "observed"};
+    for (int i = 0; i < 8; i++) {
+        if (get_buf(o[i], &b[i], kinds[i], i == 0 || i == 7, names[i]) < 0) {
+            release(b, 8);
+            return NULL;
+        }
+    }
+    uint8_t *observed = PTR(b[7], uint8_t);
+    if (b[7].view.len != LEN(b[0], double)) {
+        release(b, 8);
+        PyErr_SetString(PyExc_ValueError, "fold2: observed flags and layer differ in size");
+        return NULL;
+    }
+    double *acc = PTR(b[0], double);
+    int64_t size = LEN(b[0], double), nf = LEN(b[1], int32_t), nb = LEN(b[4], int32_t);
+    const int32_t *fc = PTR(b[1], int32_t), *fr = PTR(b[2], int32_t), *bc = PTR(b[4], int32_t),
+                  *br = PTR(b[5], int32_t);
+    const double *ft = LEN(b[3], double) ? PTR(b[3], double) : NULL, *bt = LEN(b[6], double) ? PTR(b[6], double) : NULL;
+    if (LEN(b[2], int32_t) != nf || LEN(b[5], int32_t) != nb || (ft && LEN(b[3], double) != nf) ||
+        (bt && LEN(b[6], double) != nb)) {
+        release(b, 8);
+        PyErr_SetString(PyExc_ValueError, "fold2: inconsistent lengths");
+        return NULL;
+    }
+    for (int64_t k = 0; k < nf; k++)
+        if (fc[k] < 0 || fc[k] >= size) goto bad;
+    for (int64_t k = 0; k < nb; k++)
+        if (bc[k] < 0 || bc[k] >= size) goto bad;
+    Py_BEGIN_ALLOW_THREADS
+    int64_t kf = 0, kb = nb - 1;
+    while (kf < nf || kb >= 0) {
+        int take_free = kb < 0 || (kf < nf && fr[kf] <= br[kb]);
+        int64_t c;
+        double t;
+        if (take_free) {
+            c = fc[kf];
+            t = ft ? ft[kf] : fconst;
+            kf++;
+        } else {
+            c = bc[kb];
+            t = bt ? bt[kb] : bconst;
+            kb--;
+        }
+        if (use_min) {
+            if (t < acc[c]) acc[c] = t;
+        } else {
+            acc[c] += t;
+        }
+        observed[c] = 1;
+    }
+    Py_END_ALLOW_THREADS
+    release(b, 8);
+    Py_RETURN_NONE;
+bad:
+    release(b, 8);
+    PyErr_SetString(PyExc_IndexError, "cell index outside the layer");
+    return NULL;
+}
+
+static PyObject *fold_add(PyObject *self, PyObject *args) { return fold(args, 0, 0); }
+static PyObject *fold_add_const(PyObject *self, PyObject *args) { return fold(args, 0, 1); }
+static PyObject *fold_min(PyObject *self, PyObject *args) { return fold(args, 1, 0); }
+static PyObject *fold_min_const(PyObject *self, PyObject *args) { return fold(args, 1, 1); }
+
+static PyObject *mark(PyObject *self, PyObject *args)
+{
+    PyObject *flags_o, *cells_o;
+    if (!PyArg_ParseTuple(args, "OO", &flags_o, &cells_o)) return NULL;
+    Buf b[2];
+    memset(b, 0, sizeof b);
+    if (get_buf(flags_o, &b[0], 'B', 1, "flags") < 0 || get_buf(cells_o, &b[1], 'i', 0, "cells") < 0) {
+        release(b, 2);
+        return NULL;
+    }
+    uint8_t *flags = PTR(b[0], uint8_t);
+    const int32_t *cells = PTR(b[1], int32_t);
+    int64_t size = b[0].view.len, n = LEN(b[1], int32_t);
+    for (int64_t k = 0; k < n; k++) {
+        if (cells[k] < 0 || cells[k] >= size) {
+            release(b, 2);
+            PyErr_SetString(PyExc_IndexError, "cell index outside the layer");
+            return NULL;
+        }
+        flags[cells[k]] = 1;
+    }
+    release(b, 2);
+    Py_RETURN_NONE;
+}
+
+/* ---- one update per cell per scan ------------------------------------------------ */
+
+/* Free updates (in reading order) and band updates (last reading first, as
+ * the kernels write them); readings in scan order:
+ * keep, for every scan and cell, the first band update, else the first free
+ * one, as Cartographer's update marker and OctoMap's occupied-over-free rule
+ * do. `stamp` (one per cell, -1 at first) remembers the last scan that
+ * updated each cell, across calls. */
+static PyObject *scan_winners(PyObject *self, PyObject *args)
+{
+    PyObject *o[7];
+    if (!PyArg_ParseTuple(args, "OOOOOOO", &o[0], &o[1], &o[2], &o[3], &o[4], &o[5], &o[6])) return NULL;
+    Buf b[9];
+    memset(b, 0, sizeof b);
+    const char kinds[7] = {'i', 'i', 'i', 'i', 'q', 'q', 'B'};
+    const char *names[7] = {"free_cells", "free_reading", "band_cells", "band_reading", "scan", "stamp", "keep"};
+    for (int i = 0; i < 7; i++) {
+        if (get_buf(o[i], &b[i], kinds[i], i >= 5, names[i]) < 0) {
+            release(b, 9);
+            return NULL;
+        }
+    }
+    int64_t nf = LEN(b[0], int32_t), nb = LEN(b[2], int32_t), nread = LEN(b[4], int64_t);
+    int64_t size = LEN(b[5], int64_t);
+    if (LEN(b[1], int32_t) != nf || LEN(b[3], int32_t) != nb || b[6].view.len < nf + nb) {
+        release(b, 9);
+        PyErr_SetString(PyExc_ValueError, "scan_winners: inconsistent lengths");
+        return NULL;
+    }
+    const int32_t *fc = PTR(b[0], int32_t), *fr = PTR(b[1], int32_t), *bc = PTR(b[2], int32_t),
+                  *br = PTR(b[3], int32_t);
+    const int64_t *scan = PTR(b[4], int64_t);
+    int64_t *stamp = PTR(b[5], int64_t);
+    uint8_t *keep = PTR(b[6], uint8_t); /* band flags first, then free flags */
+    for (int64_t k = 0; k < nf; k++)
+        if (fr[k] < 0 || fr[k] >= nread || fc[k] < 0 || fc[k] >= size) goto bad;
+    for (int64_t k = 0; k < nb; k++)
+        if (br[k] < 0 || br[k] >= nread || bc[k] < 0 || bc[k] >= size) goto bad;
+    int64_t kf = 0, kb = nb - 1, kept = 0;
+    while (kf < nf || kb >= 0) {
+        int64_t s = kb >= 0 ? scan[br[kb]] : INT64_MAX;
+        int64_t sf = kf < nf ? scan[fr[kf]] : INT64_MAX;
+        if (sf < s) s = sf;
+        for (; kb >= 0 && scan[br[kb]] == s; kb--) {
+            int64_t c = bc[kb];
+            keep[kb] = stamp[c] != s;
+            if (keep[kb]) {
+                stamp[c] = s;
+                kept++;
+            }
+        }
+        for (; kf < nf && scan[fr[kf]] == s; kf++) {
+            int64_t c = fc[kf];
+            keep[nb + kf] = stamp[c] != s;
+            if (keep[nb + kf]) {
+                stamp[c] = s;
+                kept++;
+            }
+        }
+    }
+    release(b, 9);
+    return PyLong_FromLongLong((long long)kept);
+bad:
+    release(b, 9);
+    PyErr_SetString(PyExc_IndexError, "scan_winners: index out of range");
+    return NULL;
+}
+
+/* ---- distance transform and labels ------------------------------------------------ */
+
+/* 1-D squared distance transform of f (n values) into d: the lower envelope of
+ * parabolas (Felzenszwalb and Huttenlocher, "Distance transforms of sampled
+ * functions", 2012). Cells far from any set cell carry FAR instead of infinity. */
+#define FAR 1e18
+static void dt1(const double *f, double *d, int64_t n, int64_t *v, double *z)
+{
+    int64_t k = 0;
+    v[0] = 0;
+    z[0] = -INFINITY;
+    z[1] = INFINITY;
+    for (int64_t q = 1; q < n; q++) {
+        double s = ((f[q] + (double)q * q) - (f[v[k]] + (double)v[k] * v[k])) / (2.0 * q - 2.0 * v[k]);
+        while (s <= z[k]) {
+            k--;
+            s = ((f[q] + (double)q * q) - (f[v[k]] + (double)v[k] * v[k])) / (2.0 * q - 2.0 * v[k]);
+        }
+        k++;
+        v[k] = q;
+        z[k] = s;
+        z[k + 1] = INFINITY;
+    }
+    k = 0;
+    for (int64_t q = 0; q < n; q++) {
+        while (z[k + 1] < (double)q) k++;
+        double dq = (double)q - (double)v[k];
+        d[q] = dq * dq + f[v[k]];
+    }
+}
+
+static PyObject *edt(PyObject *self, PyObject *args)
+{
+    PyObject *mask_o, *out_o;
+    long long rows, cols;
+    if (!PyArg_ParseTuple(args, "OLLO", &mask_o, &rows, &cols, &out_o)) return NULL;
+    Buf b[2];
+    memset(b, 0, sizeof b);
+    if (get_buf(mask_o, &b[0], 'B', 0, "mask") < 0 || get_buf(out_o, &b[1], 'd', 1, "out") < 0) {
+        release(b, 2);
+        return NULL;
+    }
+    if (rows <= 0 || cols <= 0 || b[0].view.len != rows * cols || LEN(b[1], double) != rows * cols) {
+        release(b, 2);
+        PyErr_SetString(PyExc_ValueError, "edt: shape mismatch");
+        return NULL;
+    }
+    const uint8_t *mask = PTR(b[0], uint8_t);
+    double *out = PTR(b[1], double);
+    int64_t n = rows > cols ? rows : cols;
+    double *f = malloc(sizeof(double) * n), *d = malloc(sizeof(double) * n), *z = malloc(sizeof(double) * (n + 1));
+    int64_t *v = malloc(sizeof(int64_t) * n);
+    if (!f || !d || !z || !v) {
+        free(f), free(d), free(z), free(v);
+        release(b, 2);
+        return PyErr_NoMemory();
+    }
+    Py_BEGIN_ALLOW_THREADS
+    for (int64_t c = 0; c < cols; c++) {
+        for (int64_t r = 0; r < rows; r++) f[r] = mask[r * cols + c] ? 0.0 : FAR;
+        dt1(f, d, rows, v, z);
+        for (int64_t r = 0; r < rows; r++) out[r * cols + c] = d[r];
+    }
+    for (int64_t r = 0; r < rows; r++) {
+        memcpy(f, out + r * cols, sizeof(double) * cols);
+        dt1(f, d, cols, v, z);
+        for (int64_t c = 0; c < cols; c++) out[r * cols + c] = d[c] >= FAR / 2 ? INFINITY : sqrt(d[c]);
+    }
+    Py_END_ALLOW_THREADS
+    free(f), free(d), free(z), free(v);
+    release(b, 2);
+    Py_RETURN_NONE;
+}
+
+static int64_t find_root(int64_t *parent, int64_t a)
+{
+    while (parent[a] != a) {
+        parent[a] = parent[parent[a]];
+        a = parent[a];
+    }
+    return a;
+}
+
+static PyObject *label8(PyObject *self, PyObject *args)
+{
+    PyObject *mask_o, *out_o;
+    long long rows, cols;
+    if (!PyArg_ParseTuple(args, "OLLO", &mask_o, &rows, &cols, &out_o)) return NULL;
+    Buf b[2];
+    memset(b, 0, sizeof b);
+    if (get_buf(mask_o, &b[0], 'B', 0, "mask") < 0 || get_buf(out_o, &b[1], 'q', 1, "out") < 0) {
+        release(b, 2);
+        return NULL;
+    }
+    if (rows <= 0 || cols <= 0 || b[0].view.len != rows * cols || LEN(b[1], int64_t) != rows * cols) {
+        release(b, 2);
+        PyErr_SetString(PyExc_ValueError, "label8: shape mismatch");
+        return NULL;
+    }
+    const uint8_t *mask = PTR(b[0], uint8_t);
+    int64_t *lab = PTR(b[1], int64_t), total = rows * cols;
+    int64_t *parent = malloc(sizeof(int64_t) * total);
+    if (!parent) {
+        release(b, 2);
+        return PyErr_NoMemory();
+    }
+    for (int64_t k = 0; k < total; k++) {
+        parent[k] = k;
+        lab[k] = -1;
+    }
+    for (int64_t r = 0; r < rows; r++) {
+        for (int64_t c = 0; c < cols; c++) {
+            int64_t k = r * cols + c;
+            if (!mask[k]) continue;
+            const int64_t dr[4] = {0, -1, -1, -1}, dc[4] = {-1, -1, 0, 1};
+            for (int j = 0; j < 4; j++) {
+                int64_t rr = r + dr[j], cc = c + dc[j];
+                if (rr < 0 || cc < 0 || cc >= cols) continue;
+                int64_t m = rr * cols + cc;
+                if (!mask[m]) continue;
+                int64_t a = find_root(parent, k), bb = find_root(parent, m);
+                if (a != bb) parent[a > bb ? a : bb] = a < bb ? a : bb;
+            }
+        }
+    }
+    int64_t count = 0;
+    for (int64_t k = 0; k < total; k++) {
+        if (!mask[k]) continue;
+        int64_t root = find_root(parent, k);
+        if (lab[root] < 0) lab[root] = count++;
+        lab[k] = lab[root];
+    }
+    free(parent);
+    release(b, 2);
+    return PyLong_FromLongLong((long long)count);
+}
+
+/* ---- MCAP records ---------------------------------------------------------------- */
+
+/* The records of an MCAP byte range, one after another: opcode, start of the
+ * body, body length. Stops at the end of the range, at a record that would
+ * run past it (status 1: cut or damaged) or at opcode 0, which no writer
+ * emits (status 2: zeros or damage). Returns (count, stop position, status). */
+static PyObject *record_index(PyObject *self, PyObject *args)
+{
+    PyObject *o[6];
+    long long start, end;
+    if (!PyArg_ParseTuple(args, "OLLOOOOO", &o[0], &start, &end, &o[1], &o[2], &o[3], &o[4], &o[5])) return NULL;
+    Buf b[6];
+    memset(b, 0, sizeof b);
+    if (get_buf(o[0], &b[0], 'B', 0, "data") < 0 || get_buf(o[1], &b[1], 'B', 1, "ops") < 0 ||
+        get_buf(o[2], &b[2], 'q', 1, "body") < 0 || get_buf(o[3], &b[3], 'q', 1, "length") < 0 ||
+        get_buf(o[4], &b[4], 'q', 1, "channel") < 0 || get_buf(o[5], &b[5], 'q', 1, "log_time") < 0) {
+        release(b, 6);
+        return NULL;
+    }
+    const uint8_t *data = PTR(b[0], uint8_t);
+    int64_t size = b[0].view.len, cap = b[1].view.len;
+    if (LEN(b[2], int64_t) < cap || LEN(b[3], int64_t) < cap || LEN(b[4], int64_t) < cap ||
+        LEN(b[5], int64_t) < cap || start < 0 || end > size || start > end) {
+        release(b, 6);
+        PyErr_SetString(PyExc_ValueError, "record_index: bad range or outputs");
+        return NULL;
+    }
+    uint8_t *ops = PTR(b[1], uint8_t);
+    int64_t *body = PTR(b[2], int64_t), *length = PTR(b[3], int64_t);
+    int64_t *channel = PTR(b[4], int64_t), *log_time = PTR(b[5], int64_t);
+    int64_t pos = start, count = 0;
+    int status = 0;
+    Py_BEGIN_ALLOW_THREADS
+    while (pos < end && count < cap) {
+        if (end - pos < 9) {
+            status = 1;
+            break;
+        }
+        uint8_t op = data[pos];
+        uint64_t len = 0;
+        for (int k = 7; k >= 0; k--) len = (len << 8) | data[pos + 1 + k];
+        if (op == 0) {
+            status = 2;
+            break;
+        }
+        if (len > (uint64_t)(end - pos - 9)) {
+            status = 1;
+            break;
+        }
+        ops[count] = op;
+        body[count] = pos + 9;
+        length[count] = (int64_t)len;
+        channel[count] = -1;
+        log_time[count] = 0;
+        if (op == 5 && len >= 22) { /* a message: channel id and log time */
+            const uint8_t *m = data + pos + 9;
+            channel[count] = (int64_t)m[0] | ((int64_t)m[1] << 8);
+            uint64_t t = 0;
+            for (int k = 7; k >= 0; k--) t = (t << 8) | m[6 + k];
+            log_time[count] = (int64_t)t;
+        }
+        count++;
+        pos += 9 + (int64_t)len;
+    }
+    Py_END_ALLOW_THREADS
+    release(b, 6);
+    return Py_BuildValue("LLi", (long long)count, (long long)pos, status);
+}
+
+static PyMethodDef methods[] = {
+    {"cone_cells", cone_cells, METH_VARARGS, "Cells of each reading's cone: free region and echo band."},
+    {"ray_cells", ray_cells, METH_VARARGS, "Cells along each reading's axis, and its end cell."},
+    {"fold2", fold2, METH_VARARGS, "Fold free and band updates into a layer in reading order."},
+    {"fold_add", fold_add, METH_VARARGS, "acc[cells] += terms, one cell at a time."},
+    {"fold_add_const", fold_add_const, METH_VARARGS, "acc[cells] += value."},
+    {"fold_min", fold_min, METH_VARARGS, "acc[cells] = min(acc[cells], terms)."},
+    {"fold_min_const", fold_min_const, METH_VARARGS, "acc[cells] = min(acc[cells], value)."},
+    {"mark", mark, METH_VARARGS, "flags[cells] = 1."},
+    {"scan_winners", scan_winners, METH_VARARGS, "One update per cell per scan, echo band first."},
+    {"record_index", record_index, METH_VARARGS, "Opcodes, body offsets and lengths of MCAP records."},
+    {"edt", edt, METH_VARARGS, "Euclidean distance (cells) of every cell to the nearest set cell."},
+    {"label8", label8, METH_VARARGS, "8-connected components of a mask; returns their number."},
+    {NULL, NULL, 0, NULL},
+};
+
+static struct PyModuleDef module = {PyModuleDef_HEAD_INIT, "_kernels", "Compiled kernels of the gridmap engine.",
+                                    -1, methods};
+
+PyMODINIT_FUNC PyInit__kernels(void)
+{
+    init_atan();
+    return PyModule_Create(&module);
+}

@@ -1,0 +1,448 @@
+"""The mapping engine: prepared readings + theory -> layers (DESIGN section 7).
+
+The compiled kernels list, chunk by chunk, the cells of each reading's cone
+(or, for ray theories, of its axis) split into free region and echo band;
+the theory gives their supports as arrays, and the kernels fold them into the
+layers in the fusion's encoded space. Order-free fusions fold every update in
+reading order; scan-ordered fusions keep one update per cell per scan (echo
+band first) and apply them scan by scan.
+
+The grid either is given (cells outside it are skipped) or grows with what
+the readings reach, so that a recording can be mapped as it is decoded, and
+:meth:`MapAccumulator.result` cuts it to the fitted grid.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from ..grid import GridSpec
+from ..models.base import Cells, Fusion
+from . import kernels as K
+from .policy import Counts, Prepared
+
+CHUNK_UPDATES = 1 << 18  # updates per kernel call: the engine's memory beyond the grid (about 6 MB)
+GROW_MARGIN = 4.0  # metres added around a growing grid, so that it seldom has to grow again
+
+
+@dataclass
+class MapResult:
+    grid: GridSpec
+    layers: dict[str, np.ndarray]  # output layers (rows, cols) float64, row 0 at the bottom
+    observed: np.ndarray  # (rows, cols) bool: some reading's update reached the cell
+    counts: Counts
+    cells_touched: int
+    cell_updates: int  # (reading, cell) updates applied
+    seconds: float
+    extent: tuple[float, float, float, float] | None = None  # what the readings reach, metres
+
+    @property
+    def readings_used(self) -> int:
+        return self.counts.used
+
+    @property
+    def skipped_invalid(self) -> int:
+        return self.counts.skipped_invalid
+
+    @property
+    def skipped_max_range(self) -> int:
+        return self.counts.skipped_max_range
+
+    @property
+    def readings_skipped(self) -> int:
+        return self.counts.skipped
+
+
+def reach_of(theory: Any, p: Prepared, resolution: float) -> tuple[np.ndarray, np.ndarray]:
+    """Each reading's echo-band half width and reach (m): misses reach their range, echoes r + d."""
+    d = np.broadcast_to(np.asarray(theory.band(p.r, resolution), dtype=np.float64), p.r.shape)
+    if theory.geometry == "ray":
+        return np.ascontiguousarray(d), p.r
+    return np.ascontiguousarray(d), np.where(p.miss, p.r, np.minimum(p.r + d, p.max_range))
+
+
+def cone_extent(
+    x: np.ndarray, y: np.ndarray, theta: np.ndarray, half: np.ndarray, reach: np.ndarray
+) -> tuple[float, float, float, float] | None:
+    """The box (xmin, ymin, xmax, ymax) holding every sector: sensor, arc ends and the arc's cardinal points."""
+    if not len(x):
+        return None
+    arc = np.stack([theta - half, theta + half], axis=1)
+    cardinal = np.arange(4) * (np.pi / 2)
+    inside = np.abs((cardinal[None, :] - theta[:, None] + np.pi) % (2 * np.pi) - np.pi) <= half[:, None]
+    angles = np.concatenate([arc, np.where(inside, cardinal[None, :], arc[:, :1])], axis=1)
+    px = np.concatenate([x[:, None], x[:, None] + reach[:, None] * np.cos(angles)], axis=1)
+    py = np.concatenate([y[:, None], y[:, None] + reach[:, None] * np.sin(angles)], axis=1)
+    return float(px.min()), float(py.min()), float(px.max()), float(py.max())
+
+
+def _union(a: tuple[float, ...] | None, b: tuple[float, ...] | None) -> tuple[float, float, float, float] | None:
+    if a is None or b is None:
+        return b if a is None else a  # type: ignore[return-value]
+    return min(a[0], b[0]), min(a[1], b[1]), max(a[2], b[2]), max(a[3], b[3])
+
+
+def fitted_grid(extent: tuple[float, float, float, float], resolution: float) -> GridSpec:
+    """The cells the readings can touch, plus one cell all round."""
+    res = resolution
+    return GridSpec.around(extent[0] - res, extent[1] - res, extent[2] + res, extent[3] + res, res)
+
+
+def _contains(grid: GridSpec, box: tuple[float, float, float, float]) -> bool:
+    x0, y0, x1, y1 = grid.extent()
+    return box[0] >= x0 and box[1] >= y0 and box[2] <= x1 and box[3] <= y1
+
+
+def _values(support: Any) -> np.ndarray:
+    return np.ascontiguousarray(support, dtype=np.float64)
+
+
+@dataclass
+class _Region:
+    """One region's updates of a chunk: cells, readings, and the geometry the theory may need."""
+
+    cells: np.ndarray
+    readings: np.ndarray
+    rho: np.ndarray | None
+    phi: np.ndarray | None
+
+    def select(self, keep: np.ndarray) -> _Region:
+        return _Region(
+            self.cells[keep],
+            self.readings[keep],
+            None if self.rho is None else self.rho[keep],
+            None if self.phi is None else self.phi[keep],
+        )
+
+
+class MapAccumulator:
+    """A map being built: fold prepared readings in with :meth:`add`, read it with :meth:`result`.
+
+    Fused layers are kept in the fusion's encoded space. With ``grid`` None the
+    grid grows to hold what the readings reach. ``rows`` restricts the work to
+    a band of rows of a given grid (for sharing one map between threads).
+    """
+
+    def __init__(
+        self,
+        theory: Any,
+        grid: GridSpec | None = None,
+        *,
+        resolution: float | None = None,
+        rows: tuple[int, int] | None = None,
+        capacity: int = CHUNK_UPDATES,
+    ) -> None:
+        if grid is None and resolution is None:
+            raise ValueError("a growing grid needs its resolution")
+        self.resolution = float(grid.resolution if grid is not None else resolution)  # type: ignore[arg-type]
+        self.theory = theory
+        self.fusion: Fusion = theory.fusion
+        self.fixed = grid is not None
+        self.rows = rows
+        self.capacity = capacity
+        self.counts = Counts()
+        self.extent: tuple[float, float, float, float] | None = None
+        self.cell_updates = 0
+        self.seconds = 0.0
+        self.grid: GridSpec | None = None
+        self.acc: dict[str, np.ndarray] = {}
+        self.observed = np.zeros(0, dtype=np.uint8)
+        self.stamp = np.zeros(0, dtype=np.int64)
+        self._buffers: K.Buffers | None = None
+        if grid is not None:
+            self._regrid(grid)
+
+    def sharing(self, rows: tuple[int, int]) -> MapAccumulator:
+        """An accumulator that folds into this one's layers, only rows ``rows[0]..rows[1]-1``."""
+        assert self.grid is not None and self.fixed
+        other = MapAccumulator(self.theory, None, resolution=self.resolution, rows=rows, capacity=self.capacity)
+        other.fixed, other.grid = True, self.grid
+        other.acc, other.observed, other.stamp = self.acc, self.observed, self.stamp
+        return other
+
+    # ---- storage -------------------------------------------------------------------
+
+    def _regrid(self, grid: GridSpec) -> None:
+        """Move the layers onto ``grid``, a grid on the same lattice holding the current one."""
+        old, fusion = self.grid, self.fusion
+        acc = {name: np.full(grid.size, fusion.identity(name)) for name in self.theory.layers}
+        observed = np.zeros(grid.size, dtype=np.uint8)
+        stamp = np.full(grid.size, -1, dtype=np.int64) if not fusion.order_free else self.stamp
+        if old is not None:
+            offset = old.offset_in(grid)
+            assert offset is not None, "a growing grid keeps its lattice"
+            block = np.s_[offset[0] : offset[0] + old.rows, offset[1] : offset[1] + old.cols]
+            for name in acc:
+                acc[name].reshape(grid.shape)[block] = self.acc[name].reshape(old.shape)
+            observed.reshape(grid.shape)[block] = self.observed.reshape(old.shape)
+            if not fusion.order_free:
+                stamp.reshape(grid.shape)[block] = self.stamp.reshape(old.shape)
+        self.grid, self.acc, self.observed, self.stamp = grid, acc, observed, stamp
+
+    def _ensure(self, box: tuple[float, float, float, float]) -> None:
+        if self.grid is not None and _contains(self.grid, box):
+            return
+        base = self.grid.extent() if self.grid is not None else box
+        span = max(base[2] - base[0], base[3] - base[1])
+        margin = max(GROW_MARGIN, 0.25 * span)
+        wanted = (box[0] - margin, box[1] - margin, box[2] + margin, box[3] + margin)
+        res = self.resolution
+        try:
+            grid = GridSpec.around(*wanted, res) if self.grid is None else self.grid.union(wanted)
+        except Exception:  # the margin would pass the size limit: grow to exactly what is needed
+            grid = GridSpec.around(*box, res) if self.grid is None else self.grid.union(box)
+        self._regrid(grid)
+
+    def buffers(self, geometry: bool, capacity: int) -> K.Buffers:
+        out = self._buffers
+        if out is None or out.capacity < capacity or (geometry and not out.geometry):
+            self._buffers = out = K.Buffers(max(capacity, out.capacity if out is not None else 0), geometry)
+        return out
+
+    # ---- folding ---------------------------------------------------------------------
+
+    def add(self, prepared: Prepared, counts: Counts | None = None) -> MapAccumulator:
+        started = time.perf_counter()
+        if counts is not None:
+            self.counts += counts
+        if len(prepared):
+            d, reach = reach_of(self.theory, prepared, self.resolution)
+            box = None
+            if not self.fixed:
+                half = np.zeros_like(reach) if self.theory.geometry == "ray" else prepared.half
+                box = cone_extent(prepared.x, prepared.y, prepared.theta, half, reach)
+            if not self.fixed and box is not None:
+                self.extent = _union(self.extent, box)
+                self._ensure(box)
+            if self.theory.geometry == "ray":
+                self._fold_rays(prepared)
+            else:
+                self._fold_cones(prepared, d, reach)
+        self.seconds += time.perf_counter() - started
+        return self
+
+    def _batches(self, p: Prepared, bound: np.ndarray) -> tuple[list[slice], int]:
+        """Runs of readings for the kernel calls, and the buffer size they need. Scan-ordered
+        fusions must not cut a scan between calls, so their runs are whole scans that fit."""
+        if self.fusion.order_free:
+            return [slice(0, len(p))], self.capacity
+        starts = np.flatnonzero(np.diff(p.scan, prepend=p.scan[0] - 1))
+        per_scan = np.add.reduceat(bound, starts)
+        capacity = max(self.capacity, int(per_scan.max()) + 16)
+        batches: list[slice] = []
+        lo, total = 0, 0.0
+        for start, size in zip(starts.tolist(), per_scan.tolist(), strict=True):
+            if total and total + size > capacity:
+                batches.append(slice(lo, start))
+                lo, total = start, 0.0
+            total += size
+        batches.append(slice(lo, len(p)))
+        return batches, capacity
+
+    def _fold_cones(self, p: Prepared, d: np.ndarray, reach: np.ndarray) -> None:
+        assert self.grid is not None
+        theory = self.theory
+        geometry = bool(theory.needs & {"rho", "phi"})
+        gridt = K.grid_tuple(self.grid, self.rows)
+        band_ok = np.ascontiguousarray(~p.miss, dtype=np.uint8)
+        # An upper bound on each cone's cells: its area grown by half a cell's diagonal.
+        res = self.grid.resolution
+        eps = res * math.sqrt(0.5)
+        h = np.minimum(p.half, np.pi)
+        bound = (h * reach**2 + (2 * reach + 2 * h * reach) * eps + np.pi * eps**2) / res**2 + 2
+        batches, capacity = self._batches(p, bound)
+        out = self.buffers(geometry, capacity)
+        cap = out.capacity
+        for batch in batches:
+            q = p[batch]
+            x, y, theta, half, r = (np.ascontiguousarray(c) for c in (q.x, q.y, q.theta, q.half, q.r))
+            dd, rr, ok = (np.ascontiguousarray(c) for c in (d[batch], reach[batch], band_ok[batch]))
+            start = (0, -1, -1)
+            while start[0] < len(q):
+                nf, nb, start = K.cone_cells(x, y, theta, half, r, dd, rr, ok, start, gridt, out)
+                assert self.fusion.order_free or start[0] == len(q), "a scan was cut between kernel calls"
+                free = _Region(
+                    out.cell[:nf],
+                    out.reading[:nf],
+                    out.rho[:nf] if geometry else None,
+                    out.phi[:nf] if geometry else None,
+                )
+                band = _Region(
+                    out.cell[cap - nb : cap],
+                    out.reading[cap - nb : cap],
+                    out.rho[cap - nb : cap] if geometry else None,
+                    out.phi[cap - nb : cap] if geometry else None,
+                )
+                self._fold(q, free, band)
+
+    def _fold_rays(self, p: Prepared) -> None:
+        assert self.grid is not None
+        res = self.grid.resolution
+        bound = np.abs(p.r * np.cos(p.theta)) / res + np.abs(p.r * np.sin(p.theta)) / res + 4
+        gridt = K.grid_tuple(self.grid, self.rows)
+        hit = np.ascontiguousarray(~p.miss, dtype=np.uint8)
+        batches, capacity = self._batches(p, bound)
+        out = self.buffers(False, max(capacity, int(bound.max()) + 16))
+        cap = out.capacity
+        for batch in batches:
+            q = p[batch]
+            x, y, theta, r, h = (np.ascontiguousarray(c) for c in (q.x, q.y, q.theta, q.r, hit[batch]))
+            start = 0
+            while start < len(q):
+                nm, nh, start = K.ray_cells(x, y, theta, r, h, start, gridt, out)
+                free = _Region(out.cell[:nm], out.reading[:nm], None, None)
+                band = _Region(out.cell[cap - nh : cap], out.reading[cap - nh : cap], None, None)
+                self._fold(q, free, band)
+
+    def _cells(self, p: Prepared, region: _Region) -> Cells:
+        needs = self.theory.needs
+        idx = region.readings
+        return Cells(
+            rho=region.rho if "rho" in needs else None,
+            phi=region.phi if "phi" in needs else None,
+            r=p.r[idx] if "r" in needs else None,
+            half=p.half[idx] if "half" in needs else None,
+            miss=p.miss[idx] if "miss" in needs else None,
+        )
+
+    def _fold(self, p: Prepared, free: _Region, band: _Region) -> None:
+        theory, fusion = self.theory, self.fusion
+        if not fusion.order_free:
+            self._apply_scans(p, free, band)
+            return
+        supports_free = theory.free(self._cells(p, free)) if len(free.cells) else {}
+        supports_band = theory.echo(self._cells(p, band)) if len(band.cells) else {}
+        empty = np.zeros(0)
+        for name in theory.layers:
+            if name not in supports_free and name not in supports_band:
+                continue
+            terms = []
+            for region, supports in ((free, supports_free), (band, supports_band)):
+                if name in supports:
+                    value = fusion.encode(supports[name])
+                    terms.append(
+                        (region, empty, float(value)) if np.ndim(value) == 0 else (region, _values(value), 0.0)
+                    )
+                else:  # the layer keeps its value in this region: fold nothing there
+                    terms.append((_Region(region.cells[:0], region.readings[:0], None, None), empty, 0.0))
+            (fr, ft, fc), (br, bt, bc) = terms
+            K._kernels.fold2(
+                self.acc[name],
+                fr.cells,
+                fr.readings,
+                ft,
+                fc,
+                br.cells,
+                br.readings,
+                bt,
+                bc,
+                fusion.kind == "min",
+                self.observed,
+            )
+        self.cell_updates += len(free.cells) + len(band.cells)
+
+    def _apply_scans(self, p: Prepared, free: _Region, band: _Region) -> None:
+        """One update per cell per scan (band first), applied in rounds of distinct cells, scan order kept."""
+        keep_band, keep_free = K.scan_winners(free.cells, free.readings, band.cells, band.readings, p.scan, self.stamp)
+        won_free, won_band = free.select(keep_free), band.select(keep_band)
+        theory, fusion = self.theory, self.fusion
+        parts = []
+        for region, rule in ((won_band, theory.echo), (won_free, theory.free)):
+            if len(region.cells):
+                supports = rule(self._cells(p, region))
+                parts.append(
+                    (
+                        region,
+                        {
+                            k: np.broadcast_to(np.asarray(v, np.float64), region.cells.shape)
+                            for k, v in supports.items()
+                        },
+                    )
+                )
+        if not parts:
+            return
+        cells = np.concatenate([r.cells for r, _ in parts])
+        scans = np.concatenate([p.scan[r.readings] for r, _ in parts])
+        layers = sorted({k for _, s in parts for k in s})
+        supports = {k: np.concatenate([s.get(k, np.full(r.cells.shape, np.nan)) for r, s in parts]) for k in layers}
+        # Rank of each update among the updates of its cell, in scan order: round k applies every cell's k-th.
+        order = np.lexsort((scans, cells))
+        sorted_cells = cells[order]
+        first = np.flatnonzero(np.diff(sorted_cells, prepend=-1))
+        rank = np.empty(len(cells), dtype=np.int64)
+        rank[order] = np.arange(len(cells)) - np.repeat(first, np.diff(np.append(first, len(cells))))
+        by_round = np.argsort(rank, kind="stable")
+        bounds = np.searchsorted(rank[by_round], np.arange(rank.max() + 2))
+        assert fusion.apply is not None
+        for k in range(len(bounds) - 1):
+            sel = by_round[bounds[k] : bounds[k + 1]]
+            if not len(sel):
+                continue
+            c = cells[sel]
+            state = {name: self.acc[name][c] for name in theory.layers}
+            new = fusion.apply(state, {name: supports[name][sel] for name in layers})
+            for name, values in new.items():
+                self.acc[name][c] = values
+        K.mark(self.observed, cells.astype(np.int32))
+        self.cell_updates += len(cells)
+
+    # ---- reading out ----------------------------------------------------------------------
+
+    def fitted(self) -> GridSpec | None:
+        """The grid fitted to what the readings reach (None before any reading)."""
+        if self.extent is None:
+            return None
+        grid = fitted_grid(self.extent, self.resolution)
+        return grid.snapped_to(self.grid) if self.grid is not None else grid
+
+    def result(self, window: GridSpec | None = None) -> MapResult:
+        """The map so far, on the whole grid or on ``window``, a block of the same cells
+        (a growing grid is cut to :meth:`fitted` unless a window is given)."""
+        grid = self.grid
+        if grid is None:
+            raise ValueError("no readings reached the grid")
+        if window is None and not self.fixed:
+            window = self.fitted()
+        acc = {name: a.reshape(grid.shape) for name, a in self.acc.items()}
+        observed = self.observed.reshape(grid.shape).astype(bool)
+        if window is not None and window != grid:
+            offset = window.offset_in(grid)
+            if offset is None:
+                raise ValueError("window is not a block of the grid's cells")
+            block = np.s_[offset[0] : offset[0] + window.rows, offset[1] : offset[1] + window.cols]
+            acc = {name: a[block] for name, a in acc.items()}
+            observed = observed[block]
+            grid = window
+        fused = {name: self.fusion.decode(a) for name, a in acc.items()}
+        return MapResult(
+            grid=grid,
+            layers=self.theory.outputs(fused),
+            observed=observed.copy(),
+            counts=Counts(**vars(self.counts)),
+            cells_touched=int(observed.sum()),
+            cell_updates=self.cell_updates,
+            seconds=self.seconds,
+            extent=self.extent,
+        )
+
+
+def build_map(
+    prepared: Prepared,
+    grid: GridSpec | None,
+    theory: Any,
+    *,
+    counts: Counts | None = None,
+    resolution: float = 0.1,
+    capacity: int = CHUNK_UPDATES,
+) -> MapResult:
+    """Fold every prepared reading into a map with ``theory``, on ``grid`` or on the fitted grid."""
+    accumulator = MapAccumulator(theory, grid, resolution=resolution, capacity=capacity)
+    accumulator.add(prepared, counts)
+    if accumulator.grid is None:
+        raise ValueError("no readings to map")
+    return accumulator.result()

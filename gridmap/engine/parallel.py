@@ -1,0 +1,72 @@
+"""All cores for one big log: the rows of one grid shared between threads.
+
+Each thread folds every reading into its own band of rows of the same
+layers (the kernels release the GIL), so no cell is touched by two threads,
+each cell sees its updates in the same order as with one thread, and the
+map is the same to the bit, for every fusion, order-free or not.
+"""
+
+from __future__ import annotations
+
+import time
+from concurrent.futures import ThreadPoolExecutor
+from typing import Any
+
+import numpy as np
+
+from ..grid import GridSpec
+from .accumulate import MapAccumulator, MapResult, reach_of
+from .policy import Counts, Prepared
+
+MIN_UPDATES_PER_JOB = 2_000_000  # below this a second thread costs more than it saves
+
+
+def expected_updates(prepared: Prepared, theory: Any, resolution: float) -> float:
+    _, reach = reach_of(theory, prepared, resolution)
+    if theory.geometry == "ray":
+        return float((reach / resolution + 2).sum())
+    return float((np.minimum(prepared.half, np.pi) * reach**2).sum() / resolution**2)
+
+
+def row_bands(prepared: Prepared, grid: GridSpec, theory: Any, jobs: int) -> list[tuple[int, int]]:
+    """``jobs`` bands of rows with about the same expected work each."""
+    _, reach = reach_of(theory, prepared, grid.resolution)
+    res = grid.resolution
+    y0 = grid.origin_y
+    lo = np.clip(np.floor((prepared.y - reach - y0) / res), 0, grid.rows - 1).astype(np.int64)
+    hi = np.clip(np.floor((prepared.y + reach - y0) / res), 0, grid.rows - 1).astype(np.int64)
+    weight = np.minimum(prepared.half, np.pi) * reach**2 / np.maximum(hi - lo + 1, 1) + 1e-9
+    per_row = np.zeros(grid.rows + 1)
+    np.add.at(per_row, lo, weight)
+    np.add.at(per_row, hi + 1, -weight)
+    work = np.cumsum(per_row[:-1])
+    total = np.cumsum(work)
+    cuts = [0]
+    for k in range(1, jobs):
+        cuts.append(int(np.searchsorted(total, total[-1] * k / jobs)))
+    cuts.append(grid.rows)
+    cuts = sorted(set(cuts))
+    return [(a, b) for a, b in zip(cuts[:-1], cuts[1:], strict=True) if b > a]
+
+
+def map_in_rows(
+    prepared: Prepared, grid: GridSpec, theory: Any, *, counts: Counts | None = None, jobs: int = 1
+) -> MapResult:
+    """The map of ``prepared`` on ``grid``, computed by up to ``jobs`` threads on bands of rows."""
+    started = time.perf_counter()
+    main = MapAccumulator(theory, grid)
+    if jobs > 1 and expected_updates(prepared, theory, grid.resolution) >= MIN_UPDATES_PER_JOB * 2:
+        bands = row_bands(prepared, grid, theory, jobs)
+    else:
+        bands = [(0, grid.rows)]
+    workers = [main.sharing(band) for band in bands]
+    if len(workers) == 1:
+        workers[0].add(prepared)
+    else:
+        with ThreadPoolExecutor(len(workers)) as pool:
+            list(pool.map(lambda w: w.add(prepared), workers))
+    if counts is not None:
+        main.counts += counts
+    main.cell_updates = sum(w.cell_updates for w in workers)
+    main.seconds = time.perf_counter() - started
+    return main.result()

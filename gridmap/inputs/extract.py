@@ -1,0 +1,232 @@
+"""A recording read as a stream of readings (DESIGN section 3).
+
+:class:`InputStream` decides what to read (sensor topics, the pose source,
+TF), then walks the recording once, decoding only those channels, batch by
+batch, and yields readings as the builder releases them. Memory is bounded
+by a batch of messages and the pose history the builder keeps.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from collections.abc import Iterator
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+from ..constants import (
+    TOPIC_GROUND_TRUTH,
+    TYPE_JOINT_STATE,
+    TYPE_LASER_SCAN,
+    TYPE_ODOMETRY,
+    TYPE_RANGE,
+    WHEEL_LEFT_JOINT,
+    WHEEL_RADIUS,
+    WHEEL_RIGHT_JOINT,
+    WHEEL_SEPARATION,
+)
+from ..errors import InputError, RecordingError
+from ..readings import Readings
+from ..recording import open_recording
+from ..recording.source import Batch, Channel, Source
+from ..rig import SonarRig
+from .builder import ReadingsBuilder
+from .choose import PoseChoice, choose_pose, sensor_channels, tf_channels, topics_seen
+from .messages import TF_TYPES, decode_poses, decode_ranges, decode_scans, decode_transforms, decode_wheels
+from .tf import Mount, Mounts
+
+
+@dataclass
+class Extraction:
+    """What was read, for summaries and manifests; ``readings`` when they were collected."""
+
+    path: Path
+    pose: PoseChoice
+    sensor_topics: list[str]
+    mounts: dict[str, Mount]
+    outside_pose_span: int = 0
+    warnings: list[str] = field(default_factory=list)
+    readings: Readings | None = None
+
+    @property
+    def pose_source(self) -> str:
+        return self.pose.source
+
+    @property
+    def pose_topic(self) -> str:
+        return self.pose.topic
+
+
+def _positive(info: dict[str, str], key: str, default: float, source: str) -> float:
+    if key not in info:
+        return default
+    try:
+        value = float(info[key])
+    except (TypeError, ValueError):
+        raise InputError(f"{source}: gridmap metadata {key} must be a number, got {str(info[key])[:40]!r}") from None
+    if not (math.isfinite(value) and value > 0):
+        raise InputError(f"{source}: gridmap metadata {key} must be a positive number, got {value}")
+    return value
+
+
+def start_pose(info: dict[str, str], source: str) -> tuple[float, float, float] | None:
+    if "start_pose" not in info:
+        return None
+    try:
+        value = json.loads(info["start_pose"])
+        ok = isinstance(value, list) and len(value) == 3 and all(isinstance(v, (int, float)) for v in value)
+    except (ValueError, TypeError, RecursionError):
+        ok = False
+    if not ok or not all(math.isfinite(v) for v in value):
+        raise InputError(
+            f"{source}: gridmap metadata start_pose must be [x, y, theta], got {info['start_pose'][:40]!r}"
+        )
+    return float(value[0]), float(value[1]), float(value[2])
+
+
+class InputStream:
+    """The readings of one recording, streamed; iterate once, then read :meth:`extraction`."""
+
+    def __init__(
+        self,
+        source: Source | str | Path,
+        *,
+        pose: str | None = None,
+        pose_topic: str | None = None,
+        rig: SonarRig | None = None,
+        beam_fov: float | None = None,
+    ) -> None:
+        self.source: Any = open_recording(source) if isinstance(source, (str, Path)) else source
+        self.path = Path(self.source.path)
+        name = str(self.path)
+        if not self.source.channels_known:
+            for _ in self.source.batches(lambda _c: False):  # a pass that only lists channels (a cut file)
+                pass
+        channels = list(self.source.channels.values())
+        self.sensors = sensor_channels(channels)
+        if not self.sensors:
+            raise RecordingError(
+                f"{name}: no sensor_msgs/Range or LaserScan messages; topics seen: {topics_seen(channels)}"
+            )
+        self.choice = choose_pose(
+            channels, pose, pose_topic, has_wheel_parameters="wheel_radius" in self.source.info, source=name
+        )
+        self.tf = tf_channels(channels) if rig is None else []
+        info = self.source.info
+        encoders = self.choice.source == "encoders"
+        radius = _positive(info, "wheel_radius", WHEEL_RADIUS, name) if encoders else WHEEL_RADIUS
+        separation = _positive(info, "wheel_separation", WHEEL_SEPARATION, name) if encoders else WHEEL_SEPARATION
+        start = (start_pose(info, name) or self._first_truth()) if encoders else (0.0, 0.0, 0.0)
+        self.mounts = Mounts(rig, source=name)
+        self.builder = ReadingsBuilder(
+            "encoders" if encoders else "odometry",
+            self.mounts,
+            wheel_radius=radius,
+            wheel_separation=separation,
+            start=start,
+            beam_fov=beam_fov,
+        )
+        self.builder.expect([c.id for c in self.sensors])
+        self.bad_messages: dict[str, int] = {}
+        self.warnings: list[str] = []
+
+    def _first_truth(self) -> tuple[float, float, float]:
+        """Where the wheels start when the recording does not say: the first ground-truth pose, else 0."""
+        truth = [
+            c for c in self.source.channels.values() if c.topic == TOPIC_GROUND_TRUTH and c.typename == TYPE_ODOMETRY
+        ]
+        if not truth:
+            return (0.0, 0.0, 0.0)
+        for batch in self.source.batches(lambda c: c is truth[0]):
+            poses = decode_poses(batch)
+            if len(poses.t):
+                return float(poses.x[0]), float(poses.y[0]), float(poses.yaw[0])
+        return (0.0, 0.0, 0.0)
+
+    def _wanted(self, channel: Channel) -> bool:
+        return channel in self.sensors or channel is self.choice.channel or channel in self.tf
+
+    def _feed(self, batch: Batch) -> None:
+        channel = batch.channel
+        kind = channel.typename
+        if channel is self.choice.channel:
+            if self.choice.source == "encoders":
+                wheels = decode_wheels(batch, WHEEL_LEFT_JOINT, WHEEL_RIGHT_JOINT)
+                self.builder.add_wheels(wheels.t, wheels.left, wheels.right)
+                bad = wheels.bad
+            else:
+                poses = decode_poses(batch)
+                if poses.child is not None and len(poses.t) and self.mounts.rig is None:
+                    self.mounts.prefer_base(poses.child[0])
+                self.builder.add_poses(poses.t, poses.x, poses.y, poses.yaw)
+                bad = poses.bad
+        elif kind == TYPE_RANGE:
+            ranges = decode_ranges(batch)
+            self.builder.add_ranges(ranges, channel.id)
+            bad = ranges.bad
+        elif kind == TYPE_LASER_SCAN:
+            scans = decode_scans(batch)
+            self.builder.add_scans(scans, channel.id)
+            bad = scans.bad
+        elif kind in TF_TYPES:
+            transforms = decode_transforms(batch)
+            self.mounts.add(transforms)
+            bad = transforms.bad
+        else:
+            return
+        if bad:
+            self.bad_messages[channel.topic] = self.bad_messages.get(channel.topic, 0) + bad
+
+    def __iter__(self) -> Iterator[Readings]:
+        for batch in self.source.batches(self._wanted):
+            self._feed(batch)
+            readings = self.builder.take()
+            if len(readings):
+                yield readings
+        if self.choice.source == "encoders" and self.builder.pose_samples < 2:
+            raise RecordingError(
+                f"{self.path}: {self.choice.topic} has no {WHEEL_LEFT_JOINT}/{WHEEL_RIGHT_JOINT} positions to integrate"
+            )
+        readings = self.builder.take(final=True)
+        if len(readings):
+            yield readings
+
+    def extraction(self, readings: Readings | None = None) -> Extraction:
+        warnings = list(self.source.warnings)
+        for topic, count in self.bad_messages.items():
+            warnings.append(f"{count} messages of {topic} could not be decoded and were left out")
+        if self.builder.bad_wheels:
+            warnings.append(
+                f"{self.builder.bad_wheels} wheel samples without both wheels or out of order were left out"
+            )
+        if self.builder.outside:
+            warnings.append(
+                f"{self.builder.outside} echoes stamped outside the {self.choice.topic} time span were dropped"
+            )
+        return Extraction(
+            self.path,
+            self.choice,
+            [c.topic for c in self.sensors],
+            dict(self.mounts.known),
+            self.builder.outside,
+            warnings,
+            readings,
+        )
+
+
+def extract_readings(
+    source: Source | str | Path,
+    *,
+    pose: str | None = None,
+    pose_topic: str | None = None,
+    rig: SonarRig | None = None,
+    beam_fov: float | None = None,
+) -> Extraction:
+    """Every reading of a recording, collected (for sweeps and tests); see :class:`InputStream`."""
+    stream = InputStream(source, pose=pose, pose_topic=pose_topic, rig=rig, beam_fov=beam_fov)
+    readings = Readings.concatenate(list(stream))
+    return stream.extraction(readings)
+
+
+__all__ = ["Extraction", "InputStream", "extract_readings", "TYPE_JOINT_STATE"]

@@ -1,0 +1,499 @@
+"""MCAP files read record by record, chunk by chunk, surviving cuts and damage.
+
+The file is memory-mapped and walked with the compiled record indexer; each
+chunk is decompressed on its own, its records indexed, and the messages of
+the selected channels handed out as one :class:`Batch` per channel, so memory
+is bounded by a chunk, not by the file. Every length is checked against the
+bytes that are there before anything is allocated. A damaged chunk (bad
+compressed data, a checksum that does not match, records that do not add up)
+is skipped with a warning naming its offset and how many messages it held,
+and reading goes on with the next chunk, found through the summary's chunk
+index or by searching for the next plausible chunk record; a run of zeros
+ends the walk the same way. A file cut short yields every complete chunk.
+"""
+
+from __future__ import annotations
+
+import mmap
+import os
+import struct
+import zlib
+from collections.abc import Callable, Iterator
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from ..engine import _kernels  # type: ignore[attr-defined]
+from ..errors import InputError
+from .schema import normalise
+from .source import MAX_WORLD_BYTES, Batch, Channel, SourceInfo
+
+MAGIC = b"\x89MCAP0\r\n"
+OP_HEADER, OP_FOOTER, OP_SCHEMA, OP_CHANNEL, OP_MESSAGE, OP_CHUNK = 0x01, 0x02, 0x03, 0x04, 0x05, 0x06
+OP_MESSAGE_INDEX, OP_CHUNK_INDEX, OP_ATTACHMENT, OP_STATISTICS, OP_METADATA, OP_DATA_END = (
+    0x07,
+    0x08,
+    0x09,
+    0x0B,
+    0x0C,
+    0x0F,
+)
+MAX_CHUNK_BYTES = 1 << 30  # uncompressed: larger chunks are damage (writers use a few MB)
+INDEX_BATCH = 1 << 16
+BATCH_MESSAGES = 16384  # messages held before they are decoded together: enough for numpy to pay off
+HELD_BYTES = 16 << 20  # ... or this many bytes of decompressed chunks
+COMPRESSIONS = (b"", b"zstd", b"lz4")
+MAX_KEPT_ATTACHMENT = 256 << 20
+
+
+class _Cursor:
+    """Reads the fields of one record body; every read is bounds-checked (struct.error when short)."""
+
+    def __init__(self, data: Any, pos: int, end: int) -> None:
+        self.data, self.pos, self.end = data, pos, end
+
+    def _take(self, n: int) -> int:
+        if n < 0 or self.pos + n > self.end:
+            raise struct.error("record too short")
+        at = self.pos
+        self.pos += n
+        return at
+
+    def u16(self) -> int:
+        return struct.unpack_from("<H", self.data, self._take(2))[0]
+
+    def u32(self) -> int:
+        return struct.unpack_from("<I", self.data, self._take(4))[0]
+
+    def u64(self) -> int:
+        return struct.unpack_from("<Q", self.data, self._take(8))[0]
+
+    def raw(self, n: int) -> bytes:
+        at = self._take(n)
+        return bytes(self.data[at : at + n])
+
+    def string(self) -> str:
+        return self.raw(self.u32()).decode("utf-8")
+
+    def mapping(self) -> dict[str, str]:
+        end = self.pos + self.u32()
+        if end > self.end:
+            raise struct.error("map runs past its record")
+        out = {}
+        while self.pos < end:
+            key = self.string()
+            out[key] = self.string()
+        return out
+
+
+Records = tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray, int, int]
+
+
+def index_records(data: Any, start: int, end: int) -> Iterator[Records]:
+    """Batches of (opcodes, body starts, body lengths, message channel ids, message log times),
+    with the stop position and status of the walk."""
+    buf = data if isinstance(data, np.ndarray) else np.frombuffer(data, dtype=np.uint8)
+    pos = start
+    while True:
+        room = min(INDEX_BATCH, (end - pos) // 9 + 1)
+        ops = np.empty(room, dtype=np.uint8)
+        body = np.empty(room, dtype=np.int64)
+        length = np.empty(room, dtype=np.int64)
+        channel = np.empty(room, dtype=np.int64)
+        log_ns = np.empty(room, dtype=np.int64)
+        count, stop, status = _kernels.record_index(buf, pos, end, ops, body, length, channel, log_ns)
+        yield ops[:count], body[:count], length[:count], channel[:count], log_ns[:count], stop, status
+        if count < room or stop >= end:
+            return
+        pos = stop
+
+
+class McapSource(SourceInfo):
+    """An MCAP file opened for reading (see the module's description)."""
+
+    kind = "MCAP"
+
+    def __init__(self, path: Path, *, keep_attachments: bool = False) -> None:
+        self.path = path
+        self.keep_attachments = keep_attachments
+        self.raw_schemas: dict[int, tuple[str, str, bytes]] = {}
+        self.all_attachments: list[tuple[int, int, str, str, bytes]] = []
+        try:
+            self._file = open(path, "rb")
+        except FileNotFoundError:
+            raise InputError(f"recording not found: {path}") from None
+        except OSError as exc:
+            raise InputError(f"cannot read {path}: {exc.strerror or exc}") from None
+        try:
+            self.size = os.fstat(self._file.fileno()).st_size
+            if self._file.read(len(MAGIC)) != MAGIC:
+                raise InputError(f"{path} is not an MCAP recording (its first bytes are not the MCAP magic)")
+            self._map = mmap.mmap(self._file.fileno(), 0, access=mmap.ACCESS_READ)
+        except OSError as exc:
+            self._file.close()
+            raise InputError(f"cannot read {path}: {exc.strerror or exc}") from None
+        except InputError:
+            self._file.close()
+            raise
+        self.buf = np.frombuffer(self._map, dtype=np.uint8)
+        self.channels: dict[int, Channel] = {}
+        self.schemas: dict[int, tuple[str, str, str]] = {}  # id: name, encoding, text
+        self.metadata: dict[str, dict[str, str]] = {}
+        self.attachments: dict[str, bytes] = {}
+        self.attachment_names: list[str] = []
+        self.warnings: list[str] = []
+        self.chunk_offsets: list[int] = []
+        self.summary_counts: dict[int, int] = {}
+        self.summary = False
+        self.footer = False
+        self.damaged = False
+        self.data_end = self.size
+        self.library = ""
+        self._decompressor: Any = None
+        self._read_summary()
+
+    # ---- the summary --------------------------------------------------------------
+
+    def _read_summary(self) -> None:
+        """Channels and chunk offsets from the summary section, when the file has a sound one."""
+        footer_at = self.size - len(MAGIC) - 29
+        if footer_at < len(MAGIC) or bytes(self._map[self.size - len(MAGIC) :]) != MAGIC:
+            return
+        if self._map[footer_at] != OP_FOOTER or struct.unpack_from("<Q", self._map, footer_at + 1)[0] != 20:
+            return
+        summary_start, _offsets, crc = struct.unpack_from("<QQI", self._map, footer_at + 9)
+        self.footer = True
+        self.data_end = footer_at
+        if summary_start == 0 or not len(MAGIC) <= summary_start <= footer_at:
+            return
+        if crc and zlib.crc32(self._map[summary_start : footer_at + 9 + 16]) != crc:
+            self.warnings.append(f"{self.path}: the summary's checksum does not match; reading without it")
+            return
+        self.data_end = summary_start
+        records = list(index_records(self.buf, summary_start, footer_at))
+        for ops, body, length, _channel, _log, _stop, _status in records:
+            for op, at, n in zip(ops.tolist(), body.tolist(), length.tolist(), strict=True):
+                try:
+                    if op == OP_SCHEMA:
+                        self._schema(_Cursor(self._map, at, at + n))
+                    elif op == OP_CHANNEL:
+                        self._channel(_Cursor(self._map, at, at + n))
+                    elif op == OP_STATISTICS:
+                        cur = _Cursor(self._map, at, at + n)
+                        cur.u64(), cur.u16(), cur.u32(), cur.u32(), cur.u32(), cur.u32(), cur.u64(), cur.u64()
+                        end = cur.pos + cur.u32()
+                        while cur.pos + 10 <= end:
+                            cid, count = cur.u16(), cur.u64()
+                            self.summary_counts[cid] = count
+                    elif op == OP_CHUNK_INDEX:
+                        cur = _Cursor(self._map, at, at + n)
+                        cur.u64(), cur.u64()
+                        offset = cur.u64()
+                        if len(MAGIC) <= offset < self.size:
+                            self.chunk_offsets.append(offset)
+                except (struct.error, UnicodeDecodeError, ValueError):
+                    continue
+        self.chunk_offsets.sort()
+        for cid, channel in self.channels.items():
+            channel.count = self.summary_counts.get(cid, -1)  # -1: not counted yet
+        self.summary = True
+
+    @property
+    def complete(self) -> bool:
+        return self.footer and not self.damaged
+
+    @property
+    def channels_known(self) -> bool:
+        return self.summary
+
+    def close(self) -> None:
+        del self.buf
+        self._map.close()
+        self._file.close()
+
+    # ---- records ------------------------------------------------------------------------
+
+    def _schema(self, cur: _Cursor) -> None:
+        sid = cur.u16()
+        name, encoding = cur.string(), cur.string()
+        data = cur.raw(cur.u32())
+        self.schemas.setdefault(sid, (name, encoding, data.decode("utf-8", "replace")))
+        self.raw_schemas.setdefault(sid, (name, encoding, data))
+
+    def _channel(self, cur: _Cursor) -> None:
+        cid, sid = cur.u16(), cur.u16()
+        topic, encoding = cur.string(), cur.string()
+        if cid in self.channels:
+            return
+        name, schema_encoding, text = self.schemas.get(sid, ("", "", ""))
+        kind = {"cdr": "cdr", "ros1": "ros1"}.get(encoding, encoding)
+        if kind == "cdr" and schema_encoding not in ("ros2msg", ""):
+            text = ""  # an IDL or other schema: decoders fall back to the standard definitions
+        self.channels[cid] = Channel(
+            cid, topic, normalise(name) if name else "", kind, text, schema_id=sid, message_encoding=encoding
+        )
+
+    def _attachment(self, cur: _Cursor) -> None:
+        log_time, create_time = cur.u64(), cur.u64()
+        name, media = cur.string(), cur.string()
+        size = cur.u64()
+        self.attachment_names.append(name)
+        if self.keep_attachments and size <= MAX_KEPT_ATTACHMENT:
+            self.all_attachments.append((log_time, create_time, name, media, cur.raw(size)))
+        elif name not in self.attachments and size <= MAX_WORLD_BYTES:
+            self.attachments[name] = cur.raw(size)
+
+    def _metadata(self, cur: _Cursor) -> None:
+        name = cur.string()
+        values = cur.mapping()
+        self.metadata.setdefault(name, values)
+
+    def _small_record(self, data: Any, op: int, at: int, n: int, where: str) -> None:
+        try:
+            cur = _Cursor(data, at, at + n)
+            if op == OP_SCHEMA:
+                self._schema(cur)
+            elif op == OP_CHANNEL:
+                self._channel(cur)
+            elif op == OP_ATTACHMENT:
+                self._attachment(cur)
+            elif op == OP_METADATA:
+                self._metadata(cur)
+            elif op == OP_HEADER:
+                cur.string()
+                self.library = cur.string()
+        except (struct.error, UnicodeDecodeError, ValueError):
+            self.warnings.append(f"{self.path}: a damaged record ({where}, opcode 0x{op:02x}) was skipped")
+
+    # ---- the walk -----------------------------------------------------------------------
+
+    def batches(self, select: Callable[[Channel], bool]) -> Iterator[Batch]:
+        self.warnings = [w for w in self.warnings if "summary" in w]
+        self.damaged = False
+        selected: dict[int, bool] = {}
+        self._raw: list[tuple[np.ndarray, ...]] = []
+        self._held = self._held_bytes = 0
+        self.first_ns: int | None = None
+        self.last_ns: int | None = None
+        for channel in self.channels.values():
+            channel.count, channel.first_ns, channel.last_ns = 0, None, None
+        pos = len(MAGIC)
+        lost_after: int | None = None
+        while pos < self.data_end:
+            stop_walk = False
+            for ops, body, length, channel_ids, log_times, stop, _status in index_records(self.buf, pos, self.data_end):
+                ends = np.flatnonzero((ops == OP_FOOTER) | (ops == OP_DATA_END))
+                last = int(ends[0]) if len(ends) else len(ops)
+                loose = np.flatnonzero(ops[:last] == OP_MESSAGE)
+                if len(loose):  # messages outside chunks (an unchunked file)
+                    yield from self._messages(
+                        self.buf, body[loose], length[loose], channel_ids[loose], log_times[loose], select, selected
+                    )
+                for k in np.flatnonzero((ops[:last] != OP_MESSAGE) & (ops[:last] != OP_MESSAGE_INDEX)).tolist():
+                    op, at, n = int(ops[k]), int(body[k]), int(length[k])
+                    if op == OP_CHUNK:
+                        yield from self._chunk(at, n, select, selected, self._lister(ops, length, k))
+                    else:
+                        self._small_record(self._map, op, at, n, f"offset {at - 9}")
+                pos = stop
+                if len(ends):
+                    stop_walk = True
+                    break
+            if stop_walk or pos >= self.data_end:
+                break
+            # The walk stopped on a record that does not fit, or on zeros: find the next chunk.
+            self.damaged = True
+            after = self._resync(pos)
+            if after is None:
+                lost_after = pos
+                break
+            self.warnings.append(
+                f"{self.path}: damaged data at offset {pos} (bytes {pos}-{after}); reading resumes at the next chunk"
+            )
+            pos = after
+        yield from self._flush(select, selected)
+        if lost_after is None and not self.footer:
+            lost_after = pos  # cut at a record's end: no damage to see, but no summary and footer either
+        if lost_after is not None:
+            read = sum(c.count for c in self.channels.values())
+            if not self.footer or lost_after < self.data_end:
+                self.warnings.append(
+                    f"{self.path} ends early at offset {lost_after} (cut off, e.g. by a crash): "
+                    f"read the {read} messages before it"
+                )
+
+    def _lister(self, ops: np.ndarray, length: np.ndarray, k: int) -> Callable[[], int | None]:
+        return lambda: self._listed(ops, length, k)
+
+    def _listed(self, ops: np.ndarray, length: np.ndarray, k: int) -> int | None:
+        """Messages that the message-index records right after chunk ``k`` list (None: no index there)."""
+        total, j = 0, k + 1
+        while j < len(ops) and ops[j] == OP_MESSAGE_INDEX:
+            total += max(0, int(length[j]) - 6) // 16
+            j += 1
+        return total if j > k + 1 else None
+
+    def _resync(self, pos: int) -> int | None:
+        for offset in self.chunk_offsets:
+            if offset > pos and self._plausible_chunk(offset):
+                return offset
+        find = self._map.find
+        at = pos + 1
+        while True:
+            at = find(b"\x06", at, self.data_end)
+            if at < 0:
+                return None
+            if self._plausible_chunk(at):
+                return at
+            at += 1
+
+    def _plausible_chunk(self, at: int) -> bool:
+        try:
+            if self._map[at] != OP_CHUNK:
+                return False
+            length, _s, _e, usize, _crc, clen = struct.unpack_from("<QQQQII", self._map, at + 1)
+            if length > self.data_end - at - 9 or usize > MAX_CHUNK_BYTES or clen > 8:
+                return False
+            compression = bytes(self._map[at + 41 : at + 41 + clen])
+            if compression not in COMPRESSIONS:
+                return False
+            (records,) = struct.unpack_from("<Q", self._map, at + 41 + clen)
+            return records == length - (8 * 4 + 4 + 4 + clen)
+        except (struct.error, IndexError):
+            return False
+
+    def _chunk(
+        self,
+        at: int,
+        n: int,
+        select: Callable[[Channel], bool],
+        selected: dict[int, bool],
+        listed: Callable[[], int | None],
+    ) -> Iterator[Batch]:
+        try:
+            _start, _end, usize, crc, clen = struct.unpack_from("<QQQII", self._map, at)
+            if clen > 8 or at + 32 + clen + 8 > at + n:
+                raise struct.error("bad compression field")
+            compression = bytes(self._map[at + 32 : at + 32 + clen])
+            (size,) = struct.unpack_from("<Q", self._map, at + 32 + clen)
+            start = at + 32 + clen + 8
+            if start + size > at + n:
+                raise struct.error("records run past the chunk")
+        except struct.error:
+            self._lost_chunk(at, listed, "its header is damaged")
+            return
+        if usize > MAX_CHUNK_BYTES:
+            self._lost_chunk(at, listed, f"it claims {usize} bytes uncompressed")
+            return
+        data: Any
+        try:
+            if compression == b"":
+                data = self.buf[start : start + size]
+                if usize != size:
+                    raise ValueError("sizes disagree")
+            elif compression == b"zstd":
+                data = self._zstd().decompress(self._map[start : start + size], max_output_size=usize)
+            elif compression == b"lz4":
+                import lz4.frame
+
+                data = lz4.frame.decompress(self._map[start : start + size])
+            else:
+                self._lost_chunk(at, listed, f"it uses unknown compression {compression[:16]!r}")
+                return
+        except Exception as exc:  # any codec's error on bad bytes: this chunk is lost, the rest is not
+            self._lost_chunk(at, listed, f"it cannot be decompressed ({type(exc).__name__})")
+            return
+        if len(data) != usize or (crc and zlib.crc32(data) != crc):
+            self._lost_chunk(at, listed, "it fails its checksum")
+            return
+        buf = data if isinstance(data, np.ndarray) else np.frombuffer(data, dtype=np.uint8)
+        parts = list(index_records(buf, 0, len(buf)))
+        if parts and parts[-1][6] != 0:
+            self._lost_chunk(at, listed, "its records do not add up")
+            return
+        if len(parts) == 1:
+            ops, body, length, channel_ids, log_ns = parts[0][:5]
+        else:
+            ops, body, length, channel_ids, log_ns = (np.concatenate([p[i] for p in parts]) for i in range(5))
+        is_message = ops == OP_MESSAGE
+        if not is_message.all():
+            for k in np.flatnonzero(~is_message).tolist():
+                self._small_record(buf, int(ops[k]), int(body[k]), int(length[k]), f"chunk at offset {at - 9}")
+            body, length, channel_ids, log_ns = (
+                body[is_message],
+                length[is_message],
+                channel_ids[is_message],
+                log_ns[is_message],
+            )
+        yield from self._messages(buf, body, length, channel_ids, log_ns, select, selected)
+
+    def _zstd(self) -> Any:
+        if self._decompressor is None:
+            import zstandard
+
+            self._decompressor = zstandard.ZstdDecompressor()
+        return self._decompressor
+
+    def _lost_chunk(self, at: int, listed: Callable[[], int | None], why: str) -> None:
+        self.damaged = True
+        count = listed()
+        held = f"its {count} messages" if count is not None else "its messages"
+        self.warnings.append(f"{self.path}: the chunk at offset {at - 9} is damaged ({why}); skipped {held}")
+
+    def _messages(
+        self,
+        buf: np.ndarray,
+        body: np.ndarray,
+        length: np.ndarray,
+        ids: np.ndarray,
+        log_ns: np.ndarray,
+        select: Callable[[Channel], bool],
+        selected: dict[int, bool],
+    ) -> Iterator[Batch]:
+        """Hold a chunk's message records; every so often decode the held ones together."""
+        if len(body):
+            self._raw.append((buf, body, length, ids, log_ns))
+            self._held += len(body)
+            self._held_bytes += len(buf)
+        if self._held >= BATCH_MESSAGES or self._held_bytes >= HELD_BYTES:
+            yield from self._flush(select, selected)
+
+    def _flush(self, select: Callable[[Channel], bool], selected: dict[int, bool]) -> Iterator[Batch]:
+        if not self._raw:
+            return
+        raw, self._raw, self._held, self._held_bytes = self._raw, [], 0, 0
+        if len(raw) == 1:
+            data, body, length, ids, log_ns = raw[0]
+        else:
+            shift = np.cumsum([0] + [len(b) for b, *_ in raw[:-1]])
+            data = np.concatenate([b for b, *_ in raw])
+            body = np.concatenate([r[1] + k for r, k in zip(raw, shift, strict=True)])
+            length, ids, log_ns = (np.concatenate([r[i] for r in raw]) for i in (2, 3, 4))
+        short = ids < 0
+        if short.any():
+            self.warnings.append(f"{self.path}: {int(short.sum())} message records too short to hold a message")
+            body, length, ids, log_ns = body[~short], length[~short], ids[~short], log_ns[~short]
+        if not len(body):
+            return
+        self.first_ns = min(self.first_ns, int(log_ns.min())) if self.first_ns is not None else int(log_ns.min())
+        self.last_ns = max(self.last_ns, int(log_ns.max())) if self.last_ns is not None else int(log_ns.max())
+        order = np.argsort(ids, kind="stable")
+        present, first, counts = np.unique(ids[order], return_index=True, return_counts=True)
+        bounds = np.append(first, len(order))
+        sorted_log = log_ns[order]
+        lows = np.minimum.reduceat(sorted_log, first)
+        highs = np.maximum.reduceat(sorted_log, first)
+        for j, cid in enumerate(present.tolist()):
+            channel = self.channels.get(cid)
+            if channel is None:
+                continue  # messages before (or without) their channel record
+            channel.count += int(counts[j])
+            lo, hi = int(lows[j]), int(highs[j])
+            channel.first_ns = lo if channel.first_ns is None else min(channel.first_ns, lo)
+            channel.last_ns = hi if channel.last_ns is None else max(channel.last_ns, hi)
+            if cid not in selected:
+                selected[cid] = bool(select(channel))
+            if selected[cid]:
+                rows = order[bounds[j] : bounds[j + 1]]
+                yield Batch(channel, data, body[rows] + 22, body[rows] + length[rows], log_ns[rows])

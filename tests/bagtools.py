@@ -8,7 +8,7 @@ from typing import Any
 from mcap.well_known import MessageEncoding, SchemaEncoding
 from mcap.writer import Writer
 
-from gridmap import rosmsg
+from gridmap.recording import rosmsg
 
 
 def write_mcap(path: Path, messages: list[tuple[str, str, float, Any]]) -> Path:
@@ -60,13 +60,13 @@ def copy_recording(source: Path, target: Path, kind: str, *, keep=lambda topic, 
     from rosbags.rosbag2 import Writer as Ros2Writer
     from rosbags.typesys import Stores, get_typestore
 
-    from gridmap.recording import read_recording
+    from tests.helpers import ReadBack
 
-    recording = read_recording(source)
+    recording = ReadBack(source)
     messages = sorted(
-        (ns, name, topic.typename, data)
-        for name, topic in recording.topics.items()
-        for ns, data in topic.raw
+        (ns, name, recording.types[name], data)
+        for name, held in recording.raw.items()
+        for ns, data in held
         if keep(name, ns)
     )
     if kind == "bag":

@@ -6,8 +6,8 @@ from pathlib import Path
 import pytest
 from hypothesis import settings
 
-from gridmap.compute import bundled_recording
-from gridmap.recorder import record
+from gridmap.app.compute import bundled_recording
+from gridmap.app.record import record
 from gridmap.rig import default_rig
 from gridmap.sim.motion import Tour
 from gridmap.sim.simulator import BODY_RADIUS, SimConfig, Simulator, world_start

@@ -4,10 +4,10 @@ import json
 import pytest
 from click.testing import CliRunner
 
-import gridmap.sweep as sweep_module
+import gridmap.app.sweep as sweep_module
+from gridmap.app.options import ComputeOptions
+from gridmap.app.sweep import combinations, run_sweep
 from gridmap.cli import main
-from gridmap.compute import ComputeOptions
-from gridmap.sweep import combinations, run_sweep
 
 MAP_FILES = ("occ.pgm", "ept.pgm", "yaml", "png")
 
@@ -20,11 +20,23 @@ def test_run_maps_online_and_its_recording_computes_to_the_same_map(tmp_path):
     out = tmp_path / "online"
     out.mkdir()
     result = run(
-        "run", "--steps", "30", "-o", out, "--record", out / "r.mcap", "--model", "p2", "--snapshot-every", "10"
+        "run",
+        "--steps",
+        "30",
+        "-o",
+        out,
+        "--record",
+        out / "r.mcap",
+        "--model",
+        "p2",
+        "--snapshot-every",
+        "10",
+        "--max-range",
+        "use",
     )
     assert result.exit_code == 0, result.output
     assert "drove 30 steps" in result.output and "360 readings used" in result.output
-    offline = run("compute", out / "r.mcap", "-o", tmp_path / "offline", "--model", "p2")
+    offline = run("compute", out / "r.mcap", "-o", tmp_path / "offline", "--model", "p2", "--max-range", "use")
     assert offline.exit_code == 0, offline.output
     for suffix in MAP_FILES:
         assert (out / f"r.{suffix}").read_bytes() == (tmp_path / "offline" / f"r.{suffix}").read_bytes(), suffix
@@ -54,7 +66,7 @@ def test_online_equals_offline_for_other_pose_sources(tmp_path, pose, model):
 
 
 def test_run_without_recording_writes_maps(tmp_path):
-    result = run("run", "--steps", "5", "-o", tmp_path, "--evaluate")
+    result = run("run", "--steps", "5", "-o", tmp_path, "--evaluate", "--max-range", "use")
     assert result.exit_code == 0, result.output
     assert "AUC" in result.output and (tmp_path / "run.diff.png").exists()
     assert all((tmp_path / f"run.{suffix}").exists() for suffix in MAP_FILES)
@@ -110,7 +122,7 @@ def test_sweep_writes_every_map_a_contact_sheet_and_a_table(bundled, tmp_path):
     assert len(list(out.glob("*.occ.pgm"))) == 9
     rows = list(csv.DictReader((out / "sweep.csv").open()))
     assert len(rows) == 9 and {r["eps"] for r in rows} == {"0.02", "0.1", "0.8"}
-    assert all(r["readings_used"] == "6000" for r in rows)
+    assert all(r["readings_used"] == "4369" and r["max_range"] == "skip" for r in rows)
     f1 = [float(r["f1"]) for r in rows]
     assert f1 == sorted(f1, reverse=True) and all(0 <= v <= 1 for v in f1)  # scored and sorted, best first
     from PIL import Image
@@ -130,23 +142,18 @@ def test_sweep_lists_models_and_fusions_and_refuses_bad_combinations(small_recor
     assert run("sweep", small_recording, "--model", "fuzzy", "--fuse", "bayes", "-o", tmp_path).exit_code == 1
 
 
-def test_sweep_reads_the_recording_once(small_recording, tmp_path, monkeypatch):
-    calls = {"read": 0, "extract": 0}
-    real_read, real_extract = sweep_module.read_recording, sweep_module.extract_readings
-
-    def counting_read(path):
-        calls["read"] += 1
-        return real_read(path)
+def test_sweep_reads_the_recording_once_per_pose_source(small_recording, tmp_path, monkeypatch):
+    calls = {"extract": 0}
+    real_extract = sweep_module.extract_readings
 
     def counting_extract(*args, **kwargs):
         calls["extract"] += 1
         return real_extract(*args, **kwargs)
 
-    monkeypatch.setattr(sweep_module, "read_recording", counting_read)
     monkeypatch.setattr(sweep_module, "extract_readings", counting_extract)
     combos, _ = combinations(["p1", "p2"], [None], [0.1, 0.2], [0.05], ["use"], ["ground-truth", "odom"])
     result = run_sweep(small_recording, combos, [], ComputeOptions(), tmp_path, workers=1)
-    assert len(result.rows) == 8 and calls == {"read": 1, "extract": 2}
+    assert len(result.rows) == 8 and calls == {"extract": 2}
 
 
 def test_sweep_bad_values(small_recording, tmp_path):
@@ -179,13 +186,14 @@ def test_ctrl_c_ends_a_run_with_its_maps_and_recording(tmp_path):
         stdout=subprocess.PIPE,
         stderr=subprocess.DEVNULL,
     )
+    part = tmp_path / "r.mcap.part"
     deadline = time.time() + 30
-    while time.time() < deadline and (not record_path.exists() or record_path.stat().st_size < 30_000):
+    while time.time() < deadline and (not part.exists() or part.stat().st_size < 30_000):
         time.sleep(0.1)
     proc.send_signal(signal.SIGINT)
     output, _ = proc.communicate(timeout=60)
     assert proc.returncode == 130 and b"interrupted after" in output
-    from gridmap.recording import read_recording
+    from tests.helpers import ReadBack
 
-    assert read_recording(record_path).complete
+    assert ReadBack(record_path).complete
     assert all((tmp_path / f"r.{suffix}").exists() for suffix in MAP_FILES)

@@ -18,10 +18,16 @@ def test_compute_writes_every_output(small_recording, tmp_path):
     result = run("compute", small_recording, "-o", tmp_path, "--model", "p2")
     assert result.exit_code == 0, result.output
     line = result.output.strip().splitlines()[-1]
-    assert line.startswith("small.mcap: p2/bayes eps 0.1 delta 0.15 pose ground-truth: 480 readings used, 0 skipped")
+    assert line.startswith(
+        "small.mcap: p2/bayes eps 0.1 delta 0.15, max-range skip, pose /ground_truth_odom (ground-truth): "
+    )
+    assert " readings used, " in line
     assert "cells touched" in line and line.endswith(f"-> {tmp_path / 'small'}.*")
     manifest = json.loads((tmp_path / "small.json").read_text())
-    assert manifest["readings"]["used"] == 480 and manifest["fuse"] == "bayes" and manifest["eps"] == 0.1
+    used = manifest["readings"]["used"]
+    assert used + manifest["readings"]["skipped_max_range"] == 480 and f"{used} readings used" in line
+    assert manifest["fuse"] == "bayes" and manifest["options"] == {"eps": 0.1, "delta": 0.15}
+    assert manifest["pose_used"] == "/ground_truth_odom" and manifest["max_range"] == "skip"
     assert set(manifest["files"]) == {"occ", "ept", "yaml", "png", "manifest"}
 
 
@@ -41,15 +47,25 @@ def test_fuzzy_maps_write_mu_layers_and_a_score_for_map_server(small_recording, 
 
 
 def test_layers_option_limits_the_images(small_recording, tmp_path):
-    result = run("compute", small_recording, "-o", tmp_path, "--layers", "ept")
-    assert result.exit_code == 0
-    assert (tmp_path / "small.ept.pgm").exists() and (tmp_path / "small.occ.pgm").exists()  # occ feeds the YAML
+    result = run("compute", small_recording, "-o", tmp_path, "--model", "fuzzy", "--layers", "ept")
+    assert result.exit_code == 0, result.output
+    assert sorted(p.name for p in tmp_path.glob("*.pgm")) == [
+        "small.ept.pgm",
+        "small.score.pgm",
+    ]  # score feeds the YAML
+    assert set(json.loads((tmp_path / "small.json").read_text())["files"]) == {
+        "ept",
+        "score",
+        "yaml",
+        "png",
+        "manifest",
+    }
 
 
 def test_compute_without_a_path_maps_the_bundled_recording(tmp_path):
     result = run("compute", "-o", tmp_path)
     assert result.exit_code == 0, result.output
-    assert "tour-default-seed0.mcap: p1/bayes" in result.output and "6000 readings used" in result.output
+    assert "tour-default-seed0.mcap: p1/bayes" in result.output and "4369 readings used" in result.output
 
 
 def test_compute_a_folder_recursively(small_recording, tmp_path):
@@ -78,7 +94,8 @@ def test_grid_options(small_recording, tmp_path):
 
 
 def test_odometry_poses_smear_the_map(bundled, tmp_path):
-    from gridmap.compute import ComputeOptions, map_recording
+    from gridmap.app.compute import map_recording
+    from gridmap.app.options import ComputeOptions
     from gridmap.world import load_world
 
     def wall_precision(pose):
@@ -98,9 +115,15 @@ def test_odometry_poses_smear_the_map(bundled, tmp_path):
     [
         (["--model", "p9"], "Invalid value for '--model'", 2),
         (["--model", "fuzzy", "--fuse", "bayes"], "cannot use --fuse bayes", 1),
-        (["--eps", "0"], "--eps for p1/bayes must be in (0, 1)", 1),
-        (["--fuse", "min", "--eps", "2"], "must be in [0, 1]", 1),
-        (["--delta", "-1"], "--delta must be", 1),
+        (["--eps", "0"], "p1/bayes: eps must be in (0, 1); got 0", 1),
+        (["--fuse", "min", "--eps", "2"], "p1/min: eps must be in [0, 1]", 1),
+        (["--delta", "-1"], "Invalid value for '--delta': -1 is not >= 0", 2),
+        (["--eps", "nan"], "Invalid value for '--eps': nan is not a finite number", 2),
+        (["--set", "hit=0.7"], "p1/bayes has no parameter 'hit'", 1),
+        (["--max-range", "use", "--clear-range", "2"], "--clear-range applies to --max-range clear only", 1),
+        (["--range-cap", "-3"], "Invalid value for '--range-cap'", 2),
+        (["--max-range", "drop"], "Invalid value for '--max-range'", 2),
+        (["--origin", "-inf", "0"], "Invalid value for '--origin'", 2),
         (["--resolution", "0.0005"], "use a coarser --resolution", 1),
         (["--layers", "nope"], "--layers: nope not made by p1/bayes", 1),
     ],

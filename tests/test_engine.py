@@ -1,96 +1,137 @@
+"""The engine against the naive reference, for every registered theory and fusion."""
+
 import numpy as np
 import pytest
 from hypothesis import given
 from hypothesis import strategies as st
 
-from gridmap.engine import build_map
-from gridmap.extract import extract_readings
-from gridmap.grid import GridSpec, fit_grid
+from gridmap.engine import ReadingPolicy, build_map, prepare
+from gridmap.engine.parallel import map_in_rows
+from gridmap.grid import GridSpec
+from gridmap.inputs.extract import extract_readings
 from gridmap.models import build_model
 from gridmap.readings import Readings
-from gridmap.recording import read_recording
-from gridmap.reference import reference_map
 
-COMBINATIONS = [("p1", "bayes"), ("p2", "bayes"), ("p2-literal", "bayes")] + [
-    (m, f) for f in ("min", "product") for m in ("p1", "p2", "p2-literal", "fuzzy")
-]
+from .helpers import PAIRS, engine, reference
+
+MODES = ["use", "skip-occupied", "skip", "clear"]
+
+
+def theory_for(model, fuse, data):
+    """A theory with drawn report parameters where it has them, else its defaults."""
+    spec_options = build_model(model, fuse).options.as_dict()
+    values = {}
+    if "eps" in spec_options:
+        values["eps"] = data.draw(st.floats(0.01, 0.49)) if fuse == "bayes" else data.draw(st.floats(0.0, 1.0))
+    if "delta" in spec_options:
+        values["delta"] = data.draw(st.floats(0.0, 0.3))
+    return build_model(model, fuse, values=values)
 
 
 @st.composite
-def cases(draw, fuse):
+def cases(draw, *, many=False):
     resolution = draw(st.sampled_from([0.05, 0.1, 0.2]))
     rows, cols = draw(st.integers(3, 25)), draw(st.integers(3, 25))
     grid = GridSpec(draw(st.floats(-1, 1)), draw(st.floats(-1, 1)), resolution, rows, cols)
-    n = draw(st.integers(1, 6))
+    n = draw(st.integers(20, 60)) if many else draw(st.integers(1, 8))
     width, height = cols * resolution, rows * resolution
-    max_range = draw(st.floats(0.3, 1.2))
+    max_range = np.array(draw(st.lists(st.floats(0.3, 1.2), min_size=n, max_size=n)))
     floats = lambda lo, hi: st.lists(st.floats(lo, hi), min_size=n, max_size=n)  # noqa: E731
+    odd = st.sampled_from([np.nan, np.inf, -np.inf, 0.0, -0.5])
+    ranges = [
+        draw(
+            st.one_of(st.floats(0.05, float(m) * 1.1), st.just(float(m)), odd if draw(st.booleans()) else st.just(0.4))
+        )
+        for m in max_range
+    ]
+    x = grid.origin_x + np.array(draw(floats(-0.3, width + 0.3)))
+    if draw(st.booleans()):
+        x[draw(st.integers(0, n - 1))] = draw(odd)  # a non-finite or odd pose
+    steps = np.array(draw(st.lists(st.integers(0, 1), min_size=n, max_size=n)))
     readings = Readings(
         t=np.arange(n, dtype=float),
-        x=grid.origin_x + np.array(draw(floats(-0.3, width + 0.3))),
+        x=x,
         y=grid.origin_y + np.array(draw(floats(-0.3, height + 0.3))),
         theta=np.array(draw(floats(-np.pi, np.pi))),
-        range=np.array(
-            draw(st.lists(st.one_of(st.floats(0.05, max_range * 1.1), st.just(max_range)), min_size=n, max_size=n))
-        ),
+        range=np.array(ranges),
         fov=np.array(draw(st.lists(st.one_of(st.floats(0.05, 1.2), st.floats(3.0, 6.2)), min_size=n, max_size=n))),
-        max_range=np.full(n, max_range),
+        max_range=max_range,
+        scan=np.cumsum(steps),
     )
-    eps = draw(st.floats(0.01, 0.49)) if fuse == "bayes" else draw(st.floats(0.0, 1.0))
-    delta = draw(st.floats(0.0, 0.3))
-    mode = draw(st.sampled_from(["use", "skip-occupied", "skip"]))
-    return grid, readings, eps, delta, mode
+    mode = draw(st.sampled_from(MODES))
+    clear = draw(st.floats(0.1, 1.0)) if mode == "clear" and draw(st.booleans()) else None
+    return grid, readings, mode, clear
 
 
-@pytest.mark.parametrize("model_name, fuse", COMBINATIONS)
+@pytest.mark.parametrize("model, fuse", PAIRS)
 @given(data=st.data())
-def test_engine_equals_the_naive_reference(model_name, fuse, data):
-    grid, readings, eps, delta, mode = data.draw(cases(fuse))
-    model = build_model(model_name, fuse, eps=eps, delta=delta, max_range=mode)
-    engine = build_map(readings, grid, model).layers
-    reference = reference_map(readings, grid, model)
-    assert engine.keys() == reference.keys()
-    for name in engine:
-        np.testing.assert_allclose(engine[name], reference[name], rtol=0, atol=1e-9)
+def test_engine_equals_the_naive_reference(model, fuse, data):
+    grid, readings, mode, clear = data.draw(cases())
+    theory = theory_for(model, fuse, data)
+    got = engine(readings, grid, theory, mode, clear_range=clear).layers
+    want = reference(readings, grid, theory, mode, clear_range=clear)
+    assert got.keys() == want.keys()
+    for name in got:
+        np.testing.assert_allclose(got[name], want[name], rtol=0, atol=1e-9)
 
 
-@pytest.mark.parametrize("model_name, fuse", [("p1", "bayes"), ("p2", "bayes"), ("fuzzy", "product"), ("fuzzy", "min")])
+@pytest.mark.parametrize("model, fuse", PAIRS)
 @given(data=st.data())
-def test_fusion_does_not_depend_on_reading_order(model_name, fuse, data):
-    grid, readings, eps, delta, mode = data.draw(cases(fuse))
+def test_small_chunks_and_row_bands_change_nothing(model, fuse, data):
+    """Enough readings to cross many kernel calls (a tiny buffer) and threads on bands of rows."""
+    grid, readings, mode, clear = data.draw(cases(many=True))
+    theory = theory_for(model, fuse, data)
+    whole = engine(readings, grid, theory, mode, clear_range=clear)
+    tiny = engine(readings, grid, theory, mode, clear_range=clear, capacity=7)
+    prepared, counts = prepare(readings, ReadingPolicy(mode, clear))
+    banded = map_in_rows(prepared, grid, theory, counts=counts, jobs=3)
+    for other in (tiny, banded):
+        for name in whole.layers:
+            np.testing.assert_array_equal(whole.layers[name], other.layers[name])
+        assert np.array_equal(whole.observed, other.observed)
+
+
+@pytest.mark.parametrize("model, fuse", [p for p in PAIRS if build_model(*p).fusion.order_free])
+@given(data=st.data())
+def test_order_free_fusions_do_not_depend_on_reading_order(model, fuse, data):
+    grid, readings, mode, clear = data.draw(cases())
     order = np.array(data.draw(st.permutations(range(len(readings)))))
-    model = build_model(model_name, fuse, eps=eps, delta=delta, max_range=mode)
-    a = build_map(readings, grid, model).layers
-    b = build_map(readings[order], grid, model).layers
+    theory = theory_for(model, fuse, data)
+    shuffled = readings[order]
+    shuffled = Readings(**{**{k: getattr(shuffled, k) for k in ("t", "x", "y", "theta", "range", "fov", "max_range")}})
+    a = engine(readings, grid, theory, mode, clear_range=clear).layers
+    b = engine(shuffled, grid, theory, mode, clear_range=clear).layers
     for name in a:
         np.testing.assert_allclose(a[name], b[name], rtol=0, atol=1e-12)
 
 
+@pytest.mark.parametrize("model, fuse", PAIRS)
 @given(data=st.data())
-def test_chunking_does_not_change_the_map(data):
-    grid, readings, eps, delta, mode = data.draw(cases("bayes"))
-    model = build_model("p2", "bayes", eps=eps, delta=delta, max_range=mode)
-    whole = build_map(readings, grid, model)
-    tiny = build_map(readings, grid, model, chunk_cells=1)
-    np.testing.assert_allclose(whole.layers["occ"], tiny.layers["occ"], rtol=0, atol=1e-12)
-    assert np.array_equal(whole.observed, tiny.observed)
+def test_a_growing_grid_gives_the_map_of_the_fitted_grid(model, fuse, data):
+    grid, readings, mode, clear = data.draw(cases())
+    theory = theory_for(model, fuse, data)
+    try:
+        grown = engine(readings, None, theory, mode, clear_range=clear, resolution=grid.resolution)
+    except ValueError:
+        return  # nothing usable to map
+    fixed = engine(readings, grown.grid, theory, mode, clear_range=clear)
+    for name in grown.layers:
+        np.testing.assert_array_equal(grown.layers[name], fixed.layers[name])
 
 
 @pytest.fixture(scope="module")
 def bundled_slice(bundled):
-    readings = extract_readings(read_recording(bundled)).readings
-    grid = fit_grid(readings.x, readings.y, readings.max_range)
-    return readings[::400], grid
+    readings = extract_readings(bundled).readings
+    return readings[::400]
 
 
-@pytest.mark.parametrize("model_name, fuse", COMBINATIONS)
-def test_engine_equals_the_reference_on_the_bundled_recording(bundled_slice, model_name, fuse):
-    readings, grid = bundled_slice
-    model = build_model(model_name, fuse)
-    engine = build_map(readings, grid, model).layers
-    reference = reference_map(readings, grid, model)
-    for name in engine:
-        np.testing.assert_allclose(engine[name], reference[name], rtol=0, atol=1e-9)
+@pytest.mark.parametrize("model, fuse", PAIRS)
+def test_engine_equals_the_reference_on_the_bundled_recording(bundled_slice, model, fuse):
+    theory = build_model(model, fuse)
+    got = engine(bundled_slice, None, theory, "use", resolution=0.1)
+    want = reference(bundled_slice, got.grid, theory, "use")
+    for name in got.layers:
+        np.testing.assert_allclose(got.layers[name], want[name], rtol=0, atol=1e-9)
 
 
 def test_cells_off_the_grid_are_skipped():
@@ -104,13 +145,13 @@ def test_cells_off_the_grid_are_skipped():
         fov=np.full(2, 0.4),
         max_range=np.full(2, 3.0),
     )
-    result = build_map(readings, grid, build_model("p1"))
+    result = engine(readings, grid, build_model("p1"))
     assert result.readings_used == 2 and 0 < result.cells_touched < 25
 
 
 @given(data=st.data())
-def test_long_narrow_beams_cut_into_pieces_equal_the_reference(data):
-    """Lidar-like beams: 0.5-2 deg wide and long, so the engine cuts each into radial pieces."""
+def test_long_narrow_beams_equal_the_reference(data):
+    """Lidar-like beams: 0.5-2 deg wide and long."""
     n = data.draw(st.integers(1, 5))
     floats = lambda lo, hi: st.lists(st.floats(lo, hi), min_size=n, max_size=n)  # noqa: E731
     grid = GridSpec(-2.0, -2.0, 0.1, 40, 40)
@@ -123,7 +164,13 @@ def test_long_narrow_beams_cut_into_pieces_equal_the_reference(data):
         fov=np.radians(np.array(data.draw(floats(0.5, 2.0)))),
         max_range=np.full(n, 2.5),
     )
-    model = build_model("p2", "bayes", delta=data.draw(st.floats(0.0, 0.2)))
-    engine = build_map(readings, grid, model).layers
-    reference = reference_map(readings, grid, model)
-    np.testing.assert_allclose(engine["occ"], reference["occ"], rtol=0, atol=1e-9)
+    theory = build_model("p2", "bayes", delta=data.draw(st.floats(0.0, 0.2)))
+    np.testing.assert_allclose(
+        engine(readings, grid, theory).layers["occ"], reference(readings, grid, theory)["occ"], rtol=0, atol=1e-9
+    )
+
+
+def test_build_map_needs_readings_or_a_grid():
+    prepared, counts = prepare(Readings.empty(), ReadingPolicy())
+    with pytest.raises(ValueError):
+        build_map(prepared, None, build_model("p1"), counts=counts)

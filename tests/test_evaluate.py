@@ -5,8 +5,9 @@ import numpy as np
 import pytest
 from click.testing import CliRunner
 
+from gridmap.app.compute import map_recording, truth_for
+from gridmap.app.options import ComputeOptions
 from gridmap.cli import main
-from gridmap.compute import ComputeOptions, map_recording, truth_for
 from gridmap.evaluate import Truth, metrics, roc_auc, truth_from_map, truth_from_world
 from gridmap.grid import GridSpec
 from gridmap.io.mapyaml import map_yaml
@@ -82,7 +83,7 @@ def test_ground_truth_poses_beat_odometry_for_p1(bundled):
     for pose in ("ground-truth", "odom"):
         mapped = map_recording(bundled, ComputeOptions(pose=pose))
         t = truth_for(mapped.result.grid, ComputeOptions(), mapped.world_text, "bundled")
-        scores[pose] = metrics(mapped.model.score(mapped.result.layers), mapped.result.observed, t)
+        scores[pose] = metrics(mapped.theory.score(mapped.result.layers), mapped.result.observed, t)
     for name in ("f1", "auc", "map_score"):
         assert scores["ground-truth"][name] > scores["odom"][name], name
     assert scores["ground-truth"]["brier"] < scores["odom"]["brier"]
@@ -101,8 +102,9 @@ def test_evaluate_written_maps_and_a_smaller_grid(small_recording, tmp_path):
     assert CliRunner().invoke(main, ["compute", str(small_recording), "-o", str(tmp_path)]).exit_code == 0
     result = CliRunner().invoke(main, ["evaluate", str(tmp_path / "small.json")])
     assert result.exit_code == 0, result.output
-    row = result.output.splitlines()[1].split()
-    assert row[0] == "small" and row[1] == "p1/bayes" and all(v != "n/a" for v in row[2:])
+    line = result.output.splitlines()[1]
+    assert line.startswith(str(tmp_path / "small")) and "p1/bayes eps 0.1 delta 0.05 max-range skip" in line
+    assert "n/a" not in line
 
 
 def test_evaluate_a_map_without_manifest_needs_model(small_recording, tmp_path):
@@ -120,7 +122,10 @@ def test_evaluate_without_any_truth(tmp_path):
 
     path = write_mcap(tmp_path / "plain.mcap", straight_line_messages([1.0, 2.0, 3.0]))
     result = CliRunner().invoke(main, ["compute", str(path), "-o", str(tmp_path / "out"), "--evaluate"])
-    assert result.exit_code == 1 and "no ground truth" in result.output and not (tmp_path / "out").exists()
+    # The map is written all the same, with a warning that it could not be scored.
+    assert result.exit_code == 0, result.output
+    assert "gridmap: warning:" in result.output and "no ground truth" in result.output
+    assert (tmp_path / "out" / "plain.yaml").exists() and not (tmp_path / "out" / "plain.diff.png").exists()
 
 
 def test_truth_type():

@@ -5,12 +5,11 @@ import pytest
 from hypothesis import given
 from hypothesis import strategies as st
 
-from gridmap import rosmsg
 from gridmap.constants import TYPE_JOINT_STATE, TYPE_ODOMETRY, TYPE_RANGE, TYPE_TF
 from gridmap.errors import RecordingError
-from gridmap.extract import extract_readings
-from gridmap.poses import PoseTrack, integrate_wheels
-from gridmap.recording import read_recording
+from gridmap.inputs.extract import extract_readings
+from gridmap.poses import PoseTrack, WheelOdometry
+from gridmap.recording import rosmsg
 from gridmap.rig import parse_rig
 from tests.bagtools import write_mcap
 
@@ -50,7 +49,7 @@ def straight_line_messages(stamps, vx=0.5, vy=-0.25, theta=0.3, topics=("/sonar_
 def test_interpolation_is_exact_on_straight_line_motion(tmp_path_factory, stamps):
     stamps = [round(t, 6) for t in stamps]
     path = write_mcap(tmp_path_factory.mktemp("line") / "l.mcap", straight_line_messages(stamps))
-    readings = extract_readings(read_recording(path)).readings
+    readings = extract_readings(path).readings
     t = readings.t
     assert len(t) == len(stamps)
     theta = 0.3
@@ -71,8 +70,8 @@ def test_heading_interpolates_the_short_way_across_pi():
 def test_sonars_on_several_topics_are_all_read(tmp_path):
     topics = ("/sonar_front", "/sonar_left", "/sonar_back")
     path = write_mcap(tmp_path / "m.mcap", straight_line_messages([1.0, 2.0, 3.0, 4.0, 5.0, 6.0], topics=topics))
-    extraction = extract_readings(read_recording(path))
-    assert sorted(extraction.sonar_topics) == sorted(topics)
+    extraction = extract_readings(path)
+    assert sorted(extraction.sensor_topics) == sorted(topics)
     assert len(extraction.readings) == 6 and list(extraction.readings.t) == [1, 2, 3, 4, 5, 6]
 
 
@@ -80,14 +79,14 @@ def test_rig_file_gives_the_mounts_when_there_is_no_tf(tmp_path):
     msgs = [m for m in straight_line_messages([1.0, 2.0]) if m[0] != "/tf_static"]
     path = write_mcap(tmp_path / "notf.mcap", msgs)
     with pytest.raises(RecordingError, match="no transform from sonar_0 to base_footprint.*--rig"):
-        extract_readings(read_recording(path))
+        extract_readings(path)
     rig = parse_rig("sonars:\n  - {name: sonar_0, x: 0.3, y: 0.0, yaw_deg: 0}\n")
-    readings = extract_readings(read_recording(path), rig=rig).readings
+    readings = extract_readings(path, rig=rig).readings
     assert readings.x[0] == pytest.approx(1.5 + 0.3 * math.cos(0.3))
     assert readings.theta[0] == pytest.approx(0.3)
     wrong = parse_rig("sonars:\n  - {name: other, x: 0.3, y: 0.0, yaw: 0}\n")
     with pytest.raises(RecordingError, match="--rig has no sonar named sonar_0"):
-        extract_readings(read_recording(path), rig=wrong)
+        extract_readings(path, rig=wrong)
 
 
 def test_chained_transforms_reach_the_base(tmp_path):
@@ -107,7 +106,7 @@ def test_chained_transforms_reach_the_base(tmp_path):
         ),
     )
     path = write_mcap(tmp_path / "chain.mcap", msgs)
-    assert extract_readings(read_recording(path)).mounts["sonar_0"] == pytest.approx((0.1, 0.2, math.pi / 2))
+    assert extract_readings(path).mounts["sonar_0"] == pytest.approx((0.1, 0.2, math.pi / 2))
 
 
 def test_missing_pose_source_and_missing_sonar(tmp_path):
@@ -115,35 +114,49 @@ def test_missing_pose_source_and_missing_sonar(tmp_path):
     with pytest.raises(
         RecordingError, match="no odometry topic for --pose odom; pose topics present: /ground_truth_odom"
     ):
-        extract_readings(read_recording(path), pose="odom")
+        extract_readings(path, pose="odom")
     no_sonar = write_mcap(
         tmp_path / "ns.mcap", [m for m in straight_line_messages([1.0]) if m[2] is not None and m[1] != TYPE_RANGE]
     )
     with pytest.raises(RecordingError, match="no sensor_msgs/Range or LaserScan messages; topics seen: /tf_static"):
-        extract_readings(read_recording(no_sonar))
+        extract_readings(no_sonar)
 
 
 def test_echoes_outside_the_pose_track_are_dropped_and_counted(tmp_path):
     path = write_mcap(tmp_path / "o.mcap", straight_line_messages([5.0, 11.0, 12.0]))
-    extraction = extract_readings(read_recording(path))
+    extraction = extract_readings(path)
     assert len(extraction.readings) == 1 and extraction.outside_pose_span == 2
     assert "2 echoes stamped outside" in extraction.warnings[-1]
 
 
+def integrate(t, left, right, start=(0.0, 0.0, 0.0)):
+    return WheelOdometry(wheel_radius=0.1, wheel_separation=0.4, start=start).add(t, left, right)
+
+
 def test_encoder_integration_straight_and_turning():
     t = np.arange(11) * 0.1
-    straight = integrate_wheels(t, t * 2.0, t * 2.0, wheel_radius=0.1, wheel_separation=0.4, start=(1.0, 1.0, 0.5))
-    assert straight.x[-1] == pytest.approx(1.0 + 0.2 * math.cos(0.5))
+    straight = integrate(t, t * 2.0, t * 2.0, start=(1.0, 1.0, 0.5))
+    assert straight.x[0] == 1.0 and straight.x[-1] == pytest.approx(1.0 + 0.2 * math.cos(0.5))
     assert straight.theta[-1] == pytest.approx(0.5)
-    spin = integrate_wheels(t, -t, t, wheel_radius=0.1, wheel_separation=0.4)
+    spin = integrate(t, -t, t)
     assert spin.x[-1] == pytest.approx(0.0, abs=1e-12)
     assert spin.theta[-1] == pytest.approx(2 * 0.1 / 0.4)
 
 
+@given(st.integers(1, 30))
+def test_encoder_integration_does_not_depend_on_how_the_samples_are_cut(cut):
+    t = np.arange(31) * 0.1
+    left, right = np.sin(t) * 3, np.cos(t) * 2
+    whole = integrate(t, left, right)
+    odometry = WheelOdometry(wheel_radius=0.1, wheel_separation=0.4, start=(0.0, 0.0, 0.0))
+    a, b = odometry.add(t[:cut], left[:cut], right[:cut]), odometry.add(t[cut:], left[cut:], right[cut:])
+    np.testing.assert_array_equal(np.concatenate([a.x, b.x]), whole.x)
+    np.testing.assert_array_equal(np.concatenate([a.theta, b.theta]), whole.theta)
+
+
 def test_encoders_reproduce_the_recorded_odometry(small_recording):
-    recording = read_recording(small_recording)
-    odom = extract_readings(recording, pose="odom").readings
-    enc = extract_readings(recording, pose="encoders").readings
+    odom = extract_readings(small_recording, pose="odom").readings
+    enc = extract_readings(small_recording, pose="encoders").readings
     # Only the float32 rounding of the published wheel angles separates them.
     assert np.abs(odom.x - enc.x).max() < 1e-3 and np.abs(odom.y - enc.y).max() < 1e-3
 
@@ -156,4 +169,4 @@ def test_joint_states_without_wheels(tmp_path):
     ]
     path = write_mcap(tmp_path / "j.mcap", msgs)
     with pytest.raises(RecordingError, match="no wheel_left_joint/wheel_right_joint"):
-        extract_readings(read_recording(path), pose="encoders")
+        extract_readings(path, pose="encoders")

@@ -5,8 +5,8 @@ import pytest
 from click.testing import CliRunner
 
 from gridmap.cli import main
-from gridmap.extract import extract_readings
-from gridmap.recording import read_recording
+from gridmap.inputs.extract import extract_readings
+from tests.helpers import ReadBack
 
 
 def run(*args):
@@ -44,9 +44,9 @@ def test_carmen_log_imports_and_maps(tmp_path):
     result = run("import", log, "-o", tmp_path / "c.mcap")
     assert result.exit_code == 0, result.output
     assert "(carmen): 3 laser scans, 2 odometry poses, 2 true poses" in result.output
-    recording = read_recording(tmp_path / "c.mcap")
-    assert {"/scan", "/corrected_odom", "/mobile_base_controller/odom", "/ground_truth_odom"} <= set(recording.topics)
-    corrected = extract_readings(recording, pose=None, pose_topic="/corrected_odom")
+    recording = ReadBack(tmp_path / "c.mcap")
+    assert {"/scan", "/corrected_odom", "/mobile_base_controller/odom", "/ground_truth_odom"} <= set(recording.raw)
+    corrected = extract_readings(tmp_path / "c.mcap", pose=None, pose_topic="/corrected_odom")
     r = corrected.readings
     # FLASER: 180 deg right to left, the laser's own pose; the 81.83 m "no return" is a max-range reading.
     first = r.t == 1.0
@@ -55,10 +55,11 @@ def test_carmen_log_imports_and_maps(tmp_path):
     assert r.range[(r.t == 2.0)][1] == pytest.approx(81.0)
     # ROBOTLASER1: the laser's own pose, 0.2 m ahead of the robot's.
     np.testing.assert_allclose(r.x[r.t == 1.5], 1.2, atol=1e-6)
-    tf = next(recording.topics["/tf_static"].decode()).transforms
+    tf = recording.messages("/tf_static")[0].transforms
     assert any(t.child_frame_id == "laser" and abs(t.transform.translation.x - 0.2) < 1e-9 for t in tf)
     mapped = run("compute", tmp_path / "c.mcap", "-o", tmp_path / "maps", "--resolution", "0.2")
-    assert mapped.exit_code == 0, mapped.output and "pose ground-truth" in mapped.output
+    assert mapped.exit_code == 0, mapped.output
+    assert "pose /ground_truth_odom (ground-truth)" in mapped.output
 
 
 def test_carmen_malformed_row_stops_or_is_skipped(tmp_path):
@@ -100,8 +101,8 @@ def test_text_log_one_file_with_units_and_comments(tmp_path):
         "deg",
     )
     assert result.exit_code == 0, result.output
-    assert "2 poses, 2 range rows of 2 sonars (1 at max range)" in result.output
-    r = extract_readings(read_recording(tmp_path / "t.mcap"), pose=None).readings
+    assert "2 poses, 2 range rows of 2 sonars (1 no echo or at max range)" in result.output
+    r = extract_readings(tmp_path / "t.mcap", pose=None).readings
     assert len(r) == 4
     np.testing.assert_allclose(r.range, [1.5, 3.0, 1.2, 0.9], atol=1e-6)  # 400 cm is beyond 3 m: max range
     np.testing.assert_allclose(r.x[:2], [1.2, 1.0], atol=1e-6)
@@ -125,7 +126,7 @@ def test_text_log_in_two_files_joined_on_time(tmp_path):
         "text",
     )
     assert result.exit_code == 0, result.output
-    r = extract_readings(read_recording(tmp_path / "t.mcap"), pose=None).readings
+    r = extract_readings(tmp_path / "t.mcap", pose=None).readings
     np.testing.assert_allclose(r.x, [1.0 + 0.2, 1.0], atol=1e-9)  # the pose at t = 1 is halfway
 
 
@@ -151,8 +152,8 @@ def test_import_a_ros1_bag(bundled, tmp_path):
     result = run("import", bag, "-o", tmp_path / "b.mcap")
     assert result.exit_code == 0, result.output
     assert run("compute", tmp_path / "b.mcap", "-o", tmp_path / "m").exit_code == 0
-    original = extract_readings(read_recording(bag)).readings
-    imported = extract_readings(read_recording(tmp_path / "b.mcap")).readings
+    original = extract_readings(bag).readings
+    imported = extract_readings(tmp_path / "b.mcap").readings
     np.testing.assert_allclose(imported.x, original.x, atol=1e-9)
 
 

@@ -6,13 +6,15 @@ import numpy as np
 import pytest
 from click.testing import CliRunner
 
-from gridmap import rosmsg
+from gridmap.app.compute import map_recording
+from gridmap.app.options import ComputeOptions
 from gridmap.cli import main
-from gridmap.compute import ComputeOptions, map_recording
 from gridmap.constants import TYPE_LASER_SCAN, TYPE_ODOMETRY, TYPE_RANGE, TYPE_TF
-from gridmap.extract import extract_readings
-from gridmap.recording import read_recording
+from gridmap.engine import ReadingPolicy
+from gridmap.inputs.extract import extract_readings
+from gridmap.recording import rosmsg
 from tests.bagtools import copy_recording, write_mcap
+from tests.helpers import engine
 
 SLICE_NS = 60 * 10**9  # the first 60 s of the bundled tour
 
@@ -29,30 +31,35 @@ def test_rosbags_written_bags_map_like_the_mcap(bundled, bundled_slice, kind):
     target = folder / ("copy.bag" if kind == "bag" else f"copy-{kind}")
     if not target.exists():
         copy_recording(bundled, target, kind, keep=lambda topic, ns: ns < SLICE_NS)
-    options = ComputeOptions(model="p2")
+    options = ComputeOptions(model="p2", policy=ReadingPolicy("use"))
     ours = map_recording(bundled, options)
     theirs = map_recording(target, options)
     # Same readings as the bundled recording's first 60 s, hence the same map on the same grid.
-    readings = extract_readings(read_recording(bundled)).readings
+    readings = extract_readings(bundled).readings
     head = readings[readings.t < 60.0]
-    assert len(theirs.extraction.readings) == len(head)
-    np.testing.assert_allclose(theirs.extraction.readings.x, head.x, atol=1e-9)
-    np.testing.assert_allclose(theirs.extraction.readings.theta, head.theta, atol=1e-9)
-    from gridmap.engine import build_map
-
-    same_grid = build_map(head, theirs.result.grid, options.sensor_model())
+    read = extract_readings(target).readings
+    assert len(read) == len(head)
+    np.testing.assert_allclose(read.x, head.x, atol=1e-9)
+    np.testing.assert_allclose(read.theta, head.theta, atol=1e-9)
+    same_grid = engine(head, theirs.result.grid, options.theory(), "use")
     for name in theirs.result.layers:
         np.testing.assert_allclose(theirs.result.layers[name], same_grid.layers[name], atol=1e-9, rtol=0)
     assert ours.result.readings_used == 6000
 
 
-def test_compute_and_info_take_a_ros1_bag_and_a_rosbag2_folder(bundled_slice, tmp_path):
-    rosbag2, _ = bundled_slice
-    result = CliRunner().invoke(main, ["compute", str(rosbag2), "-o", str(tmp_path)])
-    assert result.exit_code == 0, result.output
-    assert "720 readings used" in result.output
-    info = CliRunner().invoke(main, ["info", str(rosbag2)])
-    assert info.exit_code == 0 and "/sonar_base" in info.output
+def test_compute_and_info_take_a_ros1_bag_and_a_rosbag2_folder(bundled, bundled_slice, tmp_path):
+    rosbag2, folder = bundled_slice
+    ros1 = folder / "copy.bag"
+    if not ros1.exists():
+        copy_recording(bundled, ros1, "bag", keep=lambda topic, ns: ns < SLICE_NS)
+    for k, bag in enumerate((rosbag2, ros1)):
+        out = tmp_path / str(k)
+        result = CliRunner().invoke(main, ["compute", str(bag), "-o", str(out), "--max-range", "use"])
+        assert result.exit_code == 0, result.output
+        assert "720 readings used" in result.output
+        info = CliRunner().invoke(main, ["info", str(bag)])
+        assert info.exit_code == 0 and "/sonar_base" in info.output
+        assert ("ROS 1 bag" if bag.suffix == ".bag" else "rosbag2 folder") in info.output
 
 
 def _sonar_messages(n_steps=20, tf_topic="/tf"):
@@ -91,8 +98,8 @@ def _sonar_messages(n_steps=20, tf_topic="/tf"):
 
 def test_twelve_sonar_topics_and_tf_only_on_tf(tmp_path):
     path = write_mcap(tmp_path / "twelve.mcap", _sonar_messages())
-    extraction = extract_readings(read_recording(path), pose=None)
-    assert len(extraction.sonar_topics) == 12 and extraction.pose_topic == "/odom" and extraction.pose_source == "odom"
+    extraction = extract_readings(path, pose=None)
+    assert len(extraction.sensor_topics) == 12 and extraction.pose_topic == "/odom" and extraction.pose_source == "odom"
     assert extraction.mounts["sonar_02"] == pytest.approx(
         (0.25 * math.cos(math.pi / 3), 0.25 * math.sin(math.pi / 3), math.pi / 3)
     )
@@ -101,7 +108,7 @@ def test_twelve_sonar_topics_and_tf_only_on_tf(tmp_path):
     assert r.x[first][0] == pytest.approx(1.25) and r.y[first][0] == pytest.approx(2.0)
     result = CliRunner().invoke(main, ["compute", str(path), "-o", str(tmp_path / "out")])
     assert result.exit_code == 0, result.output
-    assert "pose odom" in result.output and "240 readings used" in result.output
+    assert "pose /odom (odom)" in result.output and "240 readings used" in result.output
 
 
 def test_info_says_what_it_will_use_and_why(tmp_path):
@@ -155,9 +162,9 @@ def test_pose_stamped_and_amcl_pose(tmp_path):
             )
         )
     path = write_mcap(tmp_path / "poses.mcap", sorted(msgs, key=lambda m: m[2]))
-    auto = extract_readings(read_recording(path), pose=None)
+    auto = extract_readings(path, pose=None)
     assert auto.pose_topic == "/amcl_pose" and auto.pose_source == "pose"
-    chosen = extract_readings(read_recording(path), pose=None, pose_topic="/slam_pose")
+    chosen = extract_readings(path, pose=None, pose_topic="/slam_pose")
     np.testing.assert_allclose(chosen.readings.x, auto.readings.x, atol=1e-6)
 
 
@@ -182,12 +189,12 @@ def test_laser_scan_beams_become_readings(tmp_path):
     )
     msgs.append(("/scan", TYPE_LASER_SCAN, 1.0, scan))
     path = write_mcap(tmp_path / "scan.mcap", sorted(msgs, key=lambda m: m[2]))
-    r = extract_readings(read_recording(path), pose=None).readings
+    r = extract_readings(path, pose=None).readings
     assert len(r) == 5
     np.testing.assert_allclose(r.theta, [-0.2, -0.1, 0.0, 0.1, 0.2], atol=1e-6)  # mount yaw 0, robot heading 0
     assert (
         r.range[1] == 4.0 and math.isnan(r.range[2]) and math.isnan(r.range[3])
     )  # inf: no return; NaN, too close: invalid
     np.testing.assert_allclose(r.fov, 0.1, atol=1e-7)
-    wide = extract_readings(read_recording(path), pose=None, beam_fov=0.3).readings
+    wide = extract_readings(path, pose=None, beam_fov=0.3).readings
     np.testing.assert_allclose(wide.fov, 0.3)

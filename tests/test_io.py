@@ -7,7 +7,8 @@ from hypothesis import strategies as st
 from hypothesis.extra.numpy import arrays
 from PIL import Image
 
-from gridmap.compute import ComputeOptions, map_recording, write_maps
+from gridmap.app.compute import map_recording, write_maps
+from gridmap.app.options import ComputeOptions
 from gridmap.grid import GridSpec
 from gridmap.io.mapyaml import map_yaml, read_map_yaml
 from gridmap.io.pgm import decode_pgm, encode_pgm
@@ -45,7 +46,7 @@ def test_map_yaml_is_a_map_server_map():
 
 def test_compute_outputs_show_the_walls(bundled, tmp_path):
     mapped = map_recording(bundled, ComputeOptions())
-    written = write_maps(mapped, ComputeOptions(), tmp_path, "m")
+    written = write_maps(mapped, tmp_path, "m")
     names = sorted(p.name for p in tmp_path.iterdir())
     assert names == ["m.ept.pgm", "m.json", "m.occ.pgm", "m.png", "m.yaml"]
     doc = read_map_yaml(tmp_path / "m.yaml")
@@ -67,4 +68,8 @@ def test_compute_outputs_show_the_walls(bundled, tmp_path):
     assert dark.sum() > 300 and (dark & near_wall).sum() / dark.sum() > 0.6  # what is dark is wall
     assert cells[~near_wall & observed].mean() > cells[truth & observed].mean() + 40
     assert (cells[~observed] != cells[~near_wall & observed].mean()).all()  # unknown looks different
-    assert written.manifest["readings"]["used"] == 6000 and written.manifest["model"] == "p1"
+    assert (
+        written.manifest["readings"]["used"] == 4369
+        and written.manifest["max_range"] == "skip"
+        and written.manifest["model"] == "p1"
+    )

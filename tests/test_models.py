@@ -3,11 +3,14 @@ import math
 import numpy as np
 import pytest
 
-from gridmap.engine import build_map
+from gridmap.engine import ReadingPolicy
 from gridmap.errors import ParameterError
 from gridmap.grid import GridSpec
-from gridmap.models import build_model, default_params
+from gridmap.models import build_model
+from gridmap.models.report import report_defaults
 from gridmap.readings import Readings
+
+from .helpers import engine
 
 # One reading from (0, 0) along +x, r = 2 m, aperture 0.4 rad. The grid's cell
 # centres sit on the axis at x = 0.1 * col, so rho = 0.1 * col and phi = 0 on row 1.
@@ -27,8 +30,8 @@ def one_reading(r=2.0, max_range=3.0, n=1):
     )
 
 
-def axis(model, layer="occ", **kw):
-    return build_map(one_reading(**kw), GRID, model).layers[layer][ON_AXIS_ROW]
+def axis(model, layer="occ", policy="use", **kw):
+    return engine(one_reading(**kw), GRID, model, policy).layers[layer][ON_AXIS_ROW]
 
 
 def test_p1_regions():
@@ -57,7 +60,7 @@ def test_p2_literal_as_typed():
 
 def test_off_axis_cell_and_outside_the_cone():
     model = build_model("p2", "bayes", eps=0.1, delta=0.15)
-    layers = build_map(one_reading(), GRID, model).layers["occ"]
+    layers = engine(one_reading(), GRID, model).layers["occ"]
     rho, phi = math.hypot(1.0, 0.1), math.atan2(0.1, 1.0)  # cell (row 2, col 10)
     f = (abs(2.0 - rho) / 2.0 + (0.2 - phi) / 0.2) / 2
     assert layers[2, 10] == pytest.approx(0.5 - f * 0.4)
@@ -88,13 +91,27 @@ def test_fusion_of_two_readings():
 
 
 def test_max_range_modes():
-    use = axis(build_model("p1", "bayes", delta=0.15, max_range="use"), r=3.0)
-    skip_occ = axis(build_model("p1", "bayes", delta=0.15, max_range="skip-occupied"), r=3.0)
-    skip = build_map(one_reading(r=3.0), GRID, build_model("p1", "bayes", max_range="skip"))
+    p1 = build_model("p1", "bayes", delta=0.15)
+    use = axis(p1, r=3.0, policy="use")
+    skip_occ = axis(p1, r=3.0, policy="skip-occupied")
+    skip = engine(one_reading(r=3.0), GRID, p1, "skip")
     assert use[29] == pytest.approx(0.9) and use[20] == pytest.approx(0.1)
     assert skip_occ[29] == 0.5 and skip_occ[20] == pytest.approx(0.1)
     assert skip.readings_used == 0 and skip.skipped_max_range == 1 and (skip.layers["occ"] == 0.5).all()
     assert use[30] == 0.5  # rho just over 3.0: nothing beyond max range, even inside r + delta
+    cleared = engine(one_reading(r=3.0), GRID, p1, "clear", clear_range=1.5).layers["occ"][ON_AXIS_ROW]
+    assert cleared[10] == pytest.approx(0.1) and cleared[13] == pytest.approx(0.1)  # rho < 1.5 - delta
+    assert cleared[14] == 0.5 and cleared[29] == 0.5  # nothing beyond the clearing distance, no echo band
+
+
+def test_range_cap_makes_no_return_values_misses():
+    p1 = build_model("p1", "bayes", delta=0.05)
+    far = one_reading(r=80.0, max_range=81.0)
+    capped = engine(far, GRID, p1, "clear", range_cap=2.0)
+    assert capped.counts.capped == 1 and capped.counts.misses == 1
+    row = capped.layers["occ"][ON_AXIS_ROW]
+    assert row[15] == pytest.approx(0.1) and row[20] == 0.5  # cleared to the cap, never marked
+    assert engine(far, GRID, p1, "skip", range_cap=2.0).readings_used == 0
 
 
 def test_invalid_ranges_are_counted_and_skipped():
@@ -107,21 +124,23 @@ def test_invalid_ranges_are_counted_and_skipped():
         fov=np.full(4, 0.4),
         max_range=np.full(4, 3.0),
     )
-    result = build_map(readings, GRID, build_model("p1"))
+    result = engine(readings, GRID, build_model("p1"))
     assert result.readings_used == 0 and result.skipped_invalid == 4 and result.cells_touched == 0
 
 
 def test_defaults_are_the_reports():
-    assert default_params("p1", "bayes") == (0.10, 0.05)
-    assert default_params("p2", "bayes") == (0.10, 0.15)
-    assert default_params("fuzzy", "min") == (0.02, 0.02)
-    assert default_params("fuzzy", "product") == (0.80, 0.02)
+    assert report_defaults("p1", "bayes") == {"eps": 0.10, "delta": 0.05}
+    assert report_defaults("p2", "bayes") == {"eps": 0.10, "delta": 0.15}
+    assert report_defaults("fuzzy", "min") == {"eps": 0.02, "delta": 0.02}
+    assert report_defaults("fuzzy", "product") == {"eps": 0.80, "delta": 0.02}
     assert build_model("fuzzy").fusion.name == "product"
+    assert build_model("p2", "bayes").options.as_dict() == {"eps": 0.10, "delta": 0.15}
+    assert ReadingPolicy().max_range == "skip"
 
 
 def test_p2_product_is_the_fuzzy_model():
-    a = build_map(one_reading(), GRID, build_model("p2", "product")).layers
-    b = build_map(one_reading(), GRID, build_model("fuzzy", "product")).layers
+    a = engine(one_reading(), GRID, build_model("p2", "product")).layers
+    b = engine(one_reading(), GRID, build_model("fuzzy", "product")).layers
     assert all(np.array_equal(a[k], b[k]) for k in a)
 
 
@@ -129,13 +148,14 @@ def test_p2_product_is_the_fuzzy_model():
     "kwargs, message",
     [
         ({"model": "fuzzy", "fuse": "bayes"}, "cannot use --fuse bayes"),
-        ({"model": "p1", "fuse": "bayes", "eps": 0.0}, r"must be in \(0, 1\)"),
-        ({"model": "p2", "fuse": "bayes", "eps": 1.0}, r"must be in \(0, 1\)"),
-        ({"model": "fuzzy", "fuse": "min", "eps": 1.5}, r"must be in \[0, 1\]"),
-        ({"model": "p1", "delta": -0.1}, "--delta must be"),
+        ({"model": "p1", "fuse": "bayes", "eps": 0.0}, r"eps must be in \(0, 1\)"),
+        ({"model": "p2", "fuse": "bayes", "eps": 1.0}, r"eps must be in \(0, 1\)"),
+        ({"model": "fuzzy", "fuse": "min", "eps": 1.5}, r"eps must be in \[0, 1\]"),
+        ({"model": "p1", "delta": -0.1}, r"delta must be in \[0, inf\)"),
+        ({"model": "p1", "eps": float("nan")}, "must be a finite number"),
         ({"model": "p7"}, "unknown model"),
         ({"model": "p1", "fuse": "sum"}, "unknown fusion"),
-        ({"model": "p1", "max_range": "drop"}, "unknown --max-range"),
+        ({"model": "p1", "values": {"hit": 0.7}}, "has no parameter 'hit'"),
     ],
 )
 def test_parameter_checks_name_the_bound(kwargs, message):
@@ -143,3 +163,23 @@ def test_parameter_checks_name_the_bound(kwargs, message):
     fuse = kwargs.pop("fuse", None)
     with pytest.raises(ParameterError, match=message):
         build_model(model, fuse, **kwargs)
+
+
+@pytest.mark.parametrize(
+    "kwargs, message",
+    [
+        ({"max_range": "drop"}, "unknown --max-range"),
+        ({"max_range": "skip", "clear_range": 2.0}, "--clear-range applies to --max-range clear only"),
+        ({"max_range": "clear", "clear_range": -1.0}, "--clear-range must be a positive"),
+        ({"range_cap": -3.0}, "--range-cap must be a positive"),
+    ],
+)
+def test_policy_checks(kwargs, message):
+    with pytest.raises(ParameterError, match=message):
+        ReadingPolicy(**kwargs)
+
+
+def test_eps_at_or_over_a_half_warns_under_bayes():
+    assert "inverted" in build_model("p1", "bayes", eps=0.8).options.warnings()[0]
+    assert "blank" in build_model("p1", "bayes", eps=0.5).options.warnings()[0]
+    assert build_model("p1", "bayes", eps=0.1).options.warnings() == []

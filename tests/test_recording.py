@@ -12,15 +12,15 @@ from mcap.reader import make_reader
 from rosbags.highlevel import AnyReader
 from rosbags.typesys import Stores, get_typestore
 
+from gridmap.app.record import record
 from gridmap.cli import main
-from gridmap.extract import extract_readings
-from gridmap.recorder import record
-from gridmap.recording import read_recording
+from gridmap.inputs.extract import extract_readings
 from gridmap.rig import default_rig
 from gridmap.sim.motion import Script
 from gridmap.sim.simulator import Simulator
 from gridmap.world import load_world
 from tests.conftest import simulate
+from tests.helpers import ReadBack
 
 
 def test_record_cli_writes_ros2_mcap_that_rosbags_reads(tmp_path):
@@ -67,7 +67,7 @@ def test_save_data_is_an_alias(tmp_path):
 
 
 def _raw(path):
-    return {name: topic.raw for name, topic in read_recording(path).topics.items()}
+    return ReadBack(path).raw
 
 
 def test_same_seed_same_messages_other_seed_other_noise(tmp_path):
@@ -86,15 +86,15 @@ def test_a_cut_recording_yields_every_complete_chunk(small_recording, tmp_path_f
     data = small_recording.read_bytes()
     cut = tmp_path_factory.mktemp("cut") / "cut.mcap"
     cut.write_bytes(data[: int(len(data) * fraction)])
-    full, part = read_recording(small_recording), read_recording(cut)
-    assert not part.complete and part.warnings and "ends early" in part.warnings[0]
-    echoes = part.topics.get("/sonar_base")
+    full, part = ReadBack(small_recording), ReadBack(cut)
+    assert not part.complete and part.warnings and "ends early" in part.warnings[-1]
+    echoes = part.raw.get("/sonar_base")
     # Chunks close at step ends, so a cut loses at most the step in progress.
     if echoes is not None:
-        assert echoes.raw == full.topics["/sonar_base"].raw[: len(echoes.raw)]
-        assert len(echoes.raw) % 12 == 0
+        assert echoes == full.raw["/sonar_base"][: len(echoes)]
+        assert len(echoes) % 12 == 0
         expected = len(data) * fraction / len(data) * 480
-        assert len(echoes.raw) >= expected - 2 * 12 - 60
+        assert len(echoes) >= expected - 2 * 12 - 60
     result = CliRunner().invoke(main, ["info", str(cut)])
     assert result.exit_code == 0 and "ends early" in result.output
 
@@ -103,7 +103,7 @@ def test_a_cut_recording_still_maps(small_recording, tmp_path):
     data = small_recording.read_bytes()
     cut = tmp_path / "cut.mcap"
     cut.write_bytes(data[: len(data) * 2 // 3])
-    readings = extract_readings(read_recording(cut)).readings
+    readings = extract_readings(cut).readings
     assert 0 < len(readings) < 480
 
 
@@ -117,19 +117,21 @@ def test_ctrl_c_closes_the_file_with_its_index(tmp_path):
 
     summary = record(tmp_path / "i.mcap", sim, 50, world_name="default", motion="script", on_step=interrupt)
     assert summary.interrupted and summary.steps == 5
-    recording = read_recording(tmp_path / "i.mcap")
-    assert recording.complete and len(recording.topics["/sonar_base"]) == 5 * 12
+    recording = ReadBack(tmp_path / "i.mcap")
+    assert recording.complete and len(recording.raw["/sonar_base"]) == 5 * 12
 
 
 def _recording_in_background(out, min_size):
-    """A long `gridmap record` in another process, once its file has grown to ``min_size`` bytes."""
+    """A long `gridmap record` in another process, once its file (OUT.part while it records) has grown to
+    ``min_size`` bytes."""
     proc = subprocess.Popen(
         [sys.executable, "-m", "gridmap.cli", "record", "--steps", "100000", "-o", str(out)],
         stdout=subprocess.PIPE,
         stderr=subprocess.DEVNULL,
     )
+    part = out.with_name(out.name + ".part")
     deadline = time.time() + 30
-    while time.time() < deadline and (not out.exists() or out.stat().st_size < min_size):
+    while time.time() < deadline and (not part.exists() or part.stat().st_size < min_size):
         time.sleep(0.1)
     return proc
 
@@ -139,9 +141,10 @@ def test_kill_9_loses_at_most_the_step_in_progress(tmp_path):
     proc = _recording_in_background(out, 60_000)
     os.kill(proc.pid, signal.SIGKILL)
     proc.communicate()
-    recording = read_recording(out)
+    assert not out.exists()  # never a file under the final name that is not whole
+    recording = ReadBack(out.with_name("k.mcap.part"))
     assert not recording.complete
-    echoes = len(recording.topics["/sonar_base"])
+    echoes = len(recording.raw["/sonar_base"])
     assert echoes > 0 and echoes % 12 == 0
 
 
@@ -152,7 +155,7 @@ def test_ctrl_c_and_sigterm_finish_the_file(tmp_path, signum):
     proc.send_signal(signum)
     output, _ = proc.communicate(timeout=30)
     assert proc.returncode == 130 and b"closed cleanly" in output
-    assert read_recording(out).complete
+    assert ReadBack(out).complete and not out.with_name("t.mcap.part").exists()
 
 
 @pytest.mark.parametrize(
@@ -160,12 +163,14 @@ def test_ctrl_c_and_sigterm_finish_the_file(tmp_path, signum):
     [
         (["--world", "nope.yaml"], "world file not found: nope.yaml"),
         (["--rig", "nope.yaml"], "rig file not found"),
-        (["-o", "/nonexistent-dir/r.mcap"], "cannot write /nonexistent-dir/r.mcap"),
+        (["-o", "{file}/r.mcap"], "cannot create the folder of"),
         (["--motion", "script"], "--motion script needs --script PATH"),
         (["--motion", "teleop"], "needs an interactive terminal"),
     ],
 )
 def test_record_bad_input_is_one_line(args, message, tmp_path):
+    (tmp_path / "file").write_text("a file, not a folder")
+    args = [a.replace("{file}", str(tmp_path / "file")) for a in args]
     result = CliRunner().invoke(main, ["record", "--steps", "2", *args])
     assert result.exit_code == 1
     lines = result.output.strip().splitlines()

@@ -3,8 +3,7 @@ import math
 import numpy as np
 import pytest
 
-from gridmap.extract import extract_readings
-from gridmap.recording import read_recording
+from gridmap.inputs.extract import extract_readings
 from gridmap.rig import default_rig, parse_rig
 from gridmap.sim.motion import Script, Tour, Wander
 from gridmap.sim.simulator import BODY_RADIUS, SimConfig, Simulator, world_start
@@ -101,9 +100,8 @@ def test_a_rig_file_replaces_the_ring():
 
 
 def test_encoder_odometry_drifts_a_plausible_amount(bundled):
-    recording = read_recording(bundled)
-    truth = extract_readings(recording, pose="ground-truth").readings
-    odom = extract_readings(recording, pose="odom").readings
+    truth = extract_readings(bundled, pose="ground-truth").readings
+    odom = extract_readings(bundled, pose="odom").readings
     drift = np.hypot(truth.x - odom.x, truth.y - odom.y)
     # The README states these figures for the bundled tour.
     assert 0.3 < drift.mean() < 2.0

@@ -1,0 +1,63 @@
+"""Small helpers the tests share: map readings under a policy, with the engine or the reference."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from gridmap.engine import ReadingPolicy, build_map, prepare
+from gridmap.grid import GridSpec
+from gridmap.models.registry import THEORIES
+from gridmap.readings import Readings
+from gridmap.reference import reference_map
+
+# Every registered theory under every fusion it takes: the engine tests cover each one.
+PAIRS = [(name, fuse) for name, spec in THEORIES.items() for fuse in spec.fusions if spec.name != "forward"]
+
+
+def engine(readings: Readings, grid: GridSpec | None, theory, policy: str = "use", **kw):
+    prepared, counts = prepare(readings, ReadingPolicy(policy, kw.pop("clear_range", None), kw.pop("range_cap", None)))
+    return build_map(prepared, grid, theory, counts=counts, **kw)
+
+
+def reference(readings: Readings, grid: GridSpec, theory, policy: str = "use", **kw):
+    prepared, _ = prepare(readings, ReadingPolicy(policy, kw.pop("clear_range", None), kw.pop("range_cap", None)))
+    return reference_map(prepared, grid, theory)
+
+
+def readings(**columns) -> Readings:
+    n = len(next(iter(columns.values())))
+    defaults = dict(t=np.arange(n, dtype=float), fov=np.full(n, 0.4), max_range=np.full(n, 3.0))
+    return Readings(
+        **{**defaults, **{k: np.asarray(v, dtype=float if k != "scan" else int) for k, v in columns.items()}}
+    )
+
+
+class ReadBack:
+    """Everything a recording holds, read with gridmap's own reader: raw payloads per topic, in file order."""
+
+    def __init__(self, path) -> None:
+        from gridmap.recording import open_recording
+
+        source = open_recording(path)
+        self.raw: dict[str, list[tuple[int, bytes]]] = {}
+        self.types: dict[str, str] = {}
+        try:
+            for batch in source.batches(lambda _c: True):
+                held = self.raw.setdefault(batch.channel.topic, [])
+                self.types[batch.channel.topic] = batch.channel.typename
+                for k in range(len(batch)):
+                    held.append((int(batch.log_ns[k]), bytes(batch.data[batch.start[k] : batch.end[k]])))
+            for held in self.raw.values():
+                held.sort(key=lambda item: item[0])
+            self.complete = source.complete
+            self.warnings = list(source.warnings)
+            self.info = dict(source.info)
+            self.world_text = source.world_text
+            self.counts = {c.topic: c.count for c in source.channels.values()}
+        finally:
+            source.close()
+
+    def messages(self, topic: str) -> list:
+        from gridmap.recording import rosmsg
+
+        return [rosmsg.typestore().deserialize_cdr(data, self.types[topic]) for _, data in self.raw.get(topic, [])]

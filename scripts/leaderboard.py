@@ -10,10 +10,10 @@ from __future__ import annotations
 
 import math
 
-from gridmap.compute import ComputeOptions, bundled_recording, map_recording, truth_for
-from gridmap.errors import ParameterError
+from gridmap.app.compute import bundled_recording, map_recording, truth_for
+from gridmap.app.options import ComputeOptions
 from gridmap.evaluate import metrics
-from gridmap.models import FUSIONS, MODELS, build_model
+from gridmap.models.registry import THEORIES
 
 POSES = ("ground-truth", "odom")
 SHOWN = ("f1", "precision", "recall", "auc", "brier", "map_score_per_cell")
@@ -22,18 +22,16 @@ SHOWN = ("f1", "precision", "recall", "auc", "brier", "map_score_per_cell")
 def main() -> None:
     path = bundled_recording()
     rows = []
-    for model in MODELS:
-        for fuse in FUSIONS:
-            try:
-                sensor = build_model(model, fuse)
-            except ParameterError:
-                continue  # fuzzy/bayes is not a model
+    for model, spec in THEORIES.items():
+        for fuse in spec.fusions:
+            sensor = spec.make(fuse)
             scores = {}
             for pose in POSES:
                 mapped = map_recording(path, ComputeOptions(model=model, fuse=fuse, pose=pose))
                 truth = truth_for(mapped.result.grid, ComputeOptions(), mapped.world_text, str(path))
-                scores[pose] = metrics(mapped.model.score(mapped.result.layers), mapped.result.observed, truth)
-            rows.append((f"{model}/{fuse}", sensor.params.eps, sensor.params.delta, scores))
+                scores[pose] = metrics(mapped.theory.score(mapped.result.layers), mapped.result.observed, truth)
+            values = sensor.options.as_dict()
+            rows.append((f"{model}/{fuse}", values.get("eps", math.nan), values.get("delta", math.nan), scores))
     rows.sort(key=lambda r: -r[3]["ground-truth"]["f1"])
     head = "| model | eps | delta | " + " | ".join(f"{m} (gt / odom)" for m in SHOWN) + " |"
     print(head)

@@ -17,10 +17,11 @@ from pathlib import Path
 
 import numpy as np
 
-from gridmap.compute import ComputeOptions, bundled_recording, evaluation, map_recording
+from gridmap.app.compute import bundled_recording, evaluation, map_recording
+from gridmap.app.options import ComputeOptions
+from gridmap.app.sweep import combinations, run_sweep
 from gridmap.io.atomic import write_atomic
 from gridmap.io.png import encode_png, preview_rgb
-from gridmap.sweep import combinations, run_sweep
 
 SHOWN = [
     ("p1", "bayes", "ground-truth"),
@@ -45,13 +46,13 @@ def main() -> None:
             gap = np.full((panels[0].shape[0], 4, 3), 255, dtype=np.uint8)
             rgb = np.concatenate([panels[0], gap, panels[1]], axis=1)
         else:
-            rgb = preview_rgb(mapped.model.score(layers), observed)
+            rgb = preview_rgb(mapped.theory.score(layers), observed)
         write_atomic(out / name, encode_png(rgb, scale=3))
         print(f"{out / name}: {mapped.result.readings_used} readings, {mapped.result.cells_touched} cells")
         if (model, fuse, pose) == ("p1", "bayes", "ground-truth"):
             _, picture = evaluation(mapped, ComputeOptions(evaluate=True))
             write_atomic(out / "p1-bayes.diff.png", picture)
-    combos, _ = combinations(["p1"], ["bayes"], [0.02, 0.1, 0.8], [0.02, 0.05, 0.15], ["use"], ["ground-truth"])
+    combos, _ = combinations(["p1"], ["bayes"], [0.02, 0.1, 0.8], [0.02, 0.05, 0.15], ["skip"], ["ground-truth"])
     with tempfile.TemporaryDirectory() as scratch:
         result = run_sweep(recording, combos, [], ComputeOptions(), Path(scratch), workers=2)
         write_atomic(out / "contact-sheet.png", result.sheet.read_bytes())

@@ -41,10 +41,14 @@ def ray_walk(
     """Lattice cells (col, row) a segment passes through before its end cell, and the end cell,
     walked as OctoMap's computeRayKeys does (Amanatides and Woo, 1987)."""
     res = grid.resolution
-    xbase = grid.lattice[0] * res if grid.aligned else grid.origin_x
-    ybase = grid.lattice[1] * res if grid.aligned else grid.origin_y
-    kx, ky = math.floor((sx - xbase) / res), math.floor((sy - ybase) / res)
-    end = (math.floor((ex - xbase) / res), math.floor((ey - ybase) / res))
+
+    def index(v: float, axis: int) -> int:
+        if grid.aligned:
+            return math.floor(v / res) - grid.lattice[axis]
+        return math.floor((v - (grid.origin_y if axis else grid.origin_x)) / res)
+
+    kx, ky = index(sx, 0), index(sy, 1)
+    end = (index(ex, 0), index(ey, 1))
     if (kx, ky) == end:
         return [], end
     dx, dy = ex - sx, ey - sy
@@ -79,9 +83,9 @@ def ray_walk(
 def reference_map(prepared: Prepared, grid: GridSpec, theory: Any) -> dict[str, np.ndarray]:
     """Output layers ``(rows, cols)``, computed one cell at a time in reading order."""
     fusion = theory.fusion
-    state = [
-        [{name: fusion.prior_of(name) for name in theory.layers} for _ in range(grid.cols)] for _ in range(grid.rows)
-    ]
+    # The fused state as the fusion's combine rule keeps it (for most fusions the prior itself).
+    start = {name: float(fusion.decode(np.float64(fusion.identity(name)))) for name in theory.layers}
+    state = [[dict(start) for _ in range(grid.cols)] for _ in range(grid.rows)]
     xs, ys = _centres(grid)
     res = grid.resolution
     scan_ordered = not fusion.order_free
@@ -112,7 +116,7 @@ def reference_map(prepared: Prepared, grid: GridSpec, theory: Any) -> dict[str, 
         d = float(theory.band(r, res))
         if theory.geometry == "ray":
             walked, (ecol, erow) = ray_walk(grid, sx, sy, sx + r * math.cos(th), sy + r * math.sin(th))
-            cell = Cells(r=r, half=half, miss=miss)
+            cell = Cells(r=r, half=half, miss=miss, band=d)
             if not miss and 0 <= erow < grid.rows and 0 <= ecol < grid.cols:
                 offer(erow, ecol, True, theory.echo(cell))
             for col, row in walked:
@@ -132,7 +136,7 @@ def reference_map(prepared: Prepared, grid: GridSpec, theory: Any) -> dict[str, 
                 phi = abs((math.atan2(dy, dx) - th + math.pi) % (2 * math.pi) - math.pi)
                 if phi > half or rho > reach:
                     continue
-                cell = Cells(rho=rho, phi=phi, r=r, half=half, miss=miss)
+                cell = Cells(rho=rho, phi=phi, r=r, half=half, miss=miss, band=d)
                 if rho < r - d:
                     offer(row, col, False, theory.free(cell))
                 elif not miss and abs(rho - r) <= d:

@@ -101,6 +101,13 @@ static int parse_grid(PyObject *t, Grid *g)
     return 0;
 }
 
+/* The grid column (axis 0) or row (axis 1) of the cell holding coordinate v. */
+static inline int64_t cell_index(const Grid *g, double v, int axis)
+{
+    if (g->aligned) return (int64_t)floor(v / g->res) - (int64_t)(axis ? g->ay : g->ax);
+    return (int64_t)floor((v - (axis ? g->oy : g->ox)) / g->res);
+}
+
 /* Python's float modulo (the sign follows the divisor), as the reference's wrap uses. */
 static inline double py_mod(double vx, double wx)
 {
@@ -347,7 +354,6 @@ static PyObject *ray_cells(PyObject *self, PyObject *args)
     const uint8_t *hit = PTR(b[4], uint8_t);
     int32_t *cell = PTR(b[5], int32_t), *which = PTR(b[6], int32_t);
     int64_t nm = 0, nh = 0, i = start;
-    double xbase = g.aligned ? g.ax * g.res : g.ox, ybase = g.aligned ? g.ay * g.res : g.oy;
 
     Py_BEGIN_ALLOW_THREADS
     for (; i < n; i++) {
@@ -355,8 +361,9 @@ static PyObject *ray_cells(PyObject *self, PyObject *args)
         double ex = sx + r * cos(th[i]), ey = sy + r * sin(th[i]);
         double bound = fabs(ex - sx) / g.res + fabs(ey - sy) / g.res + 4;
         if ((double)(nm + nh) + bound > (double)cap) break; /* the caller sizes cap for the longest ray */
-        int64_t kx = (int64_t)floor((sx - xbase) / g.res), ky = (int64_t)floor((sy - ybase) / g.res);
-        int64_t ekx = (int64_t)floor((ex - xbase) / g.res), eky = (int64_t)floor((ey - ybase) / g.res);
+        /* Cells by their index on the resolution lattice, so that grids sharing it agree to the bit. */
+        int64_t kx = cell_index(&g, sx, 0), ky = cell_index(&g, sy, 1);
+        int64_t ekx = cell_index(&g, ex, 0), eky = cell_index(&g, ey, 1);
         if (hit[i] && ekx >= 0 && ekx < g.cols && eky >= g.row_lo && eky < g.row_hi) {
             int64_t k = cap - 1 - nh++;
             cell[k] = (int32_t)(eky * g.cols + ekx);

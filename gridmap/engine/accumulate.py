@@ -278,7 +278,7 @@ class MapAccumulator:
                     out.rho[cap - nb : cap] if geometry else None,
                     out.phi[cap - nb : cap] if geometry else None,
                 )
-                self._fold(q, free, band)
+                self._fold(q, dd, free, band)
 
     def _fold_rays(self, p: Prepared) -> None:
         assert self.grid is not None
@@ -297,9 +297,9 @@ class MapAccumulator:
                 nm, nh, start = K.ray_cells(x, y, theta, r, h, start, gridt, out)
                 free = _Region(out.cell[:nm], out.reading[:nm], None, None)
                 band = _Region(out.cell[cap - nh : cap], out.reading[cap - nh : cap], None, None)
-                self._fold(q, free, band)
+                self._fold(q, np.zeros(len(q)), free, band)
 
-    def _cells(self, p: Prepared, region: _Region) -> Cells:
+    def _cells(self, p: Prepared, d: np.ndarray, region: _Region) -> Cells:
         needs = self.theory.needs
         idx = region.readings
         return Cells(
@@ -308,15 +308,16 @@ class MapAccumulator:
             r=p.r[idx] if "r" in needs else None,
             half=p.half[idx] if "half" in needs else None,
             miss=p.miss[idx] if "miss" in needs else None,
+            band=d[idx] if "band" in needs else None,
         )
 
-    def _fold(self, p: Prepared, free: _Region, band: _Region) -> None:
+    def _fold(self, p: Prepared, d: np.ndarray, free: _Region, band: _Region) -> None:
         theory, fusion = self.theory, self.fusion
         if not fusion.order_free:
-            self._apply_scans(p, free, band)
+            self._apply_scans(p, d, free, band)
             return
-        supports_free = theory.free(self._cells(p, free)) if len(free.cells) else {}
-        supports_band = theory.echo(self._cells(p, band)) if len(band.cells) else {}
+        supports_free = theory.free(self._cells(p, d, free)) if len(free.cells) else {}
+        supports_band = theory.echo(self._cells(p, d, band)) if len(band.cells) else {}
         empty = np.zeros(0)
         for name in theory.layers:
             if name not in supports_free and name not in supports_band:
@@ -346,7 +347,7 @@ class MapAccumulator:
             )
         self.cell_updates += len(free.cells) + len(band.cells)
 
-    def _apply_scans(self, p: Prepared, free: _Region, band: _Region) -> None:
+    def _apply_scans(self, p: Prepared, d: np.ndarray, free: _Region, band: _Region) -> None:
         """One update per cell per scan (band first), applied in rounds of distinct cells, scan order kept."""
         keep_band, keep_free = K.scan_winners(free.cells, free.readings, band.cells, band.readings, p.scan, self.stamp)
         won_free, won_band = free.select(keep_free), band.select(keep_band)
@@ -354,7 +355,7 @@ class MapAccumulator:
         parts = []
         for region, rule in ((won_band, theory.echo), (won_free, theory.free)):
             if len(region.cells):
-                supports = rule(self._cells(p, region))
+                supports = rule(self._cells(p, d, region))
                 parts.append(
                     (
                         region,

@@ -110,7 +110,8 @@ class Options:
 class Cells:
     """Cells of one region of some cones: their distance ``rho`` (m) and absolute bearing ``phi``
     (rad) from the sensor, the reading's range ``r`` (m) and half aperture ``half`` (rad), and
-    ``miss`` (the reading is a max-range miss that only clears space).
+    ``miss`` (the reading is a max-range miss that only clears space) and ``band``, the half width
+    (m) of the reading's echo band.
 
     The engine fills arrays ``(K,)`` (only the fields the theory ``needs``); the
     naive reference fills floats.
@@ -121,6 +122,7 @@ class Cells:
     r: Value = None
     half: Value = None
     miss: Value = None
+    band: Value = None
 
 
 @dataclass(frozen=True)

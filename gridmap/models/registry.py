@@ -9,10 +9,12 @@ from collections.abc import Mapping
 from typing import Any
 
 from ..errors import ParameterError
-from . import report
+from . import ds, logodds, ray, report, rsl
 from .spec import TheorySpec
 
-THEORIES: dict[str, TheorySpec] = {spec.name: spec for spec in (*report.SPECS,)}
+THEORIES: dict[str, TheorySpec] = {
+    spec.name: spec for spec in (*report.SPECS, ds.SPEC, rsl.SPEC, logodds.SPEC, ray.SPEC)
+}
 
 MODELS: tuple[str, ...] = tuple(THEORIES)
 FUSIONS: tuple[str, ...] = tuple(dict.fromkeys(f for spec in THEORIES.values() for f in spec.fusions))

@@ -1,0 +1,93 @@
+"""ROS range_sensor_layer (``--model rsl``): the sonar model of navigation2's costmap plugin.
+
+The formulas of ``nav2_costmap_2d/plugins/range_sensor_layer.cpp``, with ``phi``
+the cell's distance and ``theta`` its bearing: an angular term
+``gamma = 1 - (theta / half_fov)^2`` and a range term
+``delta(phi) = 1 - (1 + tanh(2 (phi - phi_v))) / 2`` make ``lambda``; with
+``d = resolution * r`` the model is ``(1 - lambda) / 2`` up to ``r - 2d``, a
+quadratic ramp from there to ``r - d``, and ``lambda ((1 - J^2 / 2) - 0.5) + 0.5``
+with ``J = (r - phi) / d`` in the band ``r +- d``; cells fuse by Bayes' rule. A
+reading that clears (``--max-range clear`` or ``skip-occupied``, nav2's
+``clear_on_max_reading``) sets its cells' sensor value to 0, as nav2 does.
+nav2 stores the result as 8-bit costs; gridmap keeps it in floating point.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+from dataclasses import dataclass
+from typing import ClassVar
+
+import numpy as np
+
+from .base import BAYES, Cells, Fusion, Options, Param, Value
+from .spec import TheorySpec
+
+
+@dataclass(frozen=True)
+class RslOptions(Options):
+    phi: float = 1.2
+    resolution: float | None = None
+    PARAMS: ClassVar[tuple[Param, ...]] = (
+        Param("phi", "distance (m) where the range term falls to one half (nav2's phi)", lo=0.0, lo_open=False),
+        Param(
+            "resolution",
+            "the band's half width per metre of range (nav2 uses the costmap's resolution) [default: the grid's]",
+            lo=0.0,
+            optional=True,
+        ),
+    )
+
+
+def _lambda(o: RslOptions, c: Cells) -> Value:
+    delta = 1.0 - (1.0 + np.tanh(2.0 * (c.rho - o.phi))) / 2.0
+    gamma = 1.0 - (c.phi / c.half) ** 2
+    return delta * gamma
+
+
+@dataclass(frozen=True)
+class RslModel:
+    options: RslOptions
+    fusion: Fusion = BAYES
+    name: str = "rsl"
+    layers: tuple[str, ...] = ("occ",)
+    needs: frozenset[str] = frozenset({"rho", "phi", "r", "half", "miss", "band"})
+    geometry: str = "cone"
+    map_layer: str = "occ"
+    preview: tuple[str, ...] = ()
+
+    def band(self, r: Value, resolution: float) -> Value:
+        return (self.options.resolution or resolution) * r
+
+    def free(self, c: Cells) -> Mapping[str, Value]:
+        lam = _lambda(self.options, c)
+        near = c.r - 2.0 * c.band
+        ramp = lam * 0.5 * ((c.rho - near) / c.band) ** 2 + (1.0 - lam) * 0.5
+        value = np.where(c.miss, 0.0, np.where(c.rho < near, (1.0 - lam) * 0.5, ramp))
+        return {"occ": value if np.ndim(value) else float(value)}
+
+    def echo(self, c: Cells) -> Mapping[str, Value]:
+        lam = _lambda(self.options, c)
+        j = (c.r - c.rho) / c.band
+        return {"occ": lam * ((1.0 - 0.5 * j**2) - 0.5) + 0.5}
+
+    def outputs(self, fused: Mapping[str, np.ndarray]) -> dict[str, np.ndarray]:
+        occ = fused["occ"]
+        return {"occ": occ, "ept": 1.0 - occ}
+
+    def score(self, outputs: Mapping[str, np.ndarray]) -> np.ndarray:
+        return outputs["occ"]
+
+
+SPEC = TheorySpec(
+    name="rsl",
+    summary="ROS range_sensor_layer's sonar model (navigation2), Bayes fusion",
+    source="navigation2, nav2_costmap_2d/plugins/range_sensor_layer.cpp (after Lu's ROS 1 range_sensor_layer)",
+    equation="lambda = (1 - (1 + tanh(2 (rho - phi))) / 2) (1 - (theta / half)^2); free (1 - lambda) / 2, "
+    "ramp to r - d, band lambda ((1 - J^2/2) - 0.5) + 0.5, d = resolution r",
+    fusions=("bayes",),
+    options=lambda fuse: RslOptions,
+    defaults=lambda fuse: {},
+    fusion=lambda fuse, o: BAYES,
+    build=lambda options, fusion: RslModel(options, fusion),  # type: ignore[arg-type]
+)

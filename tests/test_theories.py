@@ -1,0 +1,237 @@
+"""The theories beyond the report's: Dempster-Shafer, ROS range_sensor_layer, clamped log-odds, rays."""
+
+import json
+import math
+
+import numpy as np
+import pytest
+from click.testing import CliRunner
+from hypothesis import given
+from hypothesis import strategies as st
+
+from gridmap.cli import main
+from gridmap.grid import GridSpec
+from gridmap.models import build_model
+from gridmap.models.registry import THEORIES
+
+from .helpers import engine, readings
+
+GRID = GridSpec(-0.05, -0.15, 0.1, 3, 40)  # cell centres on the x axis at 0.1 * col (row 1)
+AXIS = 1
+
+
+def one(r=2.0, n=1, max_range=3.0, scan=None):
+    return readings(
+        x=np.zeros(n), y=np.zeros(n), theta=np.zeros(n), range=np.full(n, r), max_range=np.full(n, max_range),
+        **({"scan": scan} if scan is not None else {}),
+    )  # fmt: skip
+
+
+# ---- Dempster-Shafer ------------------------------------------------------------------
+
+
+def test_dempster_two_hits_by_hand():
+    layers = engine(one(n=2), GRID, build_model("ds", "dempster"), "use").layers
+    # m1 = m2 = (occ 0.825, ept 0.025, unk 0.15): conjunctive, then normalised by 1 - K.
+    occ = 0.825**2 + 2 * 0.825 * 0.15
+    ept = 0.025**2 + 2 * 0.025 * 0.15
+    unk = 0.15**2
+    conflict = 2 * 0.825 * 0.025
+    cell = np.s_[AXIS, 20]  # rho 2.0: the echo band
+    assert layers["occ"][cell] == pytest.approx(occ / (1 - conflict))
+    assert layers["ept"][cell] == pytest.approx(ept / (1 - conflict))
+    assert layers["unk"][cell] == pytest.approx(unk / (1 - conflict))
+    assert layers["conflict"][cell] == pytest.approx(conflict)
+    assert layers["score"][cell] == pytest.approx((occ + unk / 2) / (1 - conflict))
+    free = np.s_[AXIS, 10]
+    assert layers["score"][free] == pytest.approx((0.025**2 + 2 * 0.025 * 0.15 + 0.15**2 / 2) / (1 - conflict))
+    assert layers["unk"][AXIS, 30] == 1.0 and layers["score"][AXIS, 30] == 0.5  # unseen: all unknown
+
+
+def test_one_reading_matches_p1_by_pignistic_probability():
+    ds = engine(one(), GRID, build_model("ds", "dempster"), "use").layers["score"][AXIS]
+    p1 = engine(one(), GRID, build_model("p1", "bayes"), "use").layers["occ"][AXIS]
+    np.testing.assert_allclose(ds, p1, atol=1e-12)
+
+
+@pytest.mark.parametrize("fuse", ["dempster", "yager"])
+@given(data=st.data())
+def test_masses_sum_to_one_in_every_cell(fuse, data):
+    n = data.draw(st.integers(1, 12))
+    floats = lambda lo, hi: np.array(data.draw(st.lists(st.floats(lo, hi), min_size=n, max_size=n)))  # noqa: E731
+    rd = readings(
+        x=floats(-0.5, 3.5), y=floats(-0.2, 0.2), theta=floats(-np.pi, np.pi), range=floats(0.1, 3.2),
+        scan=np.arange(n),
+    )  # fmt: skip
+    shape = data.draw(st.sampled_from(["const", "f"]))
+    layers = engine(rd, GRID, build_model("ds", fuse, values={"shape": shape}), "use").layers
+    total = layers["occ"] + layers["ept"] + layers["unk"]
+    np.testing.assert_allclose(total, 1.0, atol=1e-9)
+    for name in ("occ", "ept", "unk", "conflict", "score"):
+        assert (layers[name] >= -1e-12).all() and (layers[name] <= 1 + 1e-12).all()
+
+
+def test_yager_depends_on_the_order_and_dempster_does_not():
+    # Three readings on one cell, as three scans: two hits and a miss (the cell in a longer reading's free region).
+    ranges = {"hit": 2.0, "miss": 2.6}
+
+    def fused(order, fuse):
+        rd = readings(
+            x=np.zeros(3), y=np.zeros(3), theta=np.zeros(3), range=np.array([ranges[k] for k in order]),
+            scan=np.arange(3),
+        )  # fmt: skip
+        return engine(rd, GRID, build_model("ds", fuse), "use").layers["occ"][AXIS, 20]
+
+    a, b = ("hit", "hit", "miss"), ("hit", "miss", "hit")  # (H + H) + M against (H + M) + H
+    assert fused(a, "dempster") == pytest.approx(fused(b, "dempster"), abs=1e-12)
+    assert abs(fused(a, "yager") - fused(b, "yager")) > 1e-3
+
+
+def test_ds_mass_bounds_are_checked():
+    with pytest.raises(Exception, match="hit_occ \\+ hit_ept must stay below 1"):
+        build_model("ds", values={"hit_occ": 0.9, "hit_ept": 0.2})
+    with pytest.raises(Exception, match="shape must be one of const, f"):
+        build_model("ds", values={"shape": "square"})
+
+
+# ---- ROS range_sensor_layer ------------------------------------------------------------
+
+
+def nav2(r, phi, theta, half, res, phi_v=1.2):
+    """navigation2's RangeSensorLayer::sensor_model, written out again from the C++ source."""
+    delta_phi = 1 - (1 + math.tanh(2 * (phi - phi_v))) / 2
+    gamma = 0.0 if abs(theta) > half else 1 - (theta / half) ** 2
+    lbda = delta_phi * gamma
+    delta = res
+    if 0.0 <= phi < r - 2 * delta * r:
+        return (1 - lbda) * 0.5
+    if phi < r - delta * r:
+        return lbda * 0.5 * ((phi - (r - 2 * delta * r)) / (delta * r)) ** 2 + (1 - lbda) * 0.5
+    if phi < r + delta * r:
+        j = (r - phi) / (delta * r)
+        return lbda * ((1 - 0.5 * j**2) - 0.5) + 0.5
+    return 0.5
+
+
+@pytest.mark.parametrize("col", [5, 10, 15, 16, 17, 19, 20, 21, 22])
+def test_rsl_matches_navigation2_on_the_axis(col):
+    occ = engine(one(), GRID, build_model("rsl"), "use").layers["occ"]
+    rho = 0.1 * col
+    expected = nav2(2.0, rho, 0.0, 0.2, 0.1)  # one Bayes update from 0.5 gives the sensor value itself
+    assert occ[AXIS, col] == pytest.approx(expected, abs=1e-12)
+
+
+def test_rsl_off_axis_cell_and_its_own_band():
+    occ = engine(one(), GRID, build_model("rsl", values={"resolution": 0.05}), "use").layers["occ"]
+    rho, theta = math.hypot(1.0, 0.1), math.atan2(0.1, 1.0)  # cell (row 2, col 10)
+    assert occ[2, 10] == pytest.approx(nav2(2.0, rho, theta, 0.2, 0.05), abs=1e-12)
+    assert occ[AXIS, 21] == 0.5  # band r +- 0.05 r = 1.9 .. 2.1: rho 2.1 is its edge, where the model gives 0.5
+
+
+def test_rsl_clears_like_clear_on_max_reading():
+    cleared = engine(one(r=3.0), GRID, build_model("rsl"), "clear").layers["occ"][AXIS]
+    assert cleared[10] == 0.0 and cleared[20] == 0.0  # sensor value 0: P(occ) 0, as nav2 sets it
+
+
+# ---- clamped log-odds and rays -------------------------------------------------------
+
+
+def logit(p):
+    return math.log(p / (1 - p))
+
+
+def test_logodds_clamps_after_every_scan():
+    lo, hi = 0.12, 0.97
+    many = engine(one(n=30, scan=np.arange(30)), GRID, build_model("logodds"), "use").layers["occ"][AXIS]
+    assert many[20] == pytest.approx(hi) and many[10] == pytest.approx(lo)
+    same_scan = engine(one(n=30, scan=np.zeros(30)), GRID, build_model("logodds"), "use").layers["occ"][AXIS]
+    assert same_scan[20] == pytest.approx(0.7) and same_scan[10] == pytest.approx(0.4)  # once per scan
+    set_values = build_model("logodds", values={"hit": 0.55, "miss": 0.49})
+    two = engine(one(n=2, scan=np.arange(2)), GRID, set_values, "use").layers["occ"][AXIS]
+    assert two[20] == pytest.approx(1 / (1 + math.exp(-2 * logit(0.55))))
+
+
+@given(st.lists(st.floats(0.1, 3.0), min_size=1, max_size=40))
+def test_logodds_values_stay_inside_the_clamp(ranges):
+    n = len(ranges)
+    rd = readings(x=np.zeros(n), y=np.zeros(n), theta=np.zeros(n), range=np.array(ranges), scan=np.arange(n))
+    result = engine(rd, GRID, build_model("logodds"), "use")
+    occ = result.layers["occ"][result.observed]
+    assert (occ >= 0.12 - 1e-9).all() and (occ <= 0.97 + 1e-9).all()
+
+
+def test_ray_marks_its_end_cell_and_clears_the_cells_it_crosses():
+    grid = GridSpec(0.0, 0.0, 0.1, 5, 30)
+    rd = readings(x=[0.05], y=[0.25], theta=[0.0], range=[2.0])
+    occ = engine(rd, grid, build_model("ray"), "use").layers["occ"][2]
+    assert occ[20] == pytest.approx(0.7) and (occ[:20] == pytest.approx(0.4)) and occ[21] == 0.5
+    miss = engine(readings(x=[0.05], y=[0.25], theta=[0.0], range=[3.0], max_range=[3.0]), grid, build_model("ray"),
+                  "clear", clear_range=1.5).layers["occ"][2]  # fmt: skip
+    assert miss[14] == pytest.approx(0.4) and miss[15] == 0.5  # cleared up to the end cell, which is not marked
+
+
+def test_ray_cells_equal_octomaps():
+    pyoctomap = pytest.importorskip("pyoctomap")
+    res = 0.1
+    grid = GridSpec(-2.0, -2.0, res, 40, 40)
+    cx, cy = grid.cell_centres()
+    for seed in range(12):
+        rng = np.random.default_rng(seed)
+        tree = pyoctomap.OcTree(res)  # OctoMap's defaults: hit 0.7, miss 0.4, clamp 0.1192 / 0.971
+        rows = []
+        for scan in range(int(rng.integers(1, 4))):
+            ox, oy = rng.uniform(-0.8, 0.8, 2)
+            n = int(rng.integers(3, 12))
+            angle, r = rng.uniform(-np.pi, np.pi, n), rng.uniform(0.3, 1.7, n)
+            points = np.stack([ox + r * np.cos(angle), oy + r * np.sin(angle), np.full(n, 0.05)], axis=1)
+            tree.insertPointCloud(points, np.array([ox, oy, 0.05]))  # one scan: each cell updated once
+            rows += [(scan, ox, oy, a, d) for a, d in zip(angle, r, strict=True)]
+        table = np.array(rows)
+        rd = readings(x=table[:, 1], y=table[:, 2], theta=table[:, 3], range=table[:, 4], scan=table[:, 0].astype(int),
+                      max_range=np.full(len(table), 5.0))  # fmt: skip
+        ours = engine(rd, grid, build_model("ray"), "use")
+        for i in range(grid.rows):
+            for j in range(grid.cols):
+                node = tree.search(np.array([cx[i, j], cy[i, j], 0.05]))
+                theirs = "unknown" if node is None else ("occupied" if tree.isNodeOccupied(node) else "free")
+                mine = (
+                    "unknown" if not ours.observed[i, j] else ("occupied" if ours.layers["occ"][i, j] > 0.5 else "free")
+                )
+                assert mine == theirs, (seed, i, j)
+
+
+# ---- through the command line ---------------------------------------------------------
+
+
+@pytest.mark.parametrize(
+    "args, layers",
+    [
+        (["--model", "ds", "--fuse", "dempster"], {"occ", "ept", "unk", "conflict", "score"}),
+        (["--model", "ds", "--fuse", "yager"], {"occ", "ept", "unk", "conflict", "score"}),
+        (["--model", "rsl"], {"occ", "ept"}),
+        (["--model", "logodds", "--set", "hit=0.7", "--set", "miss=0.4"], {"occ", "ept"}),
+        (["--model", "ray"], {"occ", "ept"}),
+    ],
+)
+def test_each_theory_writes_its_set_and_evaluate_reads_it_back(small_recording, tmp_path, args, layers):
+    result = CliRunner().invoke(main, ["compute", str(small_recording), "-o", str(tmp_path), *args])
+    assert result.exit_code == 0, result.output
+    manifest = json.loads((tmp_path / "small.json").read_text())
+    assert set(manifest["layers"]) == layers and {f"{name}" for name in layers} <= set(manifest["files"])
+    assert all((tmp_path / f"small.{name}.pgm").exists() for name in layers)
+    assert (tmp_path / "small.png").exists() and f"image: small.{manifest['map_layer']}.pgm" in (
+        tmp_path / "small.yaml"
+    ).read_text()
+    evaluated = CliRunner().invoke(main, ["evaluate", str(tmp_path / "small.json")])
+    assert evaluated.exit_code == 0, evaluated.output
+    assert f"{manifest['model']}/{manifest['fuse']}" in evaluated.output
+
+
+def test_models_lists_every_theory_with_parameters_and_sources():
+    result = CliRunner().invoke(main, ["models"])
+    assert result.exit_code == 0
+    for name, spec in THEORIES.items():
+        assert f"{name}: " in result.output and spec.source in result.output
+        for fuse in spec.fusions:
+            assert f"--fuse {fuse}" in result.output
+    assert "hit = 0.7  in (0.5, 1)" in result.output and "hit_occ = 0.825" in result.output

@@ -15,3 +15,17 @@ class RecordingError(GridmapError):
 
 class ParameterError(GridmapError):
     """An option value outside what the model or grid can accept."""
+
+
+def shown(value: object) -> str:
+    """A value as an error message may show it: scalars short, containers only by their kind and size.
+
+    Never the whole of a YAML node: a 400-byte file of aliases can stand for
+    gigabytes once printed.
+    """
+    if isinstance(value, (list, tuple)):
+        return f"a list of {len(value)} items"
+    if isinstance(value, dict):
+        return f"a mapping of {len(value)} keys"
+    text = repr(value)
+    return text if len(text) <= 40 else text[:37] + "..."

@@ -23,7 +23,7 @@ import numpy as np
 import yaml
 
 from .constants import sonar_frame
-from .errors import InputError
+from .errors import InputError, shown
 
 RING_RADIUS = 0.26
 RING_COUNT = 12
@@ -89,7 +89,7 @@ def _value(entry: dict[str, Any], defaults: dict[str, Any], key: str, where: str
             if name in source:
                 value = source[name]
                 if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
-                    raise InputError(f"{where}: {name} must be a number, got {value!r}")
+                    raise InputError(f"{where}: {name} must be a number, got {shown(value)}")
                 return float(value) * scale
     if fallback is None:
         raise InputError(f"{where}: missing {key}")

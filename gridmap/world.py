@@ -25,7 +25,7 @@ from typing import Any
 import numpy as np
 import yaml
 
-from .errors import InputError
+from .errors import InputError, shown
 from .grid import GridSpec
 
 DEFAULT_WALL_THICKNESS = 0.12
@@ -78,8 +78,18 @@ class World:
 
     # ---- queries ----------------------------------------------------------
     def clearance(self, x: np.ndarray, y: np.ndarray) -> np.ndarray:
-        """Distance (metres) from points to the nearest surface; 0 inside a shape. Shapes ``(P,)``."""
+        """Distance (metres) from points to the nearest surface; 0 inside a shape. Shapes ``(P,)``.
+
+        Points are taken in blocks, so that memory stays bounded for a world of many shapes.
+        """
         p = np.stack([np.atleast_1d(x), np.atleast_1d(y)], axis=1).astype(np.float64)
+        edges = max(1, len(self._edges[0]) + len(self.circle_radius))
+        block = max(1, 2_000_000 // edges)
+        if len(p) > block:
+            return np.concatenate([self._clearance(p[k : k + block]) for k in range(0, len(p), block)])
+        return self._clearance(p)
+
+    def _clearance(self, p: np.ndarray) -> np.ndarray:
         a, b, length2, _ = self._edges
         ab = b - a
         ap = p[:, None, :] - a[None, :, :]
@@ -164,35 +174,49 @@ class World:
 # ---- loading ---------------------------------------------------------------
 
 
+BUILT_IN_WORLDS = ("apartment", "office", "corridor")  # "default" is the apartment
+MAX_WORLD_BYTES = 1 << 20
+MAX_SHAPES = 5000  # walls, boxes and circles: beyond this the simulator would crawl
+
+
+def world_text(name: str) -> str:
+    return resources.files("gridmap").joinpath(f"data/worlds/{name}.yaml").read_text(encoding="utf-8")
+
+
 def default_world_text() -> str:
-    return resources.files("gridmap").joinpath("data/default_world.yaml").read_text(encoding="utf-8")
+    return world_text("apartment")
 
 
 def load_world(spec: str | Path) -> World:
-    """Load ``spec``: ``"default"`` for the built-in apartment, else a path to a world YAML."""
-    if str(spec) == "default":
-        return parse_world(default_world_text(), "default world")
+    """Load ``spec``: ``"default"`` or a built-in world's name, else a path to a world YAML."""
+    name = "apartment" if str(spec) == "default" else str(spec)
+    if name in BUILT_IN_WORLDS:
+        return parse_world(world_text(name), f"{name} world")
     path = Path(spec)
     try:
+        if path.is_file() and path.stat().st_size > MAX_WORLD_BYTES:
+            raise InputError(f"world file {path} is over 1 MB")
         text = path.read_text(encoding="utf-8")
     except FileNotFoundError:
         raise InputError(f"world file not found: {path}") from None
+    except IsADirectoryError:
+        raise InputError(f"world file {path} is a folder") from None
     except (OSError, UnicodeDecodeError) as exc:
-        raise InputError(f"cannot read world file {path}: {exc}") from None
+        raise InputError(f"cannot read world file {path}: {str(exc)[:120]}") from None
     return parse_world(text, str(path))
 
 
 def _point(value: Any, where: str) -> tuple[float, float]:
     if not (isinstance(value, (list, tuple)) and len(value) == 2):
-        raise InputError(f"{where}: expected a point [x, y], got {value!r}")
+        raise InputError(f"{where}: expected a point [x, y], got {shown(value)}")
     return _number(value[0], where), _number(value[1], where)
 
 
 def _number(value: Any, where: str, *, positive: bool = False) -> float:
     if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
-        raise InputError(f"{where}: expected a number, got {value!r}")
+        raise InputError(f"{where}: expected a number, got {shown(value)}")
     if positive and value <= 0:
-        raise InputError(f"{where}: must be positive, got {value!r}")
+        raise InputError(f"{where}: must be positive, got {shown(value)}")
     return float(value)
 
 
@@ -200,25 +224,32 @@ def _items(doc: dict[str, Any], key: str, source: str) -> list[dict[str, Any]]:
     items = doc.get(key) or []
     if not isinstance(items, list):
         raise InputError(f"{source}: '{key}' must be a list")
+    if len(items) > MAX_SHAPES:
+        raise InputError(f"{source}: {len(items)} {key}; a world holds at most {MAX_SHAPES} shapes")
     for i, item in enumerate(items):
         if not isinstance(item, dict):
-            raise InputError(f"{source}: {key}[{i}] must be a mapping, got {item!r}")
+            raise InputError(f"{source}: {key}[{i}] must be a mapping, got {shown(item)}")
     return items
 
 
 def parse_world(text: str, source: str = "world") -> World:
     """Parse and validate world YAML; every error names the file and the item."""
+    if len(text) > MAX_WORLD_BYTES:
+        raise InputError(f"{source}: over 1 MB, not a world file")
     try:
         doc = yaml.safe_load(text)
     except yaml.YAMLError as exc:
         mark = getattr(exc, "problem_mark", None)
         line = f" at line {mark.line + 1}" if mark is not None else ""
         raise InputError(f"{source}: not valid YAML{line}") from None
+    except RecursionError:
+        raise InputError(f"{source}: nests too deeply to be a world file") from None
     if not isinstance(doc, dict):
         raise InputError(f"{source}: a world file must be a YAML mapping with walls, boxes or circles")
     unknown = set(doc) - {"name", "wall_thickness", "walls", "boxes", "circles", "start"}
     if unknown:
-        raise InputError(f"{source}: unknown key(s) {', '.join(sorted(map(str, unknown)))}")
+        names = sorted(str(k)[:30] for k in unknown)
+        raise InputError(f"{source}: unknown key(s) {', '.join(names[:5])}{' ...' if len(names) > 5 else ''}")
     default_thickness = _number(
         doc.get("wall_thickness", DEFAULT_WALL_THICKNESS), f"{source}: wall_thickness", positive=True
     )
@@ -243,7 +274,7 @@ def parse_world(text: str, source: str = "world") -> World:
         cx, cy = _point(box["center"], where)
         w, h = _point(box["size"], f"{where}.size")
         if w <= 0 or h <= 0:
-            raise InputError(f"{where}.size: must be positive, got {box['size']!r}")
+            raise InputError(f"{where}.size: must be positive, got {shown(box['size'])}")
         centres.append((cx, cy))
         halves.append((w / 2, h / 2))
         yaws.append(_number(box.get("yaw", 0.0), f"{where}.yaw"))
@@ -254,6 +285,8 @@ def parse_world(text: str, source: str = "world") -> World:
             raise InputError(f"{where}: needs 'center' and 'radius'")
         circle_centres.append(_point(circle["center"], where))
         radii.append(_number(circle["radius"], f"{where}.radius", positive=True))
+    if len(centres) + len(circle_centres) > MAX_SHAPES:
+        raise InputError(f"{source}: {len(centres) + len(circle_centres)} shapes; a world holds at most {MAX_SHAPES}")
     if not centres and not circle_centres:
         raise InputError(f"{source}: the world has no walls, boxes or circles")
     start = doc.get("start")
@@ -262,7 +295,7 @@ def parse_world(text: str, source: str = "world") -> World:
             raise InputError(f"{source}: start must be [x, y, theta]")
         start = tuple(_number(v, f"{source}: start") for v in start)
     return World(
-        name=str(doc.get("name", Path(source).stem)),
+        name=str(doc.get("name", Path(source).stem))[:80],
         rect_centre=np.array(centres, dtype=np.float64).reshape(-1, 2),
         rect_half=np.array(halves, dtype=np.float64).reshape(-1, 2),
         rect_yaw=np.array(yaws, dtype=np.float64),

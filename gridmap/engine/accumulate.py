@@ -185,6 +185,9 @@ class MapAccumulator:
         self.grid, self.acc, self.observed, self.stamp = grid, acc, observed, stamp
 
     def _ensure(self, box: tuple[float, float, float, float]) -> None:
+        # The fitted grid adds a cell all round the box: the grid must hold that too.
+        edge = 2 * self.resolution
+        box = (box[0] - edge, box[1] - edge, box[2] + edge, box[3] + edge)
         if self.grid is not None and _contains(self.grid, box):
             return
         base = self.grid.extent() if self.grid is not None else box

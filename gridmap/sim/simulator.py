@@ -9,6 +9,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from ..constants import WHEEL_RADIUS, WHEEL_SEPARATION
+from ..errors import InputError
 from ..rig import SonarRig
 from ..world import World
 from .motion import Motion, Situation
@@ -188,10 +189,16 @@ class Simulator:
 def world_start(world: World, body_radius: float) -> tuple[float, float, float]:
     """The world's own start pose, else the most open point inside it."""
     if world.start is not None:
+        x, y, _ = world.start
+        xmin, ymin, xmax, ymax = world.bounds()
+        if not (xmin < x < xmax and ymin < y < ymax):
+            raise InputError(f"the world's start [{x:g}, {y:g}] lies outside its walls")
+        if world.clearance(np.array([x]), np.array([y]))[0] < body_radius:
+            raise InputError(f"the world's start [{x:g}, {y:g}] is closer than {body_radius:g} m to a wall or object")
         return world.start
     from .planner import FreeSpace
 
     space = FreeSpace(world, body_radius)
     row, col = np.unravel_index(np.argmax(space.distance), space.distance.shape)
-    x, y = space.grid.cell_to_world(row, col)
-    return float(x), float(y), 0.0
+    cx, cy = space.grid.cell_to_world(row, col)
+    return float(cx), float(cy), 0.0

@@ -1,0 +1,43 @@
+"""Simulated recordings the studies share, recorded once into a cache folder and reused."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+
+from gridmap.app.compute import bundled_recording
+from gridmap.app.record import record
+from gridmap.rig import default_rig
+from gridmap.sim.motion import Tour, Wander
+from gridmap.sim.simulator import BODY_RADIUS, SimConfig, Simulator, world_start
+from gridmap.world import load_world
+
+# name: (world, motion, steps, seed)
+RECORDINGS = {
+    "apartment-tour-500": None,  # the bundled recording
+    "apartment-wander-1000": ("default", "wander", 1000, 1),
+    "office-tour-1000": ("office", "tour", 1000, 2),
+    "corridor-tour-600": ("corridor", "tour", 600, 3),
+    "apartment-tour-5000": ("default", "tour", 5000, 4),
+}
+
+
+def recording(name: str, cache: Path) -> Path:
+    spec = RECORDINGS[name]
+    if spec is None:
+        return bundled_recording()
+    path = cache / f"{name}.mcap"
+    if path.exists():
+        return path
+    world_name, motion, steps, seed = spec
+    world = load_world(world_name)
+    start = world_start(world, BODY_RADIUS)
+    if motion == "tour":
+        mover = Tour(world, start[:2], clearance=BODY_RADIUS + 0.13)
+    else:
+        mover = Wander(np.random.default_rng(np.random.SeedSequence(seed).spawn(3)[2]))
+    sim = Simulator(world, default_rig(), mover, SimConfig(seed=seed), start=start)
+    cache.mkdir(parents=True, exist_ok=True)
+    record(path, sim, steps, world_name=world_name, motion=motion)
+    return path

@@ -1,0 +1,222 @@
+"""Real logs map well with no expert flags: CARMEN lidar with no-return values, text sonar logs, pose topics."""
+
+import json
+import math
+
+import numpy as np
+import pytest
+from click.testing import CliRunner
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
+
+from gridmap.cli import main
+from gridmap.evaluate import Truth, metrics
+from gridmap.io.maps import load_map
+from gridmap.world import parse_world
+from tests.bagtools import write_mcap
+from tests.test_interop import _sonar_messages
+
+ROOM = """
+name: room
+walls:
+  - {from: [0, 0], to: [10, 0]}
+  - {from: [10, 0], to: [10, 6]}
+  - {from: [10, 6], to: [0, 6]}
+  - {from: [0, 6], to: [0, 3.6]}
+  - {from: [0, 2.4], to: [0, 0]}
+boxes:
+  - {center: [6.5, 4.2], size: [1.2, 0.8]}
+"""  # the west wall has an open doorway, y = 2.4 .. 3.6: beams through it find nothing
+
+
+def run(*args):
+    return CliRunner().invoke(main, [str(a) for a in args])
+
+
+def carmen_room_log(path, scans=120):
+    """FLASER lines of a robot driving a loop in the room; beams that meet nothing read 81.83 (no return)."""
+    world = parse_world(ROOM, "room")
+    lines = []
+    angles = np.linspace(-math.pi / 2, math.pi / 2, 181)
+    for k in range(scans):
+        a = 2 * math.pi * k / scans
+        x, y, theta = 5 + 3 * math.cos(a), 3 + 1.6 * math.sin(a), a + math.pi / 2
+        directions = np.stack([np.cos(theta + angles), np.sin(theta + angles)], axis=1)
+        distance, _ = world.raycast(np.array([x, y]), directions)
+        ranges = np.where(np.isfinite(distance) & (distance < 50), distance, 81.83)
+        t = 10.0 + k * 0.5
+        body = " ".join(f"{r:.3f}" for r in ranges)
+        lines.append(f"FLASER 181 {body} {x:.4f} {y:.4f} {theta:.5f} {x:.4f} {y:.4f} {theta:.5f} {t:.3f} host {t:.3f}")
+    path.write_text("\n".join(lines) + "\n")
+    return path
+
+
+def room_truth(grid):
+    """The room's own truth: its geometry occupied, the rest of the 10 x 6 m floor free (the doorway opens
+    onto nothing, so the flood fill of `--world` would call the whole floor outside)."""
+    world = parse_world(ROOM, "room")
+    occupied = world.rasterise(grid)
+    cx, cy = grid.cell_centres()
+    inside = (cx > 0) & (cx < 10) & (cy > 0) & (cy < 6)
+    return Truth(occupied, inside & ~occupied)
+
+
+def test_a_lidar_log_with_no_return_values_maps_to_about_the_room(tmp_path):
+    log = carmen_room_log(tmp_path / "room.clf")
+    assert run("import", log, "-o", tmp_path / "room.mcap").exit_code == 0
+    result = run("compute", tmp_path / "room.mcap", "-o", tmp_path / "maps")
+    assert result.exit_code == 0, result.output
+    manifest = json.loads((tmp_path / "maps" / "room.json").read_text())
+    grid = manifest["grid"]
+    assert grid["cols"] * grid["resolution"] <= 14 and grid["rows"] * grid["resolution"] <= 10
+    assert manifest["readings"]["skipped_max_range"] > 100  # the doorway's no-return beams
+    loaded = load_map(tmp_path / "maps" / "room.json")
+    values = metrics(loaded.score, loaded.observed, room_truth(loaded.grid))
+    assert values["f1"] >= 0.9, values
+
+
+def test_clearing_no_return_beams_up_to_a_range(tmp_path):
+    log = carmen_room_log(tmp_path / "room.clf", scans=40)
+    run("import", log, "-o", tmp_path / "room.mcap")
+    result = run(
+        "compute", tmp_path / "room.mcap", "-o", tmp_path / "m", "--max-range", "clear", "--clear-range", "2",
+    )  # fmt: skip
+    assert result.exit_code == 0, result.output
+    manifest = json.loads((tmp_path / "m" / "room.json").read_text())
+    assert manifest["readings"]["only_clearing"] > 0 and manifest["grid"]["cols"] * 0.1 <= 14.5
+    capped = run("compute", tmp_path / "room.mcap", "-o", tmp_path / "c", "--range-cap", "20", "--max-range", "clear")
+    assert capped.exit_code == 0, capped.output
+    assert json.loads((tmp_path / "c" / "room.json").read_text())["readings"]["capped"] > 0
+
+
+def test_carmen_negative_and_backwards_stamps(tmp_path):
+    body = " ".join(["1.0"] * 5)
+    lines = [
+        "ODOM 1.0 2.0 0.0 0 0 0 -0.96 host -0.96",  # a stamp before zero, as real logs have
+        f"FLASER 5 {body} 1.0 2.0 0.0 1.0 2.0 0.0 1.0 host 1.0",
+        f"FLASER 5 {body} 1.1 2.0 0.0 1.1 2.0 0.0 0.5 host 0.5",  # backwards
+        f"FLASER 5 {body} 1.2 2.0 0.0 1.2 2.0 0.0 2.0 host 2.0",
+    ]
+    log = tmp_path / "neg.clf"
+    log.write_text("\n".join(lines) + "\n")
+    result = run("import", log, "-o", tmp_path / "neg.mcap")
+    assert result.exit_code == 0, result.output
+    assert "stamps shifted by +0.960 s" in result.output and "went backwards" in result.output
+    lines.append("FLASER 5 " + body + " 1.2 2.0 0.0 1.2 2.0 0.0 nan host nan")
+    log.write_text("\n".join(lines) + "\n")
+    result = run("import", log, "-o", tmp_path / "nan.mcap")
+    assert result.exit_code == 1 and f"{log}:5: time stamp nan is not a finite number" in result.output
+
+
+@settings(max_examples=60, suppress_health_check=[HealthCheck.function_scoped_fixture])
+@given(
+    kind=st.sampled_from(["carmen", "text"]),
+    lines=st.lists(
+        st.one_of(
+            st.text(max_size=60),
+            st.builds(
+                lambda words, n: " ".join([words] + [str(v) for v in n]),
+                st.sampled_from(["FLASER", "RLASER", "ODOM", "TRUEPOS", "ROBOTLASER1", "0.5"]),
+                st.lists(
+                    st.one_of(st.floats(allow_nan=True, allow_infinity=True), st.integers(-5, 400), st.just("x")),
+                    max_size=30,
+                ),
+            ),
+        ),
+        max_size=12,
+    ),
+)
+def test_importers_never_crash(tmp_path, kind, lines):
+    log = tmp_path / f"fuzz.{'clf' if kind == 'carmen' else 'txt'}"
+    log.write_text("\n".join(lines) + "\n", encoding="utf-8", errors="replace")
+    out = tmp_path / "fuzz.mcap"
+    out.unlink(missing_ok=True)
+    for extra in ([], ["--skip-bad-rows"]):
+        result = CliRunner().invoke(main, ["import", str(log), "-o", str(out), "--format", kind, "--force", *extra])
+        assert result.exception is None or isinstance(result.exception, SystemExit), result.exception
+        if result.exit_code:
+            errors = [line for line in result.output.splitlines() if line.startswith("gridmap: error:")]
+            assert len(errors) == 1 and not out.exists()
+        else:
+            assert out.exists()
+
+
+def test_a_text_sonar_log_with_a_no_echo_value_in_millimetres(tmp_path):
+    """The README's worked example: 8 sonars, ranges in mm, 5110 for no echo, stamps in ms, a left-handed frame."""
+    rig = tmp_path / "rig.yaml"
+    rig.write_text(
+        "aperture_deg: 30\nmax_range: 5.0\nsonars:\n"
+        + "".join(f"  - {{name: s{i}, x: 0.2, y: 0, yaw_deg: {i * 45}}}\n" for i in range(8))
+    )
+    log = tmp_path / "sonar.txt"
+    rows = ["# t_ms x_mm y_mm theta_deg s0 .. s7"]
+    for k in range(20):
+        rows.append(f"{k * 500} {1000 + 50 * k} 2000 0 " + " ".join(["5110", "1200"] * 4))
+    log.write_text("\n".join(rows) + "\n")
+    result = run(
+        "import", log, "--rig", rig, "--length-scale", "0.001", "--angle-unit", "deg", "--time-scale", "0.001",
+        "--no-echo", "5110", "--flip-y", "-o", tmp_path / "s.mcap",
+    )  # fmt: skip
+    assert result.exit_code == 0, result.output
+    assert "(80 no echo or at max range)" in result.output
+    mapped = run("compute", tmp_path / "s.mcap", "-o", tmp_path / "maps")
+    assert mapped.exit_code == 0, mapped.output and "80 skipped" in mapped.output
+    manifest = json.loads((tmp_path / "maps" / "s.json").read_text())
+    assert manifest["readings"]["used"] == 80 and manifest["grid"]["origin"][1] < -1.5  # y mirrored: about -2 m
+
+
+def test_a_pose_topic_is_named_truthfully_and_survives_import(tmp_path):
+    types_msgs = [m for m in _sonar_messages() if m[0] != "/odom"]
+    from gridmap.recording import rosmsg
+
+    for k in range(201):
+        t = k * 0.1
+        types_msgs.append(
+            ("/amcl_pose", "geometry_msgs/msg/PoseWithCovarianceStamped", t,
+             rosmsg.pose_covariance_msg(t, "map", (1.0 + 0.05 * t, 2.0, 0.0)))
+        )  # fmt: skip
+        types_msgs.append(
+            ("/odom", "nav_msgs/msg/Odometry", t,
+             rosmsg.odometry_msg(t, "odom", "base_link", (1.02 + 0.05 * t, 2.0, 0.01), (0.0, 0.0)))
+        )  # fmt: skip
+    bag = write_mcap(tmp_path / "amcl.mcap", sorted(types_msgs, key=lambda m: m[2]))
+    result = run("compute", bag, "-o", tmp_path / "a", "--pose-topic", "/amcl_pose")
+    assert result.exit_code == 0, result.output and "pose /amcl_pose (pose)" in result.output
+    assert json.loads((tmp_path / "a" / "amcl.json").read_text())["pose_used"] == "/amcl_pose"
+    info = run("info", bag, "--pose-topic", "/amcl_pose")
+    assert "poses: /amcl_pose" in info.output and "/odom (nav_msgs/msg/Odometry, 201 messages): odometry" in info.output
+    assert run("import", bag, "-o", tmp_path / "i.mcap").exit_code == 0
+    again = run("compute", tmp_path / "i.mcap", "-o", tmp_path / "b", "--pose-topic", "/amcl_pose")
+    assert again.exit_code == 0, again.output
+    for suffix in ("occ.pgm", "ept.pgm", "png"):
+        assert (tmp_path / "a" / f"amcl.{suffix}").read_bytes() == (tmp_path / "b" / f"i.{suffix}").read_bytes()
+
+
+@pytest.mark.parametrize(
+    "args, message",
+    [
+        (["--range-cap", "-3"], "Invalid value for '--range-cap'"),
+        (["--clear-range", "2"], "--clear-range applies to --max-range clear only"),
+        (["--max-range", "sometimes"], "Invalid value for '--max-range'"),
+    ],
+)
+def test_bad_policy_options(small_recording, tmp_path, args, message):
+    result = run("compute", small_recording, "-o", tmp_path / "o", *args)
+    assert result.exit_code != 0 and message in result.output and not (tmp_path / "o").exists()
+    assert len(result.output.strip().splitlines()) == 1
+
+
+@pytest.mark.parametrize(
+    "args, message",
+    [
+        (["--no-echo", "lots"], "Invalid value for '--no-echo'"),
+        (["--time-scale", "0"], "Invalid value for '--time-scale'"),
+        (["--time-scale", "nan"], "Invalid value for '--time-scale'"),
+    ],
+)
+def test_bad_text_options(tmp_path, args, message):
+    log = tmp_path / "t.txt"
+    log.write_text("0 0 0 0 " + " ".join(["1"] * 12) + "\n")
+    result = run("import", log, "-o", tmp_path / "t.mcap", *args)
+    assert result.exit_code != 0 and message in result.output and not (tmp_path / "t.mcap").exists()
+    assert len(result.output.strip().splitlines()) == 1

@@ -84,7 +84,7 @@ def test_small_chunks_and_row_bands_change_nothing(model, fuse, data):
     whole = engine(readings, grid, theory, mode, clear_range=clear)
     tiny = engine(readings, grid, theory, mode, clear_range=clear, capacity=7)
     prepared, counts = prepare(readings, ReadingPolicy(mode, clear))
-    banded = map_in_rows(prepared, grid, theory, counts=counts, jobs=3)
+    banded = map_in_rows(prepared, grid, theory, counts=counts, jobs=3, min_updates=0)
     for other in (tiny, banded):
         for name in whole.layers:
             np.testing.assert_array_equal(whole.layers[name], other.layers[name])

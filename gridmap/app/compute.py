@@ -117,32 +117,45 @@ def map_recording(
     theory = theory or options.theory()
     started = time.perf_counter()
     stream = InputStream(
-        path, pose=options.pose, pose_topic=options.pose_topic, rig=options.rig, beam_fov=options.beam_fov
+        path,
+        pose=options.pose,
+        pose_topic=options.pose_topic,
+        rig=options.rig,
+        beam_fov=options.beam_fov,
+        keep_path=options.mcap,
     )
     fixed = options.grid.fixed()
-    whole = theory.geometry == "forward" or options.grid.partial or (options.jobs > 1 and fixed is None)
-    accumulator = None if whole else MapAccumulator(theory, fixed, resolution=options.grid.resolution)
+    whole = theory.geometry == "forward" or options.grid.partial
+    accumulator = (
+        None if whole else MapAccumulator(theory, fixed, resolution=options.grid.resolution, jobs=options.jobs)
+    )
     parts: list[Prepared] = []
     counts = Counts()
     snapshots: list[tuple[float, MapResult]] = []
     total = sum(max(c.count, 0) for c in stream.sensors)
-    done = 0
+    done = 0  # readings so far
     next_snapshot = options.snapshot_every
     try:
-        for readings in stream:
-            prepared, batch_counts = prepare(readings, options.policy)
-            done += len(readings)
-            if accumulator is None:
-                parts.append(prepared)
-                counts += batch_counts
-            else:
-                accumulator.add(prepared, batch_counts)
-                if options.snapshot_every and accumulator.grid is not None and len(readings):
-                    while int(readings.scan[-1]) + 1 >= next_snapshot:
+        for batch in stream:
+            done += len(batch)
+            while len(batch):
+                # With snapshots, a batch is cut where a snapshot falls due (every N scans).
+                cut = len(batch)
+                if options.snapshot_every and accumulator is not None:
+                    cut = int(np.searchsorted(batch.scan, next_snapshot))
+                readings, batch = batch[:cut], batch[cut:]
+                prepared, batch_counts = prepare(readings, options.policy)
+                if accumulator is None:
+                    parts.append(prepared)
+                    counts += batch_counts
+                else:
+                    accumulator.add(prepared, batch_counts)
+                if len(batch):
+                    if accumulator is not None and accumulator.grid is not None and len(readings):
                         snapshots.append((float(readings.t[-1]), accumulator.result()))
-                        next_snapshot += options.snapshot_every
+                    next_snapshot += options.snapshot_every
             if on_progress is not None:
-                on_progress(done, total)
+                on_progress(stream.sensor_messages, total)
         world_text = stream.source.world_text  # attachments are read on the way
     finally:
         stream.source.close()
@@ -293,15 +306,19 @@ def map_files(mapped: Mapped, outdir: Path, stem: str) -> tuple[dict[Path, bytes
     if image not in files:
         files[image] = encode_pgm(layers[theory.map_layer], ascii=options.ascii)
         names[theory.map_layer] = image.name
-    files[outdir / f"{stem}.yaml"] = map_yaml(image.name, result.grid)
-    files[outdir / f"{stem}.png"] = map_png(theory, layers, result.observed)
-    names.update(yaml=f"{stem}.yaml", png=f"{stem}.png", manifest=f"{stem}.json")
-    if options.format == "map-saver":
+    if options.format.startswith("map-saver"):
+        # Nav2 map_saver's pair instead of the 100-level YAML: map_server loads either to the same cells.
         from ..io.mapsaver import saver_files
 
-        for path, data in saver_files(theory.score(layers), result.observed, result.grid, outdir, stem).items():
+        mode = "scale" if options.format == "map-saver-scale" else "trinary"
+        saved = saver_files(theory.score(layers), result.observed, result.grid, outdir, stem, mode=mode)
+        for path, data in saved.items():
             files[path] = data
-            names[path.name.removeprefix(stem + ".").replace(".", "_")] = path.name
+        names["map_saver_image"] = next(p.name for p in saved if p.suffix != ".yaml")
+    else:
+        files[outdir / f"{stem}.yaml"] = map_yaml(image.name, result.grid)
+    files[outdir / f"{stem}.png"] = map_png(theory, layers, result.observed)
+    names.update(yaml=f"{stem}.yaml", png=f"{stem}.png", manifest=f"{stem}.json")
     if options.mcap:
         from ..io.map_mcap import map_mcap
 

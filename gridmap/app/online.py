@@ -58,6 +58,7 @@ class OnlineMapper:
             wheel_radius=sim.robot.wheel_radius,
             wheel_separation=sim.robot.wheel_separation,
             start=tuple(sim.pose),  # type: ignore[arg-type]
+            keep_path=options.mcap,
         )
         self.accumulator = MapAccumulator(self.theory, options.grid.fixed(), resolution=options.grid.resolution)
         self.last_time = 0.0  # stamp of the latest reading mapped
@@ -116,6 +117,7 @@ class OnlineMapper:
             [TOPIC_SONAR],
             dict(self.mounts.known),
             self.builder.outside,
+            robot_path=self.builder.path(),
         )
         if self.builder.outside:
             extraction.warnings.append(

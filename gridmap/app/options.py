@@ -14,7 +14,7 @@ from ..models.registry import build_model, default_fusion
 from ..rig import SonarRig
 
 DEFAULT_MARGIN = 0.1
-FORMATS = ("gridmap", "map-saver")
+FORMATS = ("gridmap", "map-saver", "map-saver-scale")
 
 
 @dataclass(frozen=True)

@@ -155,10 +155,11 @@ OUTPUT_OPTIONS = [
     click.option(
         "--format",
         "fmt",
-        type=click.Choice(("gridmap", "map-saver")),
+        type=click.Choice(("gridmap", "map-saver", "map-saver-scale")),
         default="gridmap",
         show_default=True,
-        help="map-saver also writes Nav2 map_saver's 8-bit files (STEM.saver.pgm, STEM.saver.yaml).",
+        help="map-saver: STEM.yaml and STEM.pgm as Nav2's map_saver writes them (trinary 0/205/254; "
+        "map-saver-scale: scale mode, STEM.png8.png); the layers stay 100-level PGMs.",
     ),
     click.option("--mcap", is_flag=True, help="Also write STEM.map.mcap: the map on /map and the poses on /path."),
 ]

@@ -136,6 +136,7 @@ class MapAccumulator:
         resolution: float | None = None,
         rows: tuple[int, int] | None = None,
         capacity: int = CHUNK_UPDATES,
+        jobs: int = 1,
     ) -> None:
         if grid is None and resolution is None:
             raise ValueError("a growing grid needs its resolution")
@@ -145,6 +146,8 @@ class MapAccumulator:
         self.fixed = grid is not None
         self.rows = rows
         self.capacity = capacity
+        self.jobs = jobs
+        self.min_parallel_updates = 4_000_000.0  # smaller batches are folded by one thread
         self.counts = Counts()
         self.extent: tuple[float, float, float, float] | None = None
         self.cell_updates = 0
@@ -158,8 +161,8 @@ class MapAccumulator:
             self._regrid(grid)
 
     def sharing(self, rows: tuple[int, int]) -> MapAccumulator:
-        """An accumulator that folds into this one's layers, only rows ``rows[0]..rows[1]-1``."""
-        assert self.grid is not None and self.fixed
+        """An accumulator that folds into this one's layers (as they are now), only rows ``rows[0]..rows[1]-1``."""
+        assert self.grid is not None
         other = MapAccumulator(self.theory, None, resolution=self.resolution, rows=rows, capacity=self.capacity)
         other.fixed, other.grid = True, self.grid
         other.acc, other.observed, other.stamp = self.acc, self.observed, self.stamp
@@ -222,12 +225,21 @@ class MapAccumulator:
             if not self.fixed and box is not None:
                 self.extent = _union(self.extent, box)
                 self._ensure(box)
-            if self.theory.geometry == "ray":
-                self._fold_rays(prepared)
+            if self.jobs > 1 and self.rows is None:
+                from .parallel import fold_in_bands
+
+                fold_in_bands(self, prepared, d, reach)
             else:
-                self._fold_cones(prepared, d, reach)
+                self.fold(prepared, d, reach)
         self.seconds += time.perf_counter() - started
         return self
+
+    def fold(self, prepared: Prepared, d: np.ndarray, reach: np.ndarray) -> None:
+        """Fold readings into the current grid (no growing): this accumulator's rows only."""
+        if self.theory.geometry == "ray":
+            self._fold_rays(prepared)
+        else:
+            self._fold_cones(prepared, d, reach)
 
     def _batches(self, p: Prepared, bound: np.ndarray) -> tuple[list[slice], int]:
         """Runs of readings for the kernel calls, and the buffer size they need. Scan-ordered
@@ -443,9 +455,11 @@ def build_map(
     counts: Counts | None = None,
     resolution: float = 0.1,
     capacity: int = CHUNK_UPDATES,
+    jobs: int = 1,
 ) -> MapResult:
-    """Fold every prepared reading into a map with ``theory``, on ``grid`` or on the fitted grid."""
-    accumulator = MapAccumulator(theory, grid, resolution=resolution, capacity=capacity)
+    """Fold every prepared reading into a map with ``theory``, on ``grid`` or on the fitted grid;
+    ``jobs`` threads share the rows of large batches."""
+    accumulator = MapAccumulator(theory, grid, resolution=resolution, capacity=capacity, jobs=jobs)
     accumulator.add(prepared, counts)
     if accumulator.grid is None:
         raise ValueError("no readings to map")

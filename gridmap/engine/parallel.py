@@ -8,7 +8,6 @@ map is the same to the bit, for every fusion, order-free or not.
 
 from __future__ import annotations
 
-import time
 from concurrent.futures import ThreadPoolExecutor
 from typing import Any
 
@@ -49,24 +48,30 @@ def row_bands(prepared: Prepared, grid: GridSpec, theory: Any, jobs: int) -> lis
     return [(a, b) for a, b in zip(cuts[:-1], cuts[1:], strict=True) if b > a]
 
 
+def fold_in_bands(accumulator: MapAccumulator, prepared: Prepared, d: np.ndarray, reach: np.ndarray) -> None:
+    """Fold a batch into ``accumulator``'s current grid with its ``jobs`` threads, one band of rows each."""
+    grid = accumulator.grid
+    assert grid is not None
+    if expected_updates(prepared, accumulator.theory, grid.resolution) < accumulator.min_parallel_updates:
+        accumulator.fold(prepared, d, reach)
+        return
+    workers = [accumulator.sharing(band) for band in row_bands(prepared, grid, accumulator.theory, accumulator.jobs)]
+    with ThreadPoolExecutor(len(workers)) as pool:
+        list(pool.map(lambda w: w.fold(prepared, d, reach), workers))
+    accumulator.cell_updates += sum(w.cell_updates for w in workers)
+
+
 def map_in_rows(
-    prepared: Prepared, grid: GridSpec, theory: Any, *, counts: Counts | None = None, jobs: int = 1
+    prepared: Prepared,
+    grid: GridSpec,
+    theory: Any,
+    *,
+    counts: Counts | None = None,
+    jobs: int = 1,
+    min_updates: float = 2 * MIN_UPDATES_PER_JOB,
 ) -> MapResult:
-    """The map of ``prepared`` on ``grid``, computed by up to ``jobs`` threads on bands of rows."""
-    started = time.perf_counter()
-    main = MapAccumulator(theory, grid)
-    if jobs > 1 and expected_updates(prepared, theory, grid.resolution) >= MIN_UPDATES_PER_JOB * 2:
-        bands = row_bands(prepared, grid, theory, jobs)
-    else:
-        bands = [(0, grid.rows)]
-    workers = [main.sharing(band) for band in bands]
-    if len(workers) == 1:
-        workers[0].add(prepared)
-    else:
-        with ThreadPoolExecutor(len(workers)) as pool:
-            list(pool.map(lambda w: w.add(prepared), workers))
-    if counts is not None:
-        main.counts += counts
-    main.cell_updates = sum(w.cell_updates for w in workers)
-    main.seconds = time.perf_counter() - started
-    return main.result()
+    """The map of ``prepared`` on ``grid``, computed by up to ``jobs`` threads on bands of rows
+    (when the work is at least ``min_updates`` expected cell updates)."""
+    accumulator = MapAccumulator(theory, grid, jobs=jobs)
+    accumulator.min_parallel_updates = min_updates
+    return accumulator.add(prepared, counts).result()

@@ -25,6 +25,7 @@ from .messages import Ranges, Scans
 from .tf import Mounts
 
 KEEP_SECONDS = 10.0  # pose history kept before the oldest pending echo, for echoes that arrive late
+PATH_STEP = 0.1  # seconds between the robot poses kept for a map's path
 NO_KEY = -1
 
 
@@ -85,8 +86,12 @@ class ReadingsBuilder:
         wheel_separation: float = 0.4044,
         start: tuple[float, float, float] = (0.0, 0.0, 0.0),
         beam_fov: float | None = None,
+        keep_path: bool = False,
     ) -> None:
         self.pose, self.mounts, self.beam_fov = pose, mounts, beam_fov
+        self.keep_path = keep_path
+        self._path: list[np.ndarray] = []
+        self._path_last = -np.inf
         self.wheels = WheelOdometry(wheel_radius=wheel_radius, wheel_separation=wheel_separation, start=start)
         self.frames: list[str] = []
         self._frame_ids: dict[str, int] = {}
@@ -103,8 +108,29 @@ class ReadingsBuilder:
 
     def add_poses(self, t: np.ndarray, x: np.ndarray, y: np.ndarray, theta: np.ndarray) -> None:
         if len(t):
-            self._track.append(PoseTrack.from_samples(t, x, y, theta))
+            track = PoseTrack.from_samples(t, x, y, theta)
+            self._track.append(track)
             self.pose_samples += len(t)
+            self._keep(track)
+
+    def _keep(self, track: PoseTrack) -> None:
+        """Robot poses every PATH_STEP seconds, for the path a map's MCAP shows."""
+        if not self.keep_path or not len(track):
+            return
+        keep = []
+        last = self._path_last
+        for k, t in enumerate(track.t.tolist()):
+            if t >= last + PATH_STEP:
+                keep.append(k)
+                last = t
+        self._path_last = last
+        if keep:
+            self._path.append(np.stack([track.t, track.x, track.y, track.theta], axis=1)[keep])
+
+    def path(self) -> np.ndarray | None:
+        if not self.keep_path:
+            return None
+        return np.concatenate(self._path) if self._path else np.zeros((0, 4))
 
     def add_wheels(self, t: np.ndarray, left: np.ndarray, right: np.ndarray) -> None:
         order = np.argsort(t, kind="stable")
@@ -115,8 +141,10 @@ class ReadingsBuilder:
         self.bad_wheels += int((~usable).sum())
         t, left, right = t[usable], left[usable], right[usable]
         if len(t):
-            self._track.append(self.wheels.add(t, left, right))
+            track = self.wheels.add(t, left, right)
+            self._track.append(track)
             self.pose_samples += len(t)
+            self._keep(track)
 
     def _frame_codes(self, names: list[str], codes: np.ndarray) -> np.ndarray:
         lookup = np.array([self._frame(n) for n in names], dtype=np.int64)

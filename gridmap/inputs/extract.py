@@ -15,6 +15,8 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+import numpy as np
+
 from ..constants import (
     TOPIC_GROUND_TRUTH,
     TYPE_JOINT_STATE,
@@ -48,6 +50,7 @@ class Extraction:
     outside_pose_span: int = 0
     warnings: list[str] = field(default_factory=list)
     readings: Readings | None = None
+    robot_path: np.ndarray | None = None  # (M, 4) t, x, y, theta of the robot, every 0.1 s, when asked for
 
     @property
     def pose_source(self) -> str:
@@ -96,6 +99,7 @@ class InputStream:
         pose_topic: str | None = None,
         rig: SonarRig | None = None,
         beam_fov: float | None = None,
+        keep_path: bool = False,
     ) -> None:
         self.source: Any = open_recording(source) if isinstance(source, (str, Path)) else source
         self.path = Path(self.source.path)
@@ -126,10 +130,12 @@ class InputStream:
             wheel_separation=separation,
             start=start,
             beam_fov=beam_fov,
+            keep_path=keep_path,
         )
         self.builder.expect([c.id for c in self.sensors])
         self.bad_messages: dict[str, int] = {}
         self.warnings: list[str] = []
+        self.sensor_messages = 0  # sensor messages decoded so far, for progress
 
     def _first_truth(self) -> tuple[float, float, float]:
         """Where the wheels start when the recording does not say: the first ground-truth pose, else 0."""
@@ -162,10 +168,12 @@ class InputStream:
                 self.builder.add_poses(poses.t, poses.x, poses.y, poses.yaw)
                 bad = poses.bad
         elif kind == TYPE_RANGE:
+            self.sensor_messages += len(batch)
             ranges = decode_ranges(batch)
             self.builder.add_ranges(ranges, channel.id)
             bad = ranges.bad
         elif kind == TYPE_LASER_SCAN:
+            self.sensor_messages += len(batch)
             scans = decode_scans(batch)
             self.builder.add_scans(scans, channel.id)
             bad = scans.bad
@@ -212,6 +220,7 @@ class InputStream:
             self.builder.outside,
             warnings,
             readings,
+            self.builder.path(),
         )
 
 

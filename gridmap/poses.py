@@ -29,6 +29,8 @@ class PoseTrack:
         finite = np.isfinite(t) & np.isfinite(x) & np.isfinite(y) & np.isfinite(theta)
         if not finite.all():
             t, x, y, theta = t[finite], x[finite], y[finite], theta[finite]
+        if not len(t):
+            return cls(t, x, y, theta)
         order = np.argsort(t, kind="stable")
         t = t[order]
         keep = np.append(t[1:] != t[:-1], True)

@@ -79,8 +79,15 @@ def test_clearing_no_return_beams_up_to_a_range(tmp_path):
     log = carmen_room_log(tmp_path / "room.clf", scans=40)
     run("import", log, "-o", tmp_path / "room.mcap")
     result = run(
-        "compute", tmp_path / "room.mcap", "-o", tmp_path / "m", "--max-range", "clear", "--clear-range", "2",
-    )  # fmt: skip
+        "compute",
+        tmp_path / "room.mcap",
+        "-o",
+        tmp_path / "m",
+        "--max-range",
+        "clear",
+        "--clear-range",
+        "2",
+    )
     assert result.exit_code == 0, result.output
     manifest = json.loads((tmp_path / "m" / "room.json").read_text())
     assert manifest["readings"]["only_clearing"] > 0 and manifest["grid"]["cols"] * 0.1 <= 14.5
@@ -154,9 +161,22 @@ def test_a_text_sonar_log_with_a_no_echo_value_in_millimetres(tmp_path):
         rows.append(f"{k * 500} {1000 + 50 * k} 2000 0 " + " ".join(["5110", "1200"] * 4))
     log.write_text("\n".join(rows) + "\n")
     result = run(
-        "import", log, "--rig", rig, "--length-scale", "0.001", "--angle-unit", "deg", "--time-scale", "0.001",
-        "--no-echo", "5110", "--flip-y", "-o", tmp_path / "s.mcap",
-    )  # fmt: skip
+        "import",
+        log,
+        "--rig",
+        rig,
+        "--length-scale",
+        "0.001",
+        "--angle-unit",
+        "deg",
+        "--time-scale",
+        "0.001",
+        "--no-echo",
+        "5110",
+        "--flip-y",
+        "-o",
+        tmp_path / "s.mcap",
+    )
     assert result.exit_code == 0, result.output
     assert "(80 no echo or at max range)" in result.output
     mapped = run("compute", tmp_path / "s.mcap", "-o", tmp_path / "maps")
@@ -172,13 +192,21 @@ def test_a_pose_topic_is_named_truthfully_and_survives_import(tmp_path):
     for k in range(201):
         t = k * 0.1
         types_msgs.append(
-            ("/amcl_pose", "geometry_msgs/msg/PoseWithCovarianceStamped", t,
-             rosmsg.pose_covariance_msg(t, "map", (1.0 + 0.05 * t, 2.0, 0.0)))
-        )  # fmt: skip
+            (
+                "/amcl_pose",
+                "geometry_msgs/msg/PoseWithCovarianceStamped",
+                t,
+                rosmsg.pose_covariance_msg(t, "map", (1.0 + 0.05 * t, 2.0, 0.0)),
+            )
+        )
         types_msgs.append(
-            ("/odom", "nav_msgs/msg/Odometry", t,
-             rosmsg.odometry_msg(t, "odom", "base_link", (1.02 + 0.05 * t, 2.0, 0.01), (0.0, 0.0)))
-        )  # fmt: skip
+            (
+                "/odom",
+                "nav_msgs/msg/Odometry",
+                t,
+                rosmsg.odometry_msg(t, "odom", "base_link", (1.02 + 0.05 * t, 2.0, 0.01), (0.0, 0.0)),
+            )
+        )
     bag = write_mcap(tmp_path / "amcl.mcap", sorted(types_msgs, key=lambda m: m[2]))
     result = run("compute", bag, "-o", tmp_path / "a", "--pose-topic", "/amcl_pose")
     assert result.exit_code == 0, result.output and "pose /amcl_pose (pose)" in result.output

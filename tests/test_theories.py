@@ -22,9 +22,13 @@ AXIS = 1
 
 def one(r=2.0, n=1, max_range=3.0, scan=None):
     return readings(
-        x=np.zeros(n), y=np.zeros(n), theta=np.zeros(n), range=np.full(n, r), max_range=np.full(n, max_range),
+        x=np.zeros(n),
+        y=np.zeros(n),
+        theta=np.zeros(n),
+        range=np.full(n, r),
+        max_range=np.full(n, max_range),
         **({"scan": scan} if scan is not None else {}),
-    )  # fmt: skip
+    )
 
 
 # ---- Dempster-Shafer ------------------------------------------------------------------
@@ -60,9 +64,12 @@ def test_masses_sum_to_one_in_every_cell(fuse, data):
     n = data.draw(st.integers(1, 12))
     floats = lambda lo, hi: np.array(data.draw(st.lists(st.floats(lo, hi), min_size=n, max_size=n)))  # noqa: E731
     rd = readings(
-        x=floats(-0.5, 3.5), y=floats(-0.2, 0.2), theta=floats(-np.pi, np.pi), range=floats(0.1, 3.2),
+        x=floats(-0.5, 3.5),
+        y=floats(-0.2, 0.2),
+        theta=floats(-np.pi, np.pi),
+        range=floats(0.1, 3.2),
         scan=np.arange(n),
-    )  # fmt: skip
+    )
     shape = data.draw(st.sampled_from(["const", "f"]))
     layers = engine(rd, GRID, build_model("ds", fuse, values={"shape": shape}), "use").layers
     total = layers["occ"] + layers["ept"] + layers["unk"]
@@ -77,9 +84,12 @@ def test_yager_depends_on_the_order_and_dempster_does_not():
 
     def fused(order, fuse):
         rd = readings(
-            x=np.zeros(3), y=np.zeros(3), theta=np.zeros(3), range=np.array([ranges[k] for k in order]),
+            x=np.zeros(3),
+            y=np.zeros(3),
+            theta=np.zeros(3),
+            range=np.array([ranges[k] for k in order]),
             scan=np.arange(3),
-        )  # fmt: skip
+        )
         return engine(rd, GRID, build_model("ds", fuse), "use").layers["occ"][AXIS, 20]
 
     a, b = ("hit", "hit", "miss"), ("hit", "miss", "hit")  # (H + H) + M against (H + M) + H
@@ -165,8 +175,13 @@ def test_ray_marks_its_end_cell_and_clears_the_cells_it_crosses():
     rd = readings(x=[0.05], y=[0.25], theta=[0.0], range=[2.0])
     occ = engine(rd, grid, build_model("ray"), "use").layers["occ"][2]
     assert occ[20] == pytest.approx(0.7) and (occ[:20] == pytest.approx(0.4)) and occ[21] == 0.5
-    miss = engine(readings(x=[0.05], y=[0.25], theta=[0.0], range=[3.0], max_range=[3.0]), grid, build_model("ray"),
-                  "clear", clear_range=1.5).layers["occ"][2]  # fmt: skip
+    miss = engine(
+        readings(x=[0.05], y=[0.25], theta=[0.0], range=[3.0], max_range=[3.0]),
+        grid,
+        build_model("ray"),
+        "clear",
+        clear_range=1.5,
+    ).layers["occ"][2]
     assert miss[14] == pytest.approx(0.4) and miss[15] == 0.5  # cleared up to the end cell, which is not marked
 
 
@@ -187,8 +202,14 @@ def test_ray_cells_equal_octomaps():
             tree.insertPointCloud(points, np.array([ox, oy, 0.05]))  # one scan: each cell updated once
             rows += [(scan, ox, oy, a, d) for a, d in zip(angle, r, strict=True)]
         table = np.array(rows)
-        rd = readings(x=table[:, 1], y=table[:, 2], theta=table[:, 3], range=table[:, 4], scan=table[:, 0].astype(int),
-                      max_range=np.full(len(table), 5.0))  # fmt: skip
+        rd = readings(
+            x=table[:, 1],
+            y=table[:, 2],
+            theta=table[:, 3],
+            range=table[:, 4],
+            scan=table[:, 0].astype(int),
+            max_range=np.full(len(table), 5.0),
+        )
         ours = engine(rd, grid, build_model("ray"), "use")
         for i in range(grid.rows):
             for j in range(grid.cols):

@@ -180,9 +180,21 @@ def test_evaluate_rows_name_the_maps_and_sweep_manifests_hold_absolute_paths(sma
 
 def test_sweep_skip_notes_once_and_captions_wrap(small_recording, tmp_path):
     result = run(
-        "sweep", small_recording, "--model", "fuzzy,p1", "--fuse", "bayes,product", "--eps", "0.1,0.2",
-        "--max-range", "skip,use", "-o", tmp_path, "--jobs", "1",
-    )  # fmt: skip
+        "sweep",
+        small_recording,
+        "--model",
+        "fuzzy,p1",
+        "--fuse",
+        "bayes,product",
+        "--eps",
+        "0.1,0.2",
+        "--max-range",
+        "skip,use",
+        "-o",
+        tmp_path,
+        "--jobs",
+        "1",
+    )
     assert result.exit_code == 0, result.output
     notes = [line for line in result.output.splitlines() if "skipping fuzzy/bayes" in line]
     assert len(notes) == 1 and "eps None" not in result.output

@@ -107,8 +107,8 @@ class ReadingsBuilder:
     # ---- input ---------------------------------------------------------------------
 
     def add_poses(self, t: np.ndarray, x: np.ndarray, y: np.ndarray, theta: np.ndarray) -> None:
-        if len(t):
-            track = PoseTrack.from_samples(t, x, y, theta)
+        track = PoseTrack.from_samples(t, x, y, theta)
+        if len(track):
             self._track.append(track)
             self.pose_samples += len(t)
             self._keep(track)

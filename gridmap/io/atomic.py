@@ -1,11 +1,11 @@
 """Atomic writes: single files, and map sets that are replaced as a whole.
 
 A set's files are first written under hidden temporary names
-(``.NAME.PID.XXXX.tmp``), then renamed into place one after another with
-Ctrl-C, SIGTERM and SIGHUP held back, the manifest last, and files of the old
-set that the new one does not have are removed. A full disk, Ctrl-C or
-SIGTERM while writing leaves the old set as it was and no temporary file
-(the CLI turns SIGTERM into the same clean stop as Ctrl-C). Only a kill that
+(``.NAME.PID.XXXX.tmp``), then renamed into place one after another, the manifest
+last, and files of the old set that the new one does not have are removed;
+Ctrl-C, SIGTERM and SIGHUP wait until the set is written (a moment), so they
+find the new set whole. A full disk leaves the old set as it was and no
+temporary file. Only a kill that
 cannot be caught (SIGKILL) can leave a temporary file; the next write of the
 same file removes it.
 """
@@ -18,6 +18,7 @@ import signal
 import tempfile
 from collections.abc import Iterable, Iterator
 from pathlib import Path
+from typing import Any
 
 _UMASK = os.umask(0o022)
 os.umask(_UMASK)
@@ -26,16 +27,35 @@ _HELD_SIGNALS = {signal.SIGINT, signal.SIGTERM, signal.SIGHUP}
 
 @contextlib.contextmanager
 def signals_held() -> Iterator[None]:
-    """Ctrl-C and SIGTERM wait until the block ends (then they act as usual)."""
+    """Ctrl-C, SIGTERM and SIGHUP wait until the block ends, then act as they would have.
+
+    A Python-level handler that only takes note replaces the usual ones for the
+    block (a signal whose handler is already queued runs that one, not the
+    old), so no exception can land between two renames.
+    """
+    deferred: list[int] = []
+    previous: dict[Any, Any] = {}
+
+    def note(signum: int, frame: object) -> None:
+        deferred.append(signum)
+
     try:
-        old = signal.pthread_sigmask(signal.SIG_BLOCK, _HELD_SIGNALS)
-    except (AttributeError, ValueError, OSError):  # no signal masks here: nothing to hold
-        yield
-        return
+        for sig in _HELD_SIGNALS:
+            previous[sig] = signal.signal(sig, note)
+    except ValueError:  # not the main thread: signals are the main thread's business
+        previous.clear()
     try:
         yield
     finally:
-        signal.pthread_sigmask(signal.SIG_SETMASK, old)
+        for held, restored in previous.items():
+            signal.signal(held, restored)
+        if deferred:
+            first = deferred[0]
+            handler = previous.get(first)
+            if callable(handler):
+                handler(first, None)
+            elif handler == signal.SIG_DFL:
+                signal.raise_signal(first)
 
 
 def _clean_stale(path: Path) -> None:
@@ -92,16 +112,16 @@ def write_set(files: dict[Path, bytes], *, remove: Iterable[Path] = ()) -> None:
     """Write every file of ``files`` (in order; put the manifest last), then remove ``remove``;
     on failure before the renames nothing has changed."""
     staged: list[_Staged] = []
-    try:
-        for path, data in files.items():
-            path.parent.mkdir(parents=True, exist_ok=True)
-            staged.append(_Staged(path, data))
-        with signals_held():
+    with signals_held():
+        try:
+            for path, data in files.items():
+                path.parent.mkdir(parents=True, exist_ok=True)
+                staged.append(_Staged(path, data))
             for item in staged:
                 item.commit()
             for path in remove:
                 if path not in files:
                     path.unlink(missing_ok=True)
-    finally:
-        for item in staged:
-            item.discard()
+        finally:
+            for item in staged:
+                item.discard()

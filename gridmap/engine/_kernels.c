@@ -836,6 +836,159 @@ static PyObject *record_index(PyObject *self, PyObject *args)
     return Py_BuildValue("LLi", (long long)count, (long long)pos, status);
 }
 
+/* The records of many decompressed chunks laid end to end (chunk k ends at ends[k]): a chunk
+ * whose records do not add up to its length gets status 1 and contributes none of them. */
+static PyObject *segment_index(PyObject *self, PyObject *args)
+{
+    PyObject *o[8];
+    if (!PyArg_ParseTuple(args, "OOOOOOOO", &o[0], &o[1], &o[2], &o[3], &o[4], &o[5], &o[6], &o[7])) return NULL;
+    Buf b[8];
+    memset(b, 0, sizeof b);
+    if (get_buf(o[0], &b[0], 'B', 0, "data") < 0 || get_buf(o[1], &b[1], 'q', 0, "ends") < 0 ||
+        get_buf(o[2], &b[2], 'B', 1, "ops") < 0 || get_buf(o[3], &b[3], 'q', 1, "body") < 0 ||
+        get_buf(o[4], &b[4], 'q', 1, "length") < 0 || get_buf(o[5], &b[5], 'q', 1, "channel") < 0 ||
+        get_buf(o[6], &b[6], 'q', 1, "log_time") < 0 || get_buf(o[7], &b[7], 'B', 1, "status") < 0) {
+        release(b, 8);
+        return NULL;
+    }
+    const uint8_t *data = PTR(b[0], uint8_t);
+    const int64_t *ends = PTR(b[1], int64_t);
+    int64_t size = b[0].view.len, segments = LEN(b[1], int64_t), cap = b[2].view.len;
+    int bad = LEN(b[3], int64_t) < cap || LEN(b[4], int64_t) < cap || LEN(b[5], int64_t) < cap ||
+              LEN(b[6], int64_t) < cap || b[7].view.len < segments;
+    for (int64_t s = 0, prev = 0; s < segments && !bad; prev = ends[s], s++)
+        bad = ends[s] < prev || ends[s] > size;
+    if (bad) {
+        release(b, 8);
+        PyErr_SetString(PyExc_ValueError, "segment_index: bad segments or outputs");
+        return NULL;
+    }
+    uint8_t *ops = PTR(b[2], uint8_t);
+    int64_t *body = PTR(b[3], int64_t), *length = PTR(b[4], int64_t);
+    int64_t *channel = PTR(b[5], int64_t), *log_time = PTR(b[6], int64_t);
+    uint8_t *status = PTR(b[7], uint8_t);
+    int64_t count = 0, full = 0;
+    Py_BEGIN_ALLOW_THREADS
+    for (int64_t s = 0, pos = 0; s < segments; s++) {
+        int64_t end = ends[s], first = count;
+        status[s] = 0;
+        while (pos < end) {
+            uint64_t len = 0;
+            if (end - pos < 9 || data[pos] == 0) break;
+            for (int k = 7; k >= 0; k--) len = (len << 8) | data[pos + 1 + k];
+            if (len > (uint64_t)(end - pos - 9)) break;
+            if (count == cap) {
+                full = 1;
+                break;
+            }
+            uint8_t op = data[pos];
+            ops[count] = op;
+            body[count] = pos + 9;
+            length[count] = (int64_t)len;
+            channel[count] = -1;
+            log_time[count] = 0;
+            if (op == 5 && len >= 22) {
+                const uint8_t *m = data + pos + 9;
+                channel[count] = (int64_t)m[0] | ((int64_t)m[1] << 8);
+                uint64_t t = 0;
+                for (int k = 7; k >= 0; k--) t = (t << 8) | m[6 + k];
+                log_time[count] = (int64_t)t;
+            }
+            count++;
+            pos += 9 + (int64_t)len;
+        }
+        if (full) break;
+        if (pos != end) {
+            status[s] = 1;
+            count = first;
+            pos = end;
+        }
+    }
+    Py_END_ALLOW_THREADS
+    release(b, 8);
+    if (full) {
+        PyErr_SetString(PyExc_ValueError, "segment_index: outputs too small");
+        return NULL;
+    }
+    return PyLong_FromLongLong((long long)count);
+}
+
+/* Copies data[pos[i] : pos[i] + lengths[i]] for every i: into rows of `width` bytes, zero-padded
+ * (width > 0), or packed one after another (width 0). Bytes past the end of data read as zero. */
+static PyObject *gather_bytes(PyObject *self, PyObject *args)
+{
+    PyObject *o[4];
+    long long width;
+    if (!PyArg_ParseTuple(args, "OOOLO", &o[0], &o[1], &o[2], &width, &o[3])) return NULL;
+    Buf b[4];
+    memset(b, 0, sizeof b);
+    if (get_buf(o[0], &b[0], 'B', 0, "data") < 0 || get_buf(o[1], &b[1], 'q', 0, "pos") < 0 ||
+        get_buf(o[2], &b[2], 'q', 0, "lengths") < 0 || get_buf(o[3], &b[3], 'B', 1, "out") < 0) {
+        release(b, 4);
+        return NULL;
+    }
+    const uint8_t *data = PTR(b[0], uint8_t);
+    const int64_t *pos = PTR(b[1], int64_t), *lengths = PTR(b[2], int64_t);
+    uint8_t *out = PTR(b[3], uint8_t);
+    int64_t size = b[0].view.len, n = LEN(b[1], int64_t), room = b[3].view.len, need = 0;
+    int bad = LEN(b[2], int64_t) < n || width < 0;
+    for (int64_t i = 0; i < n && !bad; i++) {
+        bad = lengths[i] < 0 || (width > 0 && lengths[i] > width);
+        need += width > 0 ? width : lengths[i];
+    }
+    if (bad || need > room) {
+        release(b, 4);
+        PyErr_SetString(PyExc_ValueError, "gather_bytes: bad lengths or output too small");
+        return NULL;
+    }
+    Py_BEGIN_ALLOW_THREADS
+    int64_t at = 0;
+    for (int64_t i = 0; i < n; i++) {
+        int64_t p = pos[i], len = lengths[i], have = 0;
+        if (p >= 0 && p < size) have = len < size - p ? len : size - p;
+        if (have > 0) memcpy(out + at, data + p, (size_t)have);
+        int64_t span = width > 0 ? width : len;
+        if (span > have) memset(out + at + (have > 0 ? have : 0), 0, (size_t)(span - (have > 0 ? have : 0)));
+        at += span;
+    }
+    Py_END_ALLOW_THREADS
+    release(b, 4);
+    Py_RETURN_NONE;
+}
+
+/* Scan number of each echo in time order: a scan ends when one of its sensors fires again.
+ * frames[i] indexes seen[], which starts at -1. */
+static PyObject *scan_numbers(PyObject *self, PyObject *args)
+{
+    PyObject *o[3];
+    if (!PyArg_ParseTuple(args, "OOO", &o[0], &o[1], &o[2])) return NULL;
+    Buf b[3];
+    memset(b, 0, sizeof b);
+    if (get_buf(o[0], &b[0], 'q', 0, "frames") < 0 || get_buf(o[1], &b[1], 'q', 1, "seen") < 0 ||
+        get_buf(o[2], &b[2], 'q', 1, "out") < 0) {
+        release(b, 3);
+        return NULL;
+    }
+    const int64_t *frames = PTR(b[0], int64_t);
+    int64_t *seen = PTR(b[1], int64_t), *out = PTR(b[2], int64_t);
+    int64_t n = LEN(b[0], int64_t), kinds = LEN(b[1], int64_t);
+    int bad = LEN(b[2], int64_t) < n;
+    for (int64_t i = 0; i < n && !bad; i++) bad = frames[i] < 0 || frames[i] >= kinds;
+    if (bad) {
+        release(b, 3);
+        PyErr_SetString(PyExc_ValueError, "scan_numbers: frame codes out of range");
+        return NULL;
+    }
+    int64_t scan = 0;
+    for (int64_t i = 0; i < n; i++) {
+        if (seen[frames[i]] == scan) scan++;
+        seen[frames[i]] = scan;
+        out[i] = scan;
+    }
+    release(b, 3);
+    Py_RETURN_NONE;
+}
+
 static PyMethodDef methods[] = {
     {"cone_cells", cone_cells, METH_VARARGS, "Cells of each reading's cone: free region and echo band."},
     {"ray_cells", ray_cells, METH_VARARGS, "Cells along each reading's axis, and its end cell."},
@@ -847,6 +1000,9 @@ static PyMethodDef methods[] = {
     {"mark", mark, METH_VARARGS, "flags[cells] = 1."},
     {"scan_winners", scan_winners, METH_VARARGS, "One update per cell per scan, echo band first."},
     {"record_index", record_index, METH_VARARGS, "Opcodes, body offsets and lengths of MCAP records."},
+    {"segment_index", segment_index, METH_VARARGS, "The records of decompressed chunks laid end to end."},
+    {"gather_bytes", gather_bytes, METH_VARARGS, "Byte runs at many offsets, as rows or packed."},
+    {"scan_numbers", scan_numbers, METH_VARARGS, "Scan number of each echo: a scan ends when a sensor fires again."},
     {"edt", edt, METH_VARARGS, "Euclidean distance (cells) of every cell to the nearest set cell."},
     {"label8", label8, METH_VARARGS, "8-connected components of a mask; returns their number."},
     {NULL, NULL, 0, NULL},

@@ -18,6 +18,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ..engine import _kernels
 from ..errors import RecordingError
 from ..poses import PoseTrack, WheelOdometry, wrap
 from ..readings import Readings
@@ -61,15 +62,10 @@ class _Events:
 
 def sonar_scans(frames: np.ndarray) -> np.ndarray:
     """Scan number (from 0) of each sonar echo in time order: a scan ends when a sonar fires again."""
+    frames = np.ascontiguousarray(frames, dtype=np.int64)
     out = np.empty(len(frames), dtype=np.int64)
-    seen: set[int] = set()
-    scan = 0
-    for i, frame in enumerate(frames.tolist()):
-        if frame in seen:
-            scan += 1
-            seen.clear()
-        seen.add(frame)
-        out[i] = scan
+    if len(frames):
+        _kernels.scan_numbers(frames, np.full(int(frames.max()) + 1, -1, dtype=np.int64), out)
     return out
 
 

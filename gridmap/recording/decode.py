@@ -20,6 +20,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ..engine import _kernels
 from ..errors import InputError
 from .schema import PRIMITIVES, Field, MsgType
 
@@ -95,14 +96,20 @@ class _Walk:
 
     def gather(self, idx: np.ndarray, pos: np.ndarray, typ: str, count: int = 1) -> np.ndarray:
         """Values of primitive ``typ`` at ``pos`` (``count`` in a row), in each message's byte order."""
-        size = PRIMITIVES[typ]
-        self.take(idx, pos, size * count)
+        return self.values(self.raw(idx, pos, PRIMITIVES[typ] * count), idx, typ, count)
+
+    def raw(self, idx: np.ndarray, pos: np.ndarray, nbytes: int) -> np.ndarray:
+        """The ``nbytes`` at ``pos`` of each message, as rows; zeros for messages too short."""
+        self.take(idx, pos, nbytes)
         safe = np.where(self.bad[idx], 0, pos)
-        offsets = safe[:, None] + np.arange(size * count)
-        raw = self.data[np.minimum(offsets, len(self.data) - 1)]
+        return rows(self.data, safe, np.full(len(idx), nbytes, dtype=np.int64), nbytes)
+
+    def values(self, raw: np.ndarray, idx: np.ndarray, typ: str, count: int = 1) -> np.ndarray:
+        """Rows of raw bytes as ``count`` values of ``typ`` per message."""
+        size = PRIMITIVES[typ]
         little = self.little[idx]
         if size > 1 and not little.all():
-            raw = raw.reshape(len(idx), count, size)
+            raw = raw.reshape(len(idx), count, size).copy()
             raw[~little] = raw[~little, :, ::-1]
             raw = raw.reshape(len(idx), count * size)
         values = np.ascontiguousarray(raw).view("<" + DTYPES[typ])
@@ -242,17 +249,22 @@ class BatchDecoder:
         phases = ((pos - walk.start[idx] - 4) % 8) if self.cdr else np.zeros(len(idx), dtype=np.int64)
         new_pos = pos.copy()
         results: dict[str, list[tuple[np.ndarray, np.ndarray]]] = {}
-        for phase in np.unique(phases).tolist():
-            sel = np.flatnonzero(phases == phase) if len(idx) > 1 else np.arange(len(idx))
+        single = bool((phases == phases[0]).all())
+        for phase in [int(phases[0])] if single else np.unique(phases).tolist():
+            sel = np.arange(len(idx)) if single else np.flatnonzero(phases == phase)
             key = (typename, prefix, k0, phase)
             if key not in self._layouts:
                 self._layouts[key] = self._layout(fields[k0:k1], prefix, phase)
             leaves, size = self._layouts[key]
             sub_idx, sub_pos = idx[sel], pos[sel]
             walk.take(sub_idx, sub_pos, size)
-            for path, typ, offset, count in leaves:
-                values = walk.gather(sub_idx, sub_pos + offset, typ, count)
-                results.setdefault(path, []).append((sel, values))
+            if leaves:  # one copy of the bytes the wanted leaves span; each leaf is a slice of it
+                lo = min(offset for _, _, offset, _ in leaves)
+                hi = max(offset + PRIMITIVES[typ] * count for _, typ, offset, count in leaves)
+                raw = walk.raw(sub_idx, sub_pos + lo, hi - lo)
+                for path, typ, offset, count in leaves:
+                    part = raw[:, offset - lo : offset - lo + PRIMITIVES[typ] * count]
+                    results.setdefault(path, []).append((sel, walk.values(part, sub_idx, typ, count)))
             new_pos[sel] = sub_pos + size
         for path, parts in results.items():
             if len(parts) == 1:
@@ -361,16 +373,13 @@ class BatchDecoder:
         total = int(count.sum())
         if total == 0:
             return np.zeros(0, dtype=DTYPES[typ])
-        first = np.repeat(pos, count)
-        within = np.arange(total) - np.repeat(np.cumsum(count) - count, count)
-        byte_pos = first + within * size
-        owners = np.repeat(idx, count)
-        offsets = byte_pos[:, None] + np.arange(size)
-        raw = walk.data[np.minimum(offsets, len(walk.data) - 1)]
-        little = walk.little[owners]
+        raw = np.empty(total * size, dtype=np.uint8)
+        _kernels.gather_bytes(walk.data, pos, count * size, 0, raw)
+        little = walk.little[np.repeat(idx, count)]
         if size > 1 and not little.all():
+            raw = raw.reshape(total, size)
             raw[~little] = raw[~little, ::-1]
-        return np.ascontiguousarray(raw).view("<" + DTYPES[typ]).reshape(total)
+        return raw.view("<" + DTYPES[typ]).reshape(total)
 
     def _strings(self, walk: _Walk, pos: np.ndarray, length: np.ndarray) -> Strings:
         # CDR strings end in a NUL that is part of the length; ROS 1 strings do not.
@@ -378,12 +387,19 @@ class BatchDecoder:
         width = int(text_len.max()) if len(text_len) else 0
         if width == 0:
             return Strings([""], np.zeros(len(pos), dtype=np.int64))
-        offsets = pos[:, None] + np.arange(width)
-        raw = walk.data[np.minimum(offsets, len(walk.data) - 1)].copy()
-        raw[np.arange(width)[None, :] >= text_len[:, None]] = 0
+        raw = rows(walk.data, pos, text_len, width)
         keys, codes = np.unique(np.ascontiguousarray(raw).view(f"S{width}").reshape(-1), return_inverse=True)
         values = [bytes(key).decode("utf-8", "replace") for key in keys]
         return Strings(values, codes.reshape(-1).astype(np.int64))
+
+
+def rows(data: np.ndarray, pos: np.ndarray, lengths: np.ndarray, width: int) -> np.ndarray:
+    """``data[pos[i] : pos[i] + lengths[i]]`` as rows of ``width`` bytes, zero-padded."""
+    out = np.empty((len(pos), width), dtype=np.uint8)
+    _kernels.gather_bytes(
+        data, np.ascontiguousarray(pos, dtype=np.int64), np.ascontiguousarray(lengths, dtype=np.int64), width, out
+    )
+    return out
 
 
 def elements(value: object) -> Elements:

@@ -273,6 +273,7 @@ class McapSource(SourceInfo):
         self.damaged = False
         selected: dict[int, bool] = {}
         self._raw: list[tuple[np.ndarray, ...]] = []
+        self._chunks: list[tuple[Any, int, Callable[[], int | None]]] = []
         self._held = self._held_bytes = 0
         self.first_ns: int | None = None
         self.last_ns: int | None = None
@@ -407,26 +408,37 @@ class McapSource(SourceInfo):
         if len(data) != usize or (crc and zlib.crc32(data) != crc):
             self._lost_chunk(at, listed, "it fails its checksum")
             return
-        buf = data if isinstance(data, np.ndarray) else np.frombuffer(data, dtype=np.uint8)
-        parts = list(index_records(buf, 0, len(buf)))
-        if parts and parts[-1][6] != 0:
-            self._lost_chunk(at, listed, "its records do not add up")
+        # Indexed later, together with the chunks held with it: one compiled walk for many chunks.
+        self._chunks.append((data, at, listed))
+        self._held_bytes += len(data)
+        if self._held_bytes >= HELD_BYTES:
+            yield from self._flush(select, selected)
+
+    def _index_chunks(self) -> None:
+        """Index the held chunks' records; their messages join the held ones."""
+        chunks, self._chunks = self._chunks, []
+        if not chunks:
             return
-        if len(parts) == 1:
-            ops, body, length, channel_ids, log_ns = parts[0][:5]
-        else:
-            ops, body, length, channel_ids, log_ns = (np.concatenate([p[i] for p in parts]) for i in range(5))
+        joined = chunks[0][0] if len(chunks) == 1 else b"".join(bytes(c[0]) for c in chunks)
+        buf = joined if isinstance(joined, np.ndarray) else np.frombuffer(joined, dtype=np.uint8)
+        ends = np.cumsum([len(c[0]) for c in chunks], dtype=np.int64)
+        room = len(buf) // 9 + 1
+        ops = np.empty(room, dtype=np.uint8)
+        body, length, ids, log_ns = (np.empty(room, dtype=np.int64) for _ in range(4))
+        status = np.zeros(len(chunks), dtype=np.uint8)
+        count = _kernels.segment_index(buf, ends, ops, body, length, ids, log_ns, status)
+        for k in np.flatnonzero(status).tolist():
+            self._lost_chunk(chunks[k][1], chunks[k][2], "its records do not add up")
+        ops, body, length, ids, log_ns = ops[:count], body[:count], length[:count], ids[:count], log_ns[:count]
         is_message = ops == OP_MESSAGE
         if not is_message.all():
+            owner = np.searchsorted(ends, body, side="right")
             for k in np.flatnonzero(~is_message).tolist():
-                self._small_record(buf, int(ops[k]), int(body[k]), int(length[k]), f"chunk at offset {at - 9}")
-            body, length, channel_ids, log_ns = (
-                body[is_message],
-                length[is_message],
-                channel_ids[is_message],
-                log_ns[is_message],
-            )
-        yield from self._messages(buf, body, length, channel_ids, log_ns, select, selected)
+                where = f"chunk at offset {chunks[int(owner[k])][1] - 9}"
+                self._small_record(buf, int(ops[k]), int(body[k]), int(length[k]), where)
+            body, length, ids, log_ns = body[is_message], length[is_message], ids[is_message], log_ns[is_message]
+        if len(body):
+            self._raw.append((buf, body, length, ids, log_ns))
 
     def _zstd(self) -> Any:
         if self._decompressor is None:
@@ -451,15 +463,16 @@ class McapSource(SourceInfo):
         select: Callable[[Channel], bool],
         selected: dict[int, bool],
     ) -> Iterator[Batch]:
-        """Hold a chunk's message records; every so often decode the held ones together."""
+        """Hold message records outside chunks; every so often decode the held ones together."""
         if len(body):
+            self._index_chunks()  # messages keep the file's order
             self._raw.append((buf, body, length, ids, log_ns))
             self._held += len(body)
-            self._held_bytes += len(buf)
         if self._held >= BATCH_MESSAGES or self._held_bytes >= HELD_BYTES:
             yield from self._flush(select, selected)
 
     def _flush(self, select: Callable[[Channel], bool], selected: dict[int, bool]) -> Iterator[Batch]:
+        self._index_chunks()
         if not self._raw:
             return
         raw, self._raw, self._held, self._held_bytes = self._raw, [], 0, 0

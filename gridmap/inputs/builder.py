@@ -18,7 +18,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..engine import _kernels
+from ..engine import _kernels  # type: ignore[attr-defined]
 from ..errors import RecordingError
 from ..poses import PoseTrack, WheelOdometry, wrap
 from ..readings import Readings

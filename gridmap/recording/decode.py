@@ -20,7 +20,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..engine import _kernels
+from ..engine import _kernels  # type: ignore[attr-defined]
 from ..errors import InputError
 from .schema import PRIMITIVES, Field, MsgType
 
@@ -374,11 +374,11 @@ class BatchDecoder:
         if total == 0:
             return np.zeros(0, dtype=DTYPES[typ])
         raw = np.empty(total * size, dtype=np.uint8)
-        _kernels.gather_bytes(walk.data, pos, count * size, 0, raw)
+        _kernels.gather_bytes(walk.data, np.ascontiguousarray(pos, dtype=np.int64), count * size, 0, raw)
         little = walk.little[np.repeat(idx, count)]
         if size > 1 and not little.all():
-            raw = raw.reshape(total, size)
-            raw[~little] = raw[~little, ::-1]
+            swapped = raw.reshape(total, size)
+            swapped[~little] = swapped[~little, ::-1]
         return raw.view("<" + DTYPES[typ]).reshape(total)
 
     def _strings(self, walk: _Walk, pos: np.ndarray, length: np.ndarray) -> Strings:

@@ -42,3 +42,7 @@ POSE_TOPICS = {"ground-truth": TOPIC_GROUND_TRUTH, "odom": TOPIC_ODOM, "encoders
 # TIAGo base, as in the course's base code.
 WHEEL_RADIUS = 0.0985
 WHEEL_SEPARATION = 0.4044
+
+DEFAULT_RESOLUTION = 0.10  # metres per cell
+# What a max-range reading (no echo) means to the map; the first is the default (README, "Max-range readings").
+MAX_RANGE_MODES: tuple[str, ...] = ("skip", "use", "skip-occupied", "clear")

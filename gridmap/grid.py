@@ -10,7 +10,6 @@ from numpy.typing import ArrayLike
 
 from .errors import ParameterError
 
-DEFAULT_RESOLUTION = 0.10
 # A float64 layer per cell, several layers plus scratch: past this many cells a
 # map would not fit comfortably in memory on a laptop (and cell indices stay int32).
 MAX_CELLS = 40_000_000

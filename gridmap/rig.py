@@ -24,6 +24,7 @@ import yaml
 
 from .constants import sonar_frame
 from .errors import InputError, shown
+from .yamltext import safe_load
 
 RING_RADIUS = 0.26
 RING_COUNT = 12
@@ -98,7 +99,7 @@ def _value(entry: dict[str, Any], defaults: dict[str, Any], key: str, where: str
 
 def parse_rig(text: str, source: str = "rig") -> SonarRig:
     try:
-        doc = yaml.safe_load(text)
+        doc = safe_load(text)
     except yaml.YAMLError:
         raise InputError(f"{source}: not valid YAML") from None
     if not isinstance(doc, dict) or not isinstance(doc.get("sonars"), list) or not doc["sonars"]:

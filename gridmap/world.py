@@ -27,6 +27,7 @@ import yaml
 
 from .errors import InputError, shown
 from .grid import GridSpec
+from .yamltext import safe_load
 
 DEFAULT_WALL_THICKNESS = 0.12
 
@@ -237,7 +238,7 @@ def parse_world(text: str, source: str = "world") -> World:
     if len(text) > MAX_WORLD_BYTES:
         raise InputError(f"{source}: over 1 MB, not a world file")
     try:
-        doc = yaml.safe_load(text)
+        doc = safe_load(text)
     except yaml.YAMLError as exc:
         mark = getattr(exc, "problem_mark", None)
         line = f" at line {mark.line + 1}" if mark is not None else ""

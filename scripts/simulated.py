@@ -20,6 +20,8 @@ RECORDINGS = {
     "office-tour-1000": ("office", "tour", 1000, 2),
     "corridor-tour-600": ("corridor", "tour", 600, 3),
     "apartment-tour-5000": ("default", "tour", 5000, 4),
+    "apartment-tour-2000": ("default", "tour", 2000, 5),
+    "apartment-tour-20000": ("default", "tour", 20000, 5),
 }
 
 

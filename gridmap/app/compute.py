@@ -16,7 +16,7 @@ import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
@@ -26,7 +26,6 @@ from ..engine.accumulate import cone_extent, reach_of
 from ..engine.parallel import map_in_rows
 from ..engine.policy import Counts
 from ..errors import InputError, ParameterError
-from ..evaluate import Truth, difference_rgb, format_metrics, metrics, truth_from_map, truth_from_world
 from ..grid import GridSpec
 from ..inputs.extract import Extraction, InputStream
 from ..io.atomic import write_set
@@ -36,6 +35,9 @@ from ..io.png import encode_png, map_png
 from ..readings import Readings
 from ..world import load_world, parse_world
 from .options import ComputeOptions
+
+if TYPE_CHECKING:
+    from ..evaluate import Truth
 
 BUNDLED_NAME = "tour-default-seed0.mcap"
 PARALLEL_MIN_UPDATES = 5_000_000  # below this many expected cell updates, threads cost more than they save
@@ -102,6 +104,18 @@ def fit_partial(extent: tuple[float, float, float, float], options: ComputeOptio
     return GridSpec(fitted.origin_x, fitted.origin_y, res, g.size[0], g.size[1])
 
 
+PIECE_READINGS = 1 << 14
+
+
+def piece_end(scan: np.ndarray, size: int = PIECE_READINGS) -> int:
+    """Where the first piece of about ``size`` readings ends without cutting a scan (a scan
+    larger than ``size`` is a piece of its own)."""
+    if len(scan) <= size:
+        return len(scan)
+    end = int(np.searchsorted(scan, scan[size], side="left"))
+    return end if end > 0 else int(np.searchsorted(scan, scan[0], side="right"))
+
+
 def map_recording(
     path: Path,
     options: ComputeOptions,
@@ -133,29 +147,46 @@ def map_recording(
     counts = Counts()
     snapshots: list[tuple[float, MapResult]] = []
     total = sum(max(c.count, 0) for c in stream.sensors)
-    done = 0  # readings so far
     next_snapshot = options.snapshot_every
+    last_stamp = math.nan
+
+    def fold(batch: Readings) -> None:
+        nonlocal counts, next_snapshot, last_stamp
+        while len(batch):
+            snapshotting = bool(options.snapshot_every) and accumulator is not None
+            if snapshotting and batch.scan[0] >= next_snapshot:
+                assert accumulator is not None
+                if accumulator.grid is not None:
+                    snapshots.append((last_stamp, accumulator.result()))
+                behind = (int(batch.scan[0]) - next_snapshot) // options.snapshot_every
+                next_snapshot += options.snapshot_every * (behind + 1)
+                continue
+            # Readings go to the engine in pieces of whole scans (memory stays flat however long
+            # the log), and with snapshots a piece ends where a snapshot falls due (every N scans).
+            cut = piece_end(batch.scan)
+            if snapshotting:
+                cut = min(cut, int(np.searchsorted(batch.scan, next_snapshot)))
+            readings, batch = batch[:cut], batch[cut:]
+            last_stamp = float(readings.t[-1])
+            prepared, batch_counts = prepare(readings, options.policy)
+            if accumulator is None:
+                parts.append(prepared)
+                counts += batch_counts
+            else:
+                accumulator.add(prepared, batch_counts)
+
     try:
+        # The stream's batches are joined up to a piece: enough work per kernel call for threads.
+        held: list[Readings] = []
         for batch in stream:
-            done += len(batch)
-            while len(batch):
-                # With snapshots, a batch is cut where a snapshot falls due (every N scans).
-                cut = len(batch)
-                if options.snapshot_every and accumulator is not None:
-                    cut = int(np.searchsorted(batch.scan, next_snapshot))
-                readings, batch = batch[:cut], batch[cut:]
-                prepared, batch_counts = prepare(readings, options.policy)
-                if accumulator is None:
-                    parts.append(prepared)
-                    counts += batch_counts
-                else:
-                    accumulator.add(prepared, batch_counts)
-                if len(batch):
-                    if accumulator is not None and accumulator.grid is not None and len(readings):
-                        snapshots.append((float(readings.t[-1]), accumulator.result()))
-                    next_snapshot += options.snapshot_every
+            held.append(batch)
+            if sum(len(b) for b in held) >= PIECE_READINGS:
+                fold(Readings.concatenate(held))
+                held = []
             if on_progress is not None:
                 on_progress(stream.sensor_messages, total)
+        if held:
+            fold(Readings.concatenate(held))
         world_text = stream.source.world_text  # attachments are read on the way
     finally:
         stream.source.close()
@@ -211,6 +242,8 @@ def map_readings(readings: Readings, grid: GridSpec | None, theory: Any, options
 
 def truth_for(grid: GridSpec, options: ComputeOptions, world_text: str | None, source: str) -> Truth:
     """Ground truth on ``grid``: --truth, else --world, else the world attached to the recording."""
+    from ..evaluate import truth_from_map, truth_from_world  # evaluation only: not loaded for plain maps
+
     if options.truth_map is not None:
         return truth_from_map(options.truth_map, grid)
     if options.truth_world is not None:
@@ -227,6 +260,8 @@ def has_truth(options: ComputeOptions, world_text: str | None) -> bool:
 def evaluation(mapped: Mapped, options: ComputeOptions) -> tuple[dict[str, float], bytes]:
     """The metrics of a mapped recording and its difference picture."""
     result = mapped.result
+    from ..evaluate import difference_rgb, metrics
+
     truth = truth_for(result.grid, options, mapped.world_text, str(mapped.path))
     score = mapped.theory.score(result.layers)
     values = metrics(score, result.observed, truth, margin=options.margin, resolution=result.grid.resolution)
@@ -402,5 +437,7 @@ def summary_line(written: Written) -> str:
         f"{r.cells_touched} cells touched, {m.seconds_read + r.seconds:.2f} s"
     )
     if "metrics" in written.manifest:
+        from ..evaluate import format_metrics
+
         line += "; " + format_metrics({k: math.nan if v is None else v for k, v in written.manifest["metrics"].items()})
     return line

@@ -47,13 +47,23 @@ def _describe(s: Any, pose_topic: str | None, rig: SonarRig | None) -> tuple[lis
     missing: list[str] = []
     problems: list[str] = []
 
+    children: dict[str, str] = {}  # each odometry topic's child frame, from its first message
+
     def wanted(c: Channel) -> bool:
-        return c.typename in ("sensor_msgs/msg/Range", "sensor_msgs/msg/LaserScan") or c.typename in TF_TYPES
+        return (
+            c.typename in ("sensor_msgs/msg/Range", "sensor_msgs/msg/LaserScan", "nav_msgs/msg/Odometry")
+            or c.typename in TF_TYPES
+        )
 
     try:
         for batch in s.batches(wanted):
             kind = batch.channel.typename
-            if kind in TF_TYPES:
+            if kind == "nav_msgs/msg/Odometry":
+                if batch.channel.topic not in children and len(batch):
+                    first = decode_poses(batch[:1])
+                    if first.child is not None and len(first.t):
+                        children[batch.channel.topic] = first.child[0]
+            elif kind in TF_TYPES:
                 tf.add(decode_transforms(batch))
             elif kind == "sensor_msgs/msg/Range":
                 ranges = decode_ranges(batch)
@@ -100,12 +110,7 @@ def _describe(s: Any, pose_topic: str | None, rig: SonarRig | None) -> tuple[lis
     try:
         choice = choose_pose(channels, None, pose_topic, has_wheel_parameters="wheel_radius" in info, source=str(path))
         lines.append(f"  poses: {choice.topic} ({choice.channel.typename}) as {choice.source}: {choice.reason}")
-        if choice.channel.typename == "nav_msgs/msg/Odometry":
-            for batch in s.batches(lambda c: c is choice.channel):
-                poses = decode_poses(batch)
-                if poses.child is not None and len(poses.t):
-                    child = poses.child[0]
-                break
+        child = children.get(choice.topic)
     except GridmapError as exc:
         missing.append(f"poses: {exc}")
     if choice is not None and choice.candidates:

@@ -7,9 +7,10 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+from ..constants import DEFAULT_RESOLUTION
 from ..engine.policy import ReadingPolicy
 from ..errors import ParameterError
-from ..grid import DEFAULT_RESOLUTION, GridSpec
+from ..grid import GridSpec
 from ..models.registry import build_model, default_fusion
 from ..rig import SonarRig
 

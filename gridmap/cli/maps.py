@@ -8,10 +8,8 @@ from typing import Any
 
 import click
 
-from ..constants import POSE_SOURCES
-from ..engine.policy import MAX_RANGE_MODES
+from ..constants import MAX_RANGE_MODES, POSE_SOURCES
 from ..errors import ParameterError
-from ..models.registry import FUSIONS, MODELS
 from . import Progress, _error, add_alias, main, note, warn
 from .options import (
     ASCII_OPTION,
@@ -19,8 +17,11 @@ from .options import (
     LAYERS_OPTION,
     OUTPUT_OPTIONS,
     POSE_TOPIC_OPTION,
+    RegistryChoice,
     compute_options,
+    fusion_names,
     grid_options,
+    model_names,
     model_options,
     outdir_option,
     truth_options,
@@ -195,8 +196,8 @@ add_alias(compute, "compute-grid")
 @main.command()
 @click.argument("maps", nargs=-1, required=True, type=click.Path(path_type=Path))
 @truth_options
-@click.option("--model", type=click.Choice(MODELS), help="How to read a map that has no manifest.")
-@click.option("--fuse", type=click.Choice(FUSIONS), help="Fusion of a map that has no manifest.")
+@click.option("--model", type=RegistryChoice(model_names), help="How to read a map that has no manifest.")
+@click.option("--fuse", type=RegistryChoice(fusion_names), help="Fusion of a map that has no manifest.")
 def evaluate(
     maps: tuple[Path, ...],
     truth_world: str | None,
@@ -307,8 +308,8 @@ def sweep(
     if clear_range is not None and "clear" not in modes:
         raise ParameterError("--clear-range applies to --max-range clear only")
     combos, refused = combinations(
-        parse_list(models, choice(MODELS, "--model"), "--model"),
-        parse_list(fuses, choice(FUSIONS, "--fuse"), "--fuse"),
+        parse_list(models, choice(tuple(model_names()), "--model"), "--model"),
+        parse_list(fuses, choice(tuple(fusion_names()), "--fuse"), "--fuse"),
         parse_list(eps_list, float, "--eps"),
         parse_list(delta_list, float, "--delta"),
         modes,

@@ -3,15 +3,13 @@
 from __future__ import annotations
 
 import math
+from collections.abc import Callable, Iterable
 from pathlib import Path
 from typing import Any
 
 import click
 
-from ..constants import POSE_SOURCES
-from ..engine.policy import MAX_RANGE_MODES
-from ..grid import DEFAULT_RESOLUTION
-from ..models.registry import FUSIONS, MODELS, THEORIES
+from ..constants import DEFAULT_RESOLUTION, MAX_RANGE_MODES, POSE_SOURCES
 
 MOTIONS = ("tour", "wander", "teleop", "script")
 MAX_PERIOD = 60.0  # seconds per step: longer steps are a typo, and would hold off Ctrl-C for minutes
@@ -48,7 +46,57 @@ class Finite(click.ParamType):
 POSITIVE = Finite(0.0, lo_open=True)
 
 
+class RegistryChoice(click.Choice):
+    """A choice among the theory registry's names, looked up when first needed: the registry
+    loads every theory, and with them numpy, which commands like ``info`` and ``--help`` do not need."""
+
+    def __init__(self, names: Callable[[], Iterable[str]]) -> None:
+        self._names = names
+        self._loaded: tuple[str, ...] | None = None
+        self.case_sensitive = True
+
+    @property
+    def choices(self) -> tuple[str, ...]:
+        if self._loaded is None:
+            self._loaded = tuple(self._names())
+        return self._loaded
+
+    @choices.setter
+    def choices(self, value: Iterable[str]) -> None:
+        self._loaded = tuple(value)
+
+
+def model_names() -> list[str]:
+    from ..models.registry import MODELS
+
+    return list(MODELS)
+
+
+def fusion_names() -> list[str]:
+    from ..models.registry import FUSIONS
+
+    return list(FUSIONS)
+
+
+class LazyHelpOption(click.Option):
+    """An option whose help text is made when help is shown (it reads the theory registry)."""
+
+    def __init__(self, *args: Any, help_text: Callable[[], str], **kwargs: Any) -> None:
+        super().__init__(*args, **kwargs)
+        self._help_text = help_text
+
+    @property
+    def help(self) -> str | None:
+        return self._help_text() if getattr(self, "_help_text", None) else self._help
+
+    @help.setter
+    def help(self, value: str | None) -> None:
+        self._help = value
+
+
 def model_help() -> str:
+    from ..models.registry import THEORIES
+
     parts = []
     for spec in THEORIES.values():
         parts.append(f"{spec.name} ({'/'.join(spec.fusions)})")
@@ -226,14 +274,24 @@ def grid_options(f: Any) -> Any:
 
 def model_options(f: Any, *, recorded: bool = True) -> Any:
     decorators = [
-        click.option("--model", type=click.Choice(MODELS), default="p1", show_default=True, help=model_help()),
+        click.option(
+            "--model",
+            type=RegistryChoice(model_names),
+            default="p1",
+            show_default=True,
+            cls=LazyHelpOption,
+            help_text=model_help,
+        ),
         click.option(
             "--fuse",
-            type=click.Choice(FUSIONS),
+            type=RegistryChoice(fusion_names),
             help="Fusion [default: the theory's first: bayes for p1/p2, product for fuzzy, dempster for ds].",
         ),
         click.option(
-            "--eps", type=Finite(), help=f"Support uncertainty of the report's models [default: {defaults_help()}]."
+            "--eps",
+            type=Finite(),
+            cls=LazyHelpOption,
+            help_text=lambda: f"Support uncertainty of the report's models [default: {defaults_help()}].",
         ),
         click.option(
             "--delta", type=Finite(0.0), help="Half thickness of the echo band, metres [default: as --eps says]."

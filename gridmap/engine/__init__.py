@@ -1,10 +1,30 @@
-"""The mapping engine: readings sorted by a policy, folded into layers by a theory (DESIGN section 7)."""
+"""The mapping engine: readings sorted by a policy, folded into layers by a theory (DESIGN section 7).
 
-from .accumulate import MapAccumulator, MapResult, build_map, cone_extent, fitted_grid
-from .policy import MAX_RANGE_MODES, Counts, Prepared, ReadingPolicy, prepare
+Names are loaded when first used, so that importing a compiled kernel or the policy constants
+does not pull in the whole engine (the command line starts faster).
+"""
 
+from __future__ import annotations
+
+import importlib
+from typing import TYPE_CHECKING, Any
+
+if TYPE_CHECKING:
+    from .accumulate import MapAccumulator, MapResult, build_map, cone_extent, fitted_grid
+    from .policy import Counts, Prepared, ReadingPolicy, prepare
+
+_WHERE = {
+    "MapAccumulator": "accumulate",
+    "MapResult": "accumulate",
+    "build_map": "accumulate",
+    "cone_extent": "accumulate",
+    "fitted_grid": "accumulate",
+    "Counts": "policy",
+    "Prepared": "policy",
+    "ReadingPolicy": "policy",
+    "prepare": "policy",
+}
 __all__ = [
-    "MAX_RANGE_MODES",
     "Counts",
     "MapAccumulator",
     "MapResult",
@@ -15,3 +35,9 @@ __all__ = [
     "fitted_grid",
     "prepare",
 ]
+
+
+def __getattr__(name: str) -> Any:
+    if name not in _WHERE:
+        raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+    return getattr(importlib.import_module(f".{_WHERE[name]}", __name__), name)

@@ -837,7 +837,8 @@ static PyObject *record_index(PyObject *self, PyObject *args)
 }
 
 /* The records of many decompressed chunks laid end to end (chunk k ends at ends[k]): a chunk
- * whose records do not add up to its length gets status 1 and contributes none of them. */
+ * whose records do not add up to its length gets status 1 and contributes none of them.
+ * Returns the number of records, or -1 when the outputs cannot hold them all. */
 static PyObject *segment_index(PyObject *self, PyObject *args)
 {
     PyObject *o[8];
@@ -906,11 +907,7 @@ static PyObject *segment_index(PyObject *self, PyObject *args)
     }
     Py_END_ALLOW_THREADS
     release(b, 8);
-    if (full) {
-        PyErr_SetString(PyExc_ValueError, "segment_index: outputs too small");
-        return NULL;
-    }
-    return PyLong_FromLongLong((long long)count);
+    return PyLong_FromLongLong(full ? -1LL : (long long)count); /* -1: give more room */
 }
 
 /* Copies data[pos[i] : pos[i] + lengths[i]] for every i: into rows of `width` bytes, zero-padded

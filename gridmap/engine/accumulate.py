@@ -66,19 +66,39 @@ def reach_of(theory: Any, p: Prepared, resolution: float) -> tuple[np.ndarray, n
     return np.ascontiguousarray(d), np.where(p.miss, p.r, np.minimum(p.r + d, p.max_range))
 
 
+def cone_cell_bound(half: np.ndarray, reach: np.ndarray, resolution: float) -> np.ndarray:
+    """An upper bound on each cone's cells: its area grown by half a cell's diagonal."""
+    eps = resolution * math.sqrt(0.5)
+    h = np.minimum(half, np.pi)
+    return (h * reach**2 + (2 * reach + 2 * h * reach) * eps + np.pi * eps**2) / resolution**2 + 2
+
+
+def ray_cell_bound(r: np.ndarray, theta: np.ndarray, resolution: float) -> np.ndarray:
+    """An upper bound on the cells a ray crosses: one per cell boundary, plus its ends."""
+    return np.abs(r * np.cos(theta)) / resolution + np.abs(r * np.sin(theta)) / resolution + 4
+
+
 def cone_extent(
     x: np.ndarray, y: np.ndarray, theta: np.ndarray, half: np.ndarray, reach: np.ndarray
 ) -> tuple[float, float, float, float] | None:
     """The box (xmin, ymin, xmax, ymax) holding every sector: sensor, arc ends and the arc's cardinal points."""
     if not len(x):
         return None
-    arc = np.stack([theta - half, theta + half], axis=1)
-    cardinal = np.arange(4) * (np.pi / 2)
-    inside = np.abs((cardinal[None, :] - theta[:, None] + np.pi) % (2 * np.pi) - np.pi) <= half[:, None]
-    angles = np.concatenate([arc, np.where(inside, cardinal[None, :], arc[:, :1])], axis=1)
-    px = np.concatenate([x[:, None], x[:, None] + reach[:, None] * np.cos(angles)], axis=1)
-    py = np.concatenate([y[:, None], y[:, None] + reach[:, None] * np.sin(angles)], axis=1)
-    return float(px.min()), float(py.min()), float(px.max()), float(py.max())
+    ends = (theta - half, theta + half)
+    xs = [x, *(x + reach * np.cos(a) for a in ends)]
+    ys = [y, *(y + reach * np.sin(a) for a in ends)]
+    for k in range(4):  # the arc's cardinal points, where the arc holds them
+        cardinal = k * (np.pi / 2)
+        inside = np.abs((cardinal - theta + np.pi) % (2 * np.pi) - np.pi) <= half
+        if inside.any():
+            xs.append(x[inside] + reach[inside] * np.cos(cardinal))
+            ys.append(y[inside] + reach[inside] * np.sin(cardinal))
+    return (
+        min(float(v.min()) for v in xs if len(v)),
+        min(float(v.min()) for v in ys if len(v)),
+        max(float(v.max()) for v in xs if len(v)),
+        max(float(v.max()) for v in ys if len(v)),
+    )
 
 
 def _union(a: tuple[float, ...] | None, b: tuple[float, ...] | None) -> tuple[float, float, float, float] | None:
@@ -147,7 +167,7 @@ class MapAccumulator:
         self.rows = rows
         self.capacity = capacity
         self.jobs = jobs
-        self.min_parallel_updates = 4_000_000.0  # smaller batches are folded by one thread
+        self.min_parallel_updates = 500_000.0  # smaller batches are folded by one thread (a thread costs ~0.3 ms)
         self.counts = Counts()
         self.extent: tuple[float, float, float, float] | None = None
         self.cell_updates = 0
@@ -265,11 +285,7 @@ class MapAccumulator:
         geometry = bool(theory.needs & {"rho", "phi"})
         gridt = K.grid_tuple(self.grid, self.rows)
         band_ok = np.ascontiguousarray(~p.miss, dtype=np.uint8)
-        # An upper bound on each cone's cells: its area grown by half a cell's diagonal.
-        res = self.grid.resolution
-        eps = res * math.sqrt(0.5)
-        h = np.minimum(p.half, np.pi)
-        bound = (h * reach**2 + (2 * reach + 2 * h * reach) * eps + np.pi * eps**2) / res**2 + 2
+        bound = cone_cell_bound(p.half, reach, self.grid.resolution)
         batches, capacity = self._batches(p, bound)
         out = self.buffers(geometry, capacity)
         cap = out.capacity
@@ -297,8 +313,7 @@ class MapAccumulator:
 
     def _fold_rays(self, p: Prepared) -> None:
         assert self.grid is not None
-        res = self.grid.resolution
-        bound = np.abs(p.r * np.cos(p.theta)) / res + np.abs(p.r * np.sin(p.theta)) / res + 4
+        bound = ray_cell_bound(p.r, p.theta, self.grid.resolution)
         gridt = K.grid_tuple(self.grid, self.rows)
         hit = np.ascontiguousarray(~p.miss, dtype=np.uint8)
         batches, capacity = self._batches(p, bound)

@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 
 from ..grid import GridSpec
-from . import _kernels  # type: ignore[attr-defined]
+from . import _kernels
 
 f8 = np.float64
 i4 = np.int32

@@ -14,17 +14,19 @@ from typing import Any
 import numpy as np
 
 from ..grid import GridSpec
-from .accumulate import MapAccumulator, MapResult, reach_of
+from .accumulate import MapAccumulator, MapResult, cone_cell_bound, ray_cell_bound, reach_of
 from .policy import Counts, Prepared
 
-MIN_UPDATES_PER_JOB = 2_000_000  # below this a second thread costs more than it saves
+MIN_UPDATES_PER_JOB = 250_000  # below this a second thread costs more than it saves
 
 
 def expected_updates(prepared: Prepared, theory: Any, resolution: float) -> float:
+    """About how many cell updates the readings make (the kernels' own bound, a little above the
+    count: thin laser beams touch a cell per row or column they cross, not their area)."""
     _, reach = reach_of(theory, prepared, resolution)
     if theory.geometry == "ray":
-        return float((reach / resolution + 2).sum())
-    return float((np.minimum(prepared.half, np.pi) * reach**2).sum() / resolution**2)
+        return float(ray_cell_bound(reach, prepared.theta, resolution).sum())
+    return float(cone_cell_bound(prepared.half, reach, resolution).sum())
 
 
 def row_bands(prepared: Prepared, grid: GridSpec, theory: Any, jobs: int) -> list[tuple[int, int]]:

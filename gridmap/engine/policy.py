@@ -12,11 +12,11 @@ from dataclasses import dataclass, fields
 
 import numpy as np
 
+from ..constants import MAX_RANGE_MODES
 from ..errors import ParameterError
 from ..readings import Readings
 
 # The default first: it gives the best maps on our simulated worlds (README, "Max-range readings").
-MAX_RANGE_MODES: tuple[str, ...] = ("skip", "use", "skip-occupied", "clear")
 
 
 @dataclass(frozen=True)

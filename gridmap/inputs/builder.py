@@ -18,13 +18,15 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..engine import _kernels  # type: ignore[attr-defined]
+from ..engine import _kernels
 from ..errors import RecordingError
 from ..poses import PoseTrack, WheelOdometry, wrap
 from ..readings import Readings
 from .messages import Ranges, Scans
 from .tf import Mounts
 
+TAKE_EVENTS = 1 << 13  # echoes or beams held before readings are released...
+TAKE_POSES = 1 << 14  # ... or pose samples held before the old ones are forgotten
 KEEP_SECONDS = 10.0  # pose history kept before the oldest pending echo, for echoes that arrive late
 PATH_STEP = 0.1  # seconds between the robot poses kept for a map's path
 NO_KEY = -1
@@ -162,6 +164,12 @@ class ReadingsBuilder:
         for stream in streams:
             self._latest.setdefault(stream, -np.inf)
 
+    def due(self) -> bool:
+        """Enough is held that :meth:`take` is worth its cost (it bounds what is held, too)."""
+        events = sum(len(p) for p in self._pending)
+        poses = sum(len(p) for p in self._track)
+        return events >= TAKE_EVENTS or poses >= TAKE_POSES
+
     def watermark(self) -> float:
         """Echoes up to this stamp have all arrived: every sensor stream has reached it."""
         return min(self._latest.values()) if self._latest else -np.inf
@@ -255,8 +263,7 @@ class ReadingsBuilder:
             laser = events.key != NO_KEY
             if laser.any():
                 keys = events.key[laser]
-                bad_keys = np.unique(keys[~ready[laser]])
-                ready[laser] &= ~np.isin(keys, bad_keys)
+                ready[laser] &= ~np.isin(keys, keys[~ready[laser]])
         sonar = np.flatnonzero(ready & (events.key == NO_KEY))
         sonar_scan = sonar_scans(events.frame[sonar]) if len(sonar) else np.zeros(0, np.int64)
         if not final and len(sonar):
@@ -290,7 +297,7 @@ class ReadingsBuilder:
         if not len(batch):
             return Readings.empty()
         assert track is not None
-        for frame_id in np.unique(batch.frame).tolist():
+        for frame_id in sorted(set(batch.frame.tolist())):
             self.mounts.require(self.frames[frame_id])
         table = np.array([self.mounts.lookup(f) or (math.nan,) * 3 for f in self.frames], dtype=np.float64)
         mount = table.reshape(-1, 3)[batch.frame]

@@ -188,10 +188,12 @@ class InputStream:
 
     def __iter__(self) -> Iterator[Readings]:
         for batch in self.source.batches(self._wanted):
-            self._feed(batch)
-            readings = self.builder.take()
-            if len(readings):
-                yield readings
+            for piece in _pieces(batch):
+                self._feed(piece)
+                if self.builder.due():
+                    readings = self.builder.take()
+                    if len(readings):
+                        yield readings
         if self.choice.source == "encoders" and self.builder.pose_samples < 2:
             raise RecordingError(
                 f"{self.path}: {self.choice.topic} has no {WHEEL_LEFT_JOINT}/{WHEEL_RIGHT_JOINT} positions to integrate"
@@ -222,6 +224,22 @@ class InputStream:
             readings,
             self.builder.path(),
         )
+
+
+SCAN_PIECE_BYTES = 1 << 17  # of laser scans: about 32 000 beams, released as readings together
+
+
+def _pieces(batch: Batch) -> Iterator[Batch]:
+    """Laser scans in pieces of about SCAN_PIECE_BYTES, so that each becomes readings before the
+    next is expanded beam by beam; other batches whole."""
+    if batch.channel.typename != TYPE_LASER_SCAN or int((batch.end - batch.start).sum()) <= SCAN_PIECE_BYTES:
+        yield batch
+        return
+    ends = np.cumsum(batch.end - batch.start)
+    cuts = np.searchsorted(ends, np.arange(SCAN_PIECE_BYTES, int(ends[-1]), SCAN_PIECE_BYTES), side="right")
+    for rows in np.split(np.arange(len(batch)), cuts):
+        if len(rows):
+            yield batch[rows]
 
 
 def extract_readings(

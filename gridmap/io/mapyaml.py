@@ -10,6 +10,7 @@ import yaml
 
 from ..errors import InputError
 from ..grid import GridSpec
+from ..yamltext import safe_load
 
 OCCUPIED_THRESH = 0.65
 FREE_THRESH = 0.196
@@ -51,7 +52,7 @@ def read_map_yaml(path: str | Path) -> dict[str, Any]:
     try:
         if path.stat().st_size > MAX_YAML_BYTES:
             raise InputError(f"{path}: over 1 MB, not a map YAML")
-        doc = yaml.safe_load(path.read_text(encoding="utf-8"))
+        doc = safe_load(path.read_text(encoding="utf-8"))
     except FileNotFoundError:
         raise InputError(f"map YAML not found: {path}") from None
     except (OSError, UnicodeDecodeError, yaml.YAMLError, RecursionError):

@@ -41,7 +41,7 @@ def encode_png(rgb: np.ndarray, *, scale: int | None = None) -> bytes:
     if factor > 1:
         image = image.resize((image.width * factor, image.height * factor), Image.Resampling.NEAREST)
     out = io.BytesIO()
-    image.save(out, format="PNG", optimize=True)
+    image.save(out, format="PNG", compress_level=6)  # optimize=True: 5% smaller, 3x slower
     return out.getvalue()
 
 
@@ -61,7 +61,7 @@ def panels_png(panels: Sequence[tuple[str, np.ndarray]], *, scale: int | None = 
         sheet.paste(tile, (x, LABEL_HEIGHT))
         draw.text((x + 2, 3), label, fill="black", font=font)
     out = io.BytesIO()
-    sheet.save(out, format="PNG", optimize=True)
+    sheet.save(out, format="PNG", compress_level=6)  # optimize=True: 5% smaller, 3x slower
     return out.getvalue()
 
 

@@ -16,9 +16,9 @@ import numpy as np
 
 from ..errors import InputError
 from .schema import normalise
-from .source import Batch, Channel, SourceInfo
+from .source import BATCH_BYTES, Batch, Channel, SourceInfo
 
-BATCH = 4096
+BATCH = 4096  # messages decoded together at most (and at most BATCH_BYTES of them)
 
 
 def standard_definition(typename: str) -> str:
@@ -81,14 +81,16 @@ class BagSource(SourceInfo):
         wanted = [self._connections[cid] for cid, ch in self.channels.items() if select(ch)]
         by_connection = {id(conn): cid for cid, conn in self._connections.items()}
         pending: dict[int, list[tuple[int, bytes]]] = {}
+        held_bytes: dict[int, int] = {}
         try:
             for connection, timestamp, data in self._reader.messages(connections=wanted):
                 cid = by_connection[id(connection)]
                 held = pending.setdefault(cid, [])
                 held.append((timestamp, bytes(data)))
-                if len(held) >= BATCH:
+                held_bytes[cid] = held_bytes.get(cid, 0) + len(data)
+                if len(held) >= BATCH or held_bytes[cid] >= BATCH_BYTES:
                     yield self._batch(cid, held)
-                    pending[cid] = []
+                    pending[cid], held_bytes[cid] = [], 0
         except Exception as exc:  # a damaged bag part: what was read stands
             detail = str(exc).splitlines()[0][:200] if str(exc) else type(exc).__name__
             self.warnings.append(f"{self.path}: reading stopped early: {detail}")

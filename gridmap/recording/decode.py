@@ -20,7 +20,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..engine import _kernels  # type: ignore[attr-defined]
+from ..engine import _kernels
 from ..errors import InputError
 from .schema import PRIMITIVES, Field, MsgType
 
@@ -41,6 +41,8 @@ DTYPES = {
     "float64": "f8",
 }
 MAX_STRING = 1 << 16  # bytes: longer "strings" are damage, not names
+FIXED_LAYOUT_MIN = 8  # messages: below this the general walk is as quick as checking a layout
+MAX_TRACES = 8  # layouts a decoder remembers
 
 
 @dataclass
@@ -81,6 +83,13 @@ class _Walk:
     def __init__(self, data: np.ndarray, start: np.ndarray, end: np.ndarray, cdr: bool, little: np.ndarray) -> None:
         self.data, self.start, self.end, self.cdr, self.little = data, start, end, cdr, little
         self.bad = np.zeros(len(start), dtype=bool)
+        # Walking one message, the walk can note its layout (see BatchDecoder._fixed): every
+        # length read and every wanted value, at offsets from the message's start.
+        self.trace: list[tuple] | None = None
+
+    def note(self, entry: tuple) -> None:
+        if self.trace is not None:
+            self.trace.append(entry)
 
     def align(self, idx: np.ndarray, pos: np.ndarray, size: int) -> np.ndarray:
         if not self.cdr or size == 1:
@@ -127,6 +136,8 @@ class BatchDecoder:
     def __init__(self, types: dict[str, MsgType], root: str, paths: list[str], *, cdr: bool) -> None:
         self.types, self.root, self.cdr = types, root, cdr
         self.paths = set(paths)
+        self.fixed_layouts = True  # the fast path of _fixed; tests turn it off to compare
+        self._traces: list[tuple] = []  # layouts seen, newest first
         self.prefixes = {p[:i] for p in paths for i in range(1, len(p) + 1)}
         self._static: dict[str, bool] = {}
         self._layouts: dict[tuple[str, str, int, int], tuple[list[tuple[str, str, int, int]], int]] = {}
@@ -161,12 +172,89 @@ class BatchDecoder:
             ok = np.ones(n, dtype=bool)
             little = np.ones(n, dtype=bool)
             pos = start.copy()
+        if n >= FIXED_LAYOUT_MIN and self.fixed_layouts:
+            fixed = self._fixed(buf, start, end, little, pos)
+            if fixed is not None:
+                return fixed, np.ones(n, dtype=bool)
         walk = _Walk(buf, start, end, self.cdr, little)
         walk.bad |= ~ok
         out: dict[str, object] = {}
         self._fields(walk, self.root, "", np.arange(n), pos, out, None)
         good = ~walk.bad
         return out, good
+
+    def _fixed(
+        self, buf: np.ndarray, start: np.ndarray, end: np.ndarray, little: np.ndarray, pos: np.ndarray
+    ) -> dict[str, object] | None:
+        """The batch decoded with the first message's layout, when every message has it: the same
+        size, byte order and string and sequence lengths (a sensor's messages nearly always do).
+        None when any differs; the general walk then decodes the batch."""
+        size = int(end[0] - start[0])
+        if not ((end - start == size).all() and (little == little[0]).all()):
+            return None
+        trace = next((t for t in self._traces if self._fits(t, buf, start, size, bool(little[0]))), None)
+        if trace is None:
+            probe = _Walk(buf, start[:1], end[:1], self.cdr, little[:1])
+            probe.trace = []
+            self._fields(probe, self.root, "", np.arange(1), pos[:1], {}, None)
+            if probe.bad[0] or any(e[0] == "elements" for e in probe.trace):
+                return None
+            trace = (size, bool(little[0]), probe.trace)
+            if not self._fits(trace, buf, start, size, bool(little[0])):
+                return None
+            self._traces = [trace, *self._traces[: MAX_TRACES - 1]]
+        return self._laid_out(trace, buf, start)
+
+    def _laid_out(self, trace: tuple, buf: np.ndarray, start: np.ndarray) -> dict[str, object]:
+        """The values ``trace`` places, cut out of one copy of the bytes they span in every message."""
+        _, little, entries = trace
+        order = "<" if little or not self.cdr else ">"
+        spans = [_span(e) for e in entries if e[0] != "length"]
+        lo = min((a for a, _ in spans), default=0)
+        hi = max((b for _, b in spans), default=0)
+        n = len(start)
+        raw = rows(buf, start + lo, np.full(n, hi - lo, dtype=np.int64), hi - lo)
+        out: dict[str, object] = {}
+        for entry in entries:
+            kind = entry[0]
+            if kind == "value":
+                _, path, typ, offset, count = entry
+                size = PRIMITIVES[typ]
+                part = np.ascontiguousarray(raw[:, offset - lo : offset - lo + size * count])
+                values = part.view(order + DTYPES[typ]).astype(DTYPES[typ], copy=False)
+                out[path] = values.reshape(n, count) if count > 1 else values.reshape(n)
+            elif kind == "string":
+                _, path, offset, length = entry
+                width = max(length - 1, 0) if self.cdr else length  # CDR counts the closing NUL
+                if width == 0:
+                    out[path] = Strings([""], np.zeros(n, dtype=np.int64))
+                    continue
+                text = np.ascontiguousarray(raw[:, offset - lo : offset - lo + width]).view(f"S{width}").reshape(-1)
+                keys, codes = np.unique(text, return_inverse=True)
+                out[path] = Strings(
+                    [bytes(k).decode("utf-8", "replace") for k in keys], codes.reshape(-1).astype(np.int64)
+                )
+            elif kind == "sequence":
+                _, path, typ, offset, count = entry
+                size = PRIMITIVES[typ]
+                part = np.ascontiguousarray(raw[:, offset - lo : offset - lo + size * count])
+                values = part.view(order + DTYPES[typ]).astype(DTYPES[typ], copy=False).reshape(-1)
+                counts = np.full(n, count, dtype=np.int64)
+                out[path] = Sequence(values, np.arange(n, dtype=np.int64) * count, counts)
+        return out
+
+    def _fits(self, trace: tuple, buf: np.ndarray, start: np.ndarray, size: int, little: bool) -> bool:
+        """Every message has the size, byte order and lengths ``trace`` was laid out with."""
+        if trace[0] != size or trace[1] != little:
+            return False
+        order = "<" if little or not self.cdr else ">"
+        four = np.full(len(start), 4, dtype=np.int64)
+        for entry in trace[2]:
+            if entry[0] == "length":
+                lengths = rows(buf, start + entry[1], four, 4).view(order + "u4").reshape(-1)
+                if (lengths != entry[2]).any():
+                    return False
+        return True
 
     # ---- the walk -----------------------------------------------------------------
 
@@ -250,7 +338,7 @@ class BatchDecoder:
         new_pos = pos.copy()
         results: dict[str, list[tuple[np.ndarray, np.ndarray]]] = {}
         single = bool((phases == phases[0]).all())
-        for phase in [int(phases[0])] if single else np.unique(phases).tolist():
+        for phase in [int(phases[0])] if single else sorted(set(phases.tolist())):
             sel = np.arange(len(idx)) if single else np.flatnonzero(phases == phase)
             key = (typename, prefix, k0, phase)
             if key not in self._layouts:
@@ -265,6 +353,7 @@ class BatchDecoder:
                 for path, typ, offset, count in leaves:
                     part = raw[:, offset - lo : offset - lo + PRIMITIVES[typ] * count]
                     results.setdefault(path, []).append((sel, walk.values(part, sub_idx, typ, count)))
+                    walk.note(("value", path, typ, int(sub_pos[0] - walk.start[sub_idx[0]]) + offset, count))
             new_pos[sel] = sub_pos + size
         for path, parts in results.items():
             if len(parts) == 1:
@@ -303,6 +392,7 @@ class BatchDecoder:
         else:
             pos = walk.align(idx, pos, 4)
             count = walk.gather(idx, pos, "uint32").astype(np.int64)
+            walk.note(("length", int(pos[0] - walk.start[idx[0]]) if len(idx) else 0, int(count[0]) if len(idx) else 0))
             pos = pos + 4
             room = np.maximum(walk.end[idx] - pos, 0)
             impossible = count > room  # every element takes at least a byte
@@ -319,10 +409,14 @@ class BatchDecoder:
                 values = self._flat(walk, idx, pos, count, field.type)
                 starts = np.concatenate([[0], np.cumsum(count)[:-1]]).astype(np.int64)
                 self._store(out, path, Sequence(values, starts, count), owner)
+                if len(idx):
+                    walk.note(("sequence", path, field.type, int(pos[0] - walk.start[idx[0]]), int(count[0])))
             return pos + count * size
         # strings and messages: element by element, across every message that has element k
         element_path = path + "[]"
         top = int(count.max()) if len(count) else 0
+        if top and element_path in self.prefixes:
+            walk.note(("elements",))  # values per element: not a fixed layout
         for k in range(top):
             has = count > k
             sub_idx, sub_pos = idx[has], pos[has]
@@ -351,12 +445,16 @@ class BatchDecoder:
             pos = walk.align(idx, pos, size)
             if path in self.paths:
                 self._store(out, path, walk.gather(idx, pos, field.type), owner)
+                if len(idx):
+                    walk.note(("value", path, field.type, int(pos[0] - walk.start[idx[0]]), 1))
             else:
                 walk.take(idx, pos, size)
             return pos + size
         if field.is_string:
             pos = walk.align(idx, pos, 4)
             length = walk.gather(idx, pos, "uint32").astype(np.int64)
+            if len(idx):
+                walk.note(("length", int(pos[0] - walk.start[idx[0]]), int(length[0])))
             pos = pos + 4
             too_long = length > np.minimum(MAX_STRING, np.maximum(walk.end[idx] - pos, 0))
             if too_long.any():
@@ -364,6 +462,8 @@ class BatchDecoder:
                 length = np.where(too_long, 0, length)
             if path in self.paths:
                 self._store(out, path, self._strings(walk, pos, length), owner)
+                if len(idx):
+                    walk.note(("string", path, int(pos[0] - walk.start[idx[0]]), int(length[0])))
             return pos + length
         # A message field is walked even when nothing in it is wanted: later fields sit after it.
         return self._fields(walk, field.type, path + ".", idx, pos, out, owner)
@@ -391,6 +491,15 @@ class BatchDecoder:
         keys, codes = np.unique(np.ascontiguousarray(raw).view(f"S{width}").reshape(-1), return_inverse=True)
         values = [bytes(key).decode("utf-8", "replace") for key in keys]
         return Strings(values, codes.reshape(-1).astype(np.int64))
+
+
+def _span(entry: tuple) -> tuple[int, int]:
+    """The bytes (from the message's start) a traced value occupies."""
+    kind = entry[0]
+    if kind == "string":
+        return entry[2], entry[2] + entry[3]
+    _, _, typ, offset, count = entry
+    return offset, offset + PRIMITIVES[typ] * count
 
 
 def rows(data: np.ndarray, pos: np.ndarray, lengths: np.ndarray, width: int) -> np.ndarray:

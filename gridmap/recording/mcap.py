@@ -24,10 +24,10 @@ from typing import Any
 
 import numpy as np
 
-from ..engine import _kernels  # type: ignore[attr-defined]
+from ..engine import _kernels
 from ..errors import InputError
 from .schema import normalise
-from .source import MAX_WORLD_BYTES, Batch, Channel, SourceInfo
+from .source import BATCH_BYTES, MAX_WORLD_BYTES, Batch, Channel, SourceInfo
 
 MAGIC = b"\x89MCAP0\r\n"
 OP_HEADER, OP_FOOTER, OP_SCHEMA, OP_CHANNEL, OP_MESSAGE, OP_CHUNK = 0x01, 0x02, 0x03, 0x04, 0x05, 0x06
@@ -40,9 +40,10 @@ OP_MESSAGE_INDEX, OP_CHUNK_INDEX, OP_ATTACHMENT, OP_STATISTICS, OP_METADATA, OP_
     0x0F,
 )
 MAX_CHUNK_BYTES = 1 << 30  # uncompressed: larger chunks are damage (writers use a few MB)
-INDEX_BATCH = 1 << 16
+INDEX_BATCH = 1 << 10  # top-level records indexed at a time: walking their headers reads their pages in
 BATCH_MESSAGES = 16384  # messages held before they are decoded together: enough for numpy to pay off
-HELD_BYTES = 16 << 20  # ... or this many bytes of decompressed chunks
+HELD_BYTES = 4 << 20  # ... or this many bytes of decompressed chunks
+RELEASE_BYTES = 2 << 20  # file bytes walked between letting their pages go
 COMPRESSIONS = (b"", b"zstd", b"lz4")
 MAX_KEPT_ATTACHMENT = 256 << 20
 
@@ -273,8 +274,11 @@ class McapSource(SourceInfo):
         self.damaged = False
         selected: dict[int, bool] = {}
         self._raw: list[tuple[np.ndarray, ...]] = []
-        self._chunks: list[tuple[Any, int, Callable[[], int | None]]] = []
-        self._held = self._held_bytes = 0
+        self._chunks: list[tuple[int, int, Callable[[], int | None]]] = []  # (end in _fill, offset, listed)
+        self._fill: np.ndarray | None = None
+        self._fill_at = 0
+        self._held = 0
+        self._released = 0  # the file's bytes before this are out of memory again (see _release_behind)
         self.first_ns: int | None = None
         self.last_ns: int | None = None
         for channel in self.channels.values():
@@ -295,6 +299,7 @@ class McapSource(SourceInfo):
                     op, at, n = int(ops[k]), int(body[k]), int(length[k])
                     if op == OP_CHUNK:
                         yield from self._chunk(at, n, select, selected, self._lister(ops, length, k))
+                        self._release_behind(at + n)
                     else:
                         self._small_record(self._map, op, at, n, f"offset {at - 9}")
                 pos = stop
@@ -323,6 +328,20 @@ class McapSource(SourceInfo):
                     f"{self.path} ends early at offset {lost_after} (cut off, e.g. by a crash): "
                     f"read the {read} messages before it"
                 )
+
+    def _release_behind(self, pos: int) -> None:
+        """Let the pages of the file already walked leave this process's memory (they stay in the
+        page cache; a later read faults them in again): a long log must not fill RSS as it is read."""
+        if pos - self._released < RELEASE_BYTES or not hasattr(mmap, "MADV_DONTNEED"):
+            return
+        page = mmap.PAGESIZE
+        start, stop = (self._released // page) * page, (pos // page) * page
+        if stop > start:
+            try:
+                self._map.madvise(mmap.MADV_DONTNEED, start, stop - start)
+            except (OSError, ValueError):  # advice only: a system that refuses it reads the same
+                return
+            self._released = stop
 
     def _lister(self, ops: np.ndarray, length: np.ndarray, k: int) -> Callable[[], int | None]:
         return lambda: self._listed(ops, length, k)
@@ -387,49 +406,70 @@ class McapSource(SourceInfo):
         if usize > MAX_CHUNK_BYTES:
             self._lost_chunk(at, listed, f"it claims {usize} bytes uncompressed")
             return
-        data: Any
+        if self._fill is not None and self._fill_at + usize > len(self._fill):
+            yield from self._flush(select, selected)
+        if self._fill is None:
+            self._fill, self._fill_at = np.empty(max(HELD_BYTES, usize), dtype=np.uint8), 0
+        # Chunks are decompressed one after another into one buffer, then indexed together.
+        into = self._fill[self._fill_at : self._fill_at + usize]
         try:
             if compression == b"":
-                data = self.buf[start : start + size]
                 if usize != size:
                     raise ValueError("sizes disagree")
+                into[:] = self.buf[start : start + size]
             elif compression == b"zstd":
-                data = self._zstd().decompress(self._map[start : start + size], max_output_size=usize)
+                reader = self._zstd().stream_reader(self.buf[start : start + size])
+                got = 0
+                while got < usize:
+                    step = reader.readinto(into[got:])
+                    if not step:
+                        break
+                    got += step
+                if got != usize or reader.read(1):
+                    raise ValueError("sizes disagree")
             elif compression == b"lz4":
                 import lz4.frame
 
                 data = lz4.frame.decompress(self._map[start : start + size])
+                if len(data) != usize:
+                    raise ValueError("sizes disagree")
+                into[:] = np.frombuffer(data, dtype=np.uint8)
             else:
                 self._lost_chunk(at, listed, f"it uses unknown compression {compression[:16]!r}")
                 return
         except Exception as exc:  # any codec's error on bad bytes: this chunk is lost, the rest is not
             self._lost_chunk(at, listed, f"it cannot be decompressed ({type(exc).__name__})")
             return
-        if len(data) != usize or (crc and zlib.crc32(data) != crc):
+        if crc and zlib.crc32(into.data) != crc:
             self._lost_chunk(at, listed, "it fails its checksum")
             return
-        # Indexed later, together with the chunks held with it: one compiled walk for many chunks.
-        self._chunks.append((data, at, listed))
-        self._held_bytes += len(data)
-        if self._held_bytes >= HELD_BYTES:
+        self._fill_at += usize
+        self._chunks.append((self._fill_at, at, listed))
+        if self._fill_at >= HELD_BYTES:
             yield from self._flush(select, selected)
 
     def _index_chunks(self) -> None:
         """Index the held chunks' records; their messages join the held ones."""
         chunks, self._chunks = self._chunks, []
-        if not chunks:
+        fill, used, self._fill, self._fill_at = self._fill, self._fill_at, None, 0
+        if not chunks or fill is None:
             return
-        joined = chunks[0][0] if len(chunks) == 1 else b"".join(bytes(c[0]) for c in chunks)
-        buf = joined if isinstance(joined, np.ndarray) else np.frombuffer(joined, dtype=np.uint8)
-        ends = np.cumsum([len(c[0]) for c in chunks], dtype=np.int64)
-        room = len(buf) // 9 + 1
-        ops = np.empty(room, dtype=np.uint8)
-        body, length, ids, log_ns = (np.empty(room, dtype=np.int64) for _ in range(4))
-        status = np.zeros(len(chunks), dtype=np.uint8)
-        count = _kernels.segment_index(buf, ends, ops, body, length, ids, log_ns, status)
+        buf = fill[:used]
+        ends = np.array([c[0] for c in chunks], dtype=np.int64)
+        # Room for the records if they are messages (at least 31 bytes each) and a few others; a chunk
+        # of tiny records gets a second walk with room for the worst case (9 bytes each).
+        room, count = used // 31 + 64 * len(chunks), -1
+        while count < 0:
+            ops = np.empty(room, dtype=np.uint8)
+            body, length, ids, log_ns = (np.empty(room, dtype=np.int64) for _ in range(4))
+            status = np.zeros(len(chunks), dtype=np.uint8)
+            count = _kernels.segment_index(buf, ends, ops, body, length, ids, log_ns, status)
+            room = used // 9 + 1
         for k in np.flatnonzero(status).tolist():
             self._lost_chunk(chunks[k][1], chunks[k][2], "its records do not add up")
-        ops, body, length, ids, log_ns = ops[:count], body[:count], length[:count], ids[:count], log_ns[:count]
+        # Copies: the index arrays were sized for the worst case.
+        ops = ops[:count].copy()
+        body, length, ids, log_ns = (a[:count].copy() for a in (body, length, ids, log_ns))
         is_message = ops == OP_MESSAGE
         if not is_message.all():
             owner = np.searchsorted(ends, body, side="right")
@@ -468,14 +508,14 @@ class McapSource(SourceInfo):
             self._index_chunks()  # messages keep the file's order
             self._raw.append((buf, body, length, ids, log_ns))
             self._held += len(body)
-        if self._held >= BATCH_MESSAGES or self._held_bytes >= HELD_BYTES:
+        if self._held >= BATCH_MESSAGES:
             yield from self._flush(select, selected)
 
     def _flush(self, select: Callable[[Channel], bool], selected: dict[int, bool]) -> Iterator[Batch]:
         self._index_chunks()
         if not self._raw:
             return
-        raw, self._raw, self._held, self._held_bytes = self._raw, [], 0, 0
+        raw, self._raw, self._held = self._raw, [], 0
         if len(raw) == 1:
             data, body, length, ids, log_ns = raw[0]
         else:
@@ -497,6 +537,7 @@ class McapSource(SourceInfo):
         sorted_log = log_ns[order]
         lows = np.minimum.reduceat(sorted_log, first)
         highs = np.maximum.reduceat(sorted_log, first)
+        parts: list[tuple[int, int, Batch]] = []
         for j, cid in enumerate(present.tolist()):
             channel = self.channels.get(cid)
             if channel is None:
@@ -509,4 +550,13 @@ class McapSource(SourceInfo):
                 selected[cid] = bool(select(channel))
             if selected[cid]:
                 rows = order[bounds[j] : bounds[j + 1]]
-                yield Batch(channel, data, body[rows] + 22, body[rows] + length[rows], log_ns[rows])
+                ends = np.cumsum(length[rows])
+                cuts = np.searchsorted(ends, np.arange(BATCH_BYTES, int(ends[-1]), BATCH_BYTES), side="right")
+                for part in np.split(rows, cuts):
+                    if len(part):
+                        batch = Batch(channel, data, body[part] + 22, body[part] + length[part], log_ns[part])
+                        parts.append((int(log_ns[part[0]]), len(parts), batch))
+        # The channels' parts interleaved in time, so that a consumer waiting for every stream to
+        # pass a time (poses for the scans) holds a part's worth of messages, not the whole flush.
+        for _, _, batch in sorted(parts, key=lambda p: p[:2]):
+            yield batch

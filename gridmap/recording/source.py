@@ -62,6 +62,11 @@ class Channel:
         self.last_ns = hi if self.last_ns is None else max(self.last_ns, hi)
 
 
+# Payload bytes decoded together at most: numpy's per-call costs are paid off well before, and
+# a batch of laser scans stays a few hundred thousand beams, however long the log.
+BATCH_BYTES = 1 << 20
+
+
 @dataclass
 class Batch:
     """Messages of one channel out of one chunk: payload ``i`` is ``data[start[i]:end[i]]``."""
@@ -74,6 +79,9 @@ class Batch:
 
     def __len__(self) -> int:
         return len(self.start)
+
+    def __getitem__(self, rows: slice | np.ndarray) -> Batch:
+        return Batch(self.channel, self.data, self.start[rows], self.end[rows], self.log_ns[rows])
 
 
 class Source(Protocol):

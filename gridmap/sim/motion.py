@@ -12,6 +12,7 @@ import yaml
 
 from ..errors import InputError
 from ..world import World
+from ..yamltext import safe_load
 from .planner import plan_tour
 
 
@@ -124,7 +125,7 @@ class Script:
 def load_script(path: str | Path) -> Script:
     path = Path(path)
     try:
-        doc = yaml.safe_load(path.read_text(encoding="utf-8"))
+        doc = safe_load(path.read_text(encoding="utf-8"))
     except FileNotFoundError:
         raise InputError(f"motion script not found: {path}") from None
     except (OSError, UnicodeDecodeError, yaml.YAMLError) as exc:

@@ -1,47 +1,140 @@
-"""The README's leaderboard: every model and fusion, with the report's default parameters,
-on the bundled recording, under ground-truth and odometry poses.
+"""The README's leaderboard: every registered theory and fusion, each with its best max-range
+policy, on two simulated worlds, under ground-truth and odometry poses, with every metric.
 
-    python scripts/leaderboard.py
+    python scripts/leaderboard.py [--cache study/] [--markdown]
 
-Prints a Markdown table sorted by F1 under ground-truth poses.
+Worlds: the bundled apartment tour (500 steps) and the office tour (1000 steps,
+recorded once into the cache folder). Each theory runs with its defaults under
+every max-range policy; its best policy is the one with the highest F1 under
+ground-truth poses, averaged over the two worlds, and the tables show that
+policy. Prints Markdown tables, one per world, sorted by F1 under ground truth.
 """
 
 from __future__ import annotations
 
+import argparse
 import math
+import sys
+from pathlib import Path
 
-from gridmap.app.compute import bundled_recording, map_recording, truth_for
+from gridmap.app.compute import map_readings
 from gridmap.app.options import ComputeOptions
-from gridmap.evaluate import metrics
+from gridmap.engine.policy import ReadingPolicy
+from gridmap.evaluate import metrics, truth_from_world
+from gridmap.inputs.extract import extract_readings
 from gridmap.models.registry import THEORIES
+from gridmap.world import load_world
 
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from simulated import recording  # noqa: E402
+
+WORLDS = {"apartment": "apartment-tour-500", "office": "office-tour-1000"}
 POSES = ("ground-truth", "odom")
-SHOWN = ("f1", "precision", "recall", "auc", "brier", "map_score_per_cell")
+# The max-range policies tried (README, "Max-range readings"); clear reaches 1.5 m, as in the policy study.
+POLICIES = {
+    "skip": ReadingPolicy("skip"),
+    "use": ReadingPolicy("use"),
+    "skip-occupied": ReadingPolicy("skip-occupied"),
+    "clear 1.5 m": ReadingPolicy("clear", clear_range=1.5),
+}
+COLUMNS = [
+    ("f1", "F1", 3),
+    ("f1_strict", "F1 exact", 3),
+    ("auc", "AUC", 3),
+    ("brier", "Brier", 3),
+    ("map_score_per_cell", "bits/cell", 2),
+    ("wall_distance_mean", "wall dist", 2),
+    ("wall_distance_p95", "wall p95", 1),
+    ("speckle", "speckle/m²", 2),
+    ("continuity", "continuity", 3),
+]
+
+
+def pairs() -> list[tuple[str, str]]:
+    return [(name, fuse) for name, spec in THEORIES.items() for fuse in spec.fusions]
+
+
+def score_all(cache: Path) -> dict[tuple[str, str, str, str, str], dict[str, float]]:
+    """metrics[(world, model, fuse, policy, pose)] for every combination."""
+    table = {}
+    for world, name in WORLDS.items():
+        path = recording(name, cache)
+        shape = load_world(world)
+        for pose in POSES:
+            readings = extract_readings(path, pose=pose).readings
+            for model, fuse in pairs():
+                for policy, rule in POLICIES.items():
+                    options = ComputeOptions(model=model, fuse=fuse, policy=rule)
+                    theory = options.theory()
+                    result = map_readings(readings, None, theory, options)
+                    truth = truth_from_world(shape, result.grid)
+                    score = theory.score(result.layers)
+                    table[(world, model, fuse, policy, pose)] = metrics(
+                        score, result.observed, truth, resolution=result.grid.resolution
+                    )
+                print(f"{world} {pose}: {model}/{fuse}", file=sys.stderr)
+    return table
+
+
+def best_policies(table: dict) -> dict[tuple[str, str], str]:
+    best = {}
+    for model, fuse in pairs():
+
+        def mean_f1(policy: str) -> float:
+            return sum(table[(w, model, fuse, policy, "ground-truth")]["f1"] for w in WORLDS) / len(WORLDS)
+
+        best[(model, fuse)] = max(POLICIES, key=mean_f1)
+    return best
+
+
+def show(value: float | None, digits: int) -> str:
+    return "n/a" if value is None or (isinstance(value, float) and math.isnan(value)) else f"{value:.{digits}f}"
+
+
+def distinct(table: dict) -> list[list[tuple[str, str]]]:
+    """The pairs grouped by identical maps (p2/product is fuzzy/product by design, DESIGN section 6)."""
+    groups: dict[str, list[tuple[str, str]]] = {}
+    for model, fuse in pairs():
+        key = repr([table[k] for k in sorted(table) if k[1:3] == (model, fuse)])
+        groups.setdefault(key, []).append((model, fuse))
+    return list(groups.values())
+
+
+def print_tables(table: dict, best: dict) -> None:
+    groups = distinct(table)
+    for world in WORLDS:
+        print(f"\n**{world}** ({WORLDS[world]}; each cell: ground-truth poses / odometry)\n")
+        print("| model | max-range | " + " | ".join(label for _, label, _ in COLUMNS) + " |")
+        print("|---|---|" + "---|" * len(COLUMNS))
+        rows = sorted(groups, key=lambda g: -table[(world, *g[0], best[g[0]], "ground-truth")]["f1"])
+        for group in rows:
+            model, fuse = group[0]
+            gt = table[(world, model, fuse, best[(model, fuse)], "ground-truth")]
+            odom = table[(world, model, fuse, best[(model, fuse)], "odom")]
+            cells = [f"{show(gt[key], d)} / {show(odom[key], d)}" for key, _, d in COLUMNS]
+            print(f"| {label(group)} | {best[(model, fuse)]} | " + " | ".join(cells) + " |")
+    print("\nF1 under ground-truth poses, every policy (apartment / office):\n")
+    print("| model | " + " | ".join(POLICIES) + " |")
+    print("|---|" + "---|" * len(POLICIES))
+    for group in groups:
+        model, fuse = group[0]
+        cells = [
+            " / ".join(show(table[(w, model, fuse, policy, "ground-truth")]["f1"], 3) for w in WORLDS)
+            for policy in POLICIES
+        ]
+        print(f"| {label(group)} | " + " | ".join(cells) + " |")
+
+
+def label(group: list[tuple[str, str]]) -> str:
+    return " = ".join(f"{model}/{fuse}" for model, fuse in group)
 
 
 def main() -> None:
-    path = bundled_recording()
-    rows = []
-    for model, spec in THEORIES.items():
-        for fuse in spec.fusions:
-            sensor = spec.make(fuse)
-            scores = {}
-            for pose in POSES:
-                mapped = map_recording(path, ComputeOptions(model=model, fuse=fuse, pose=pose))
-                truth = truth_for(mapped.result.grid, ComputeOptions(), mapped.world_text, str(path))
-                scores[pose] = metrics(mapped.theory.score(mapped.result.layers), mapped.result.observed, truth)
-            values = sensor.options.as_dict()
-            rows.append((f"{model}/{fuse}", values.get("eps", math.nan), values.get("delta", math.nan), scores))
-    rows.sort(key=lambda r: -r[3]["ground-truth"]["f1"])
-    head = "| model | eps | delta | " + " | ".join(f"{m} (gt / odom)" for m in SHOWN) + " |"
-    print(head)
-    print("|" + "---|" * (3 + len(SHOWN)))
-    for label, eps, delta, scores in rows:
-        cells = []
-        for m in SHOWN:
-            a, b = scores["ground-truth"][m], scores["odom"][m]
-            cells.append("n/a" if math.isnan(a) else f"{a:.3f} / {b:.3f}")
-        print(f"| {label} | {eps:g} | {delta:g} | " + " | ".join(cells) + " |")
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--cache", type=Path, default=Path("study"), help="folder for the recordings")
+    args = parser.parse_args()
+    table = score_all(args.cache)
+    print_tables(table, best_policies(table))
 
 
 if __name__ == "__main__":

@@ -79,11 +79,8 @@ def score_all(cache: Path) -> dict[tuple[str, str, str, str, str], dict[str, flo
 def best_policies(table: dict) -> dict[tuple[str, str], str]:
     best = {}
     for model, fuse in pairs():
-
-        def mean_f1(policy: str) -> float:
-            return sum(table[(w, model, fuse, policy, "ground-truth")]["f1"] for w in WORLDS) / len(WORLDS)
-
-        best[(model, fuse)] = max(POLICIES, key=mean_f1)
+        f1 = {p: sum(table[(w, model, fuse, p, "ground-truth")]["f1"] for w in WORLDS) / len(WORLDS) for p in POLICIES}
+        best[(model, fuse)] = max(POLICIES, key=f1.__getitem__)
     return best
 
 

@@ -20,6 +20,7 @@ RECORDINGS = {
     "office-tour-1000": ("office", "tour", 1000, 2),
     "corridor-tour-600": ("corridor", "tour", 600, 3),
     "apartment-tour-5000": ("default", "tour", 5000, 4),
+    "office-tour-3000": ("office", "tour", 3000, 2),
     "apartment-tour-2000": ("default", "tour", 2000, 5),
     "apartment-tour-20000": ("default", "tour", 20000, 5),
 }

@@ -224,7 +224,7 @@ def test_a_pose_topic_is_named_truthfully_and_survives_import(tmp_path):
     "args, message",
     [
         (["--range-cap", "-3"], "Invalid value for '--range-cap'"),
-        (["--clear-range", "2"], "--clear-range applies to --max-range clear only"),
+        (["--max-range", "skip", "--clear-range", "2"], "--clear-range applies to --max-range clear only"),
         (["--max-range", "sometimes"], "Invalid value for '--max-range'"),
     ],
 )

@@ -122,11 +122,13 @@ def map_recording(
     theory: Any | None = None,
     *,
     on_progress: Callable[[int, int], None] | None = None,
+    on_iteration: Callable[[int, float], None] | None = None,
 ) -> Mapped:
     """Read, extract and map one recording; nothing is written.
 
     ``on_progress(done, total)`` is told the messages read so far (total: the
-    recording's message count where known, else 0).
+    recording's message count where known, else 0); a theory that searches for its map
+    (``--model forward``) tells ``on_iteration(iteration, log_posterior)`` after each sweep.
     """
     theory = theory or options.theory()
     started = time.perf_counter()
@@ -193,7 +195,7 @@ def map_recording(
     extraction = stream.extraction()
     if accumulator is None:
         whole_log = Prepared.concatenate(parts) if parts else None
-        result = _map_whole(whole_log, counts, theory, options, str(path), extraction.pose_topic)
+        result = _map_whole(whole_log, counts, theory, options, str(path), extraction.pose_topic, on_iteration)
     else:
         if accumulator.grid is None:
             raise InputError(_nothing_to_map(str(path), accumulator.counts, extraction.pose_topic))
@@ -214,7 +216,13 @@ def _nothing_to_map(source: str, counts: Counts, pose_topic: str) -> str:
 
 
 def _map_whole(
-    prepared: Prepared | None, counts: Counts, theory: Any, options: ComputeOptions, source: str, pose_topic: str
+    prepared: Prepared | None,
+    counts: Counts,
+    theory: Any,
+    options: ComputeOptions,
+    source: str,
+    pose_topic: str,
+    on_iteration: Callable[[int, float], None] | None = None,
 ) -> MapResult:
     """Map readings held in memory: grids fitted only in part, row bands in threads, whole-log theories."""
     if prepared is None or not len(prepared):
@@ -227,7 +235,7 @@ def _map_whole(
         assert extent is not None
         grid = fit_partial(extent, options) if options.grid.partial else fitted_grid(extent, options.grid.resolution)
     if theory.geometry == "forward":
-        return theory.map(prepared, grid, counts=counts)
+        return theory.map(prepared, grid, counts=counts, on_iteration=on_iteration)
     return map_in_rows(prepared, grid, theory, counts=counts, jobs=options.jobs)
 
 
@@ -316,6 +324,7 @@ def manifest_for(mapped: Mapped, files: dict[str, str]) -> dict[str, Any]:
         },
         "cells_touched": result.cells_touched,
         "cell_updates": result.cell_updates,
+        **({"search": result.details} if result.details else {}),
         "seconds": {"read": round(mapped.seconds_read, 4), "engine": round(result.seconds, 4)},
         "files": files,
         "warnings": mapped.extraction.warnings,

@@ -15,6 +15,7 @@ import numpy as np
 
 from ..constants import POSE_TOPICS, TOPIC_SONAR, TOPIC_TF_STATIC, WHEEL_LEFT_JOINT, WHEEL_RIGHT_JOINT
 from ..engine import MapAccumulator, MapResult, prepare
+from ..errors import ParameterError
 from ..inputs.builder import ReadingsBuilder
 from ..inputs.choose import PoseChoice
 from ..inputs.extract import Extraction
@@ -48,6 +49,11 @@ class OnlineMapper:
         self.options = options
         self.world_text = sim.world.source_text
         self.theory = options.theory()
+        if self.theory.geometry == "forward":
+            raise ParameterError(
+                "--model forward maps a whole recording at once, not step by step: record with `gridmap record` "
+                "(or `gridmap run --record`) and map it with `gridmap compute --model forward`"
+            )
         self.pose = options.pose or "ground-truth"
         self.pose_topic = POSE_TOPICS[self.pose]
         self.channels = {topic: _channel(k, topic) for k, topic in enumerate(TOPIC_TYPES)}

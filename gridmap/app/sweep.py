@@ -28,7 +28,7 @@ from ..grid import GridSpec
 from ..inputs.extract import Extraction, extract_readings
 from ..io.atomic import write_atomic
 from ..io.png import preview_rgb
-from ..models.registry import build_model, default_fusion
+from ..models.registry import build_model, default_fusion, spec_of
 from .batch import process_pool
 from .compute import Mapped, truth_for, write_maps
 from .options import ComputeOptions
@@ -105,7 +105,7 @@ def combinations(
     fuses: list[str | None],
     eps: list[float | None],
     deltas: list[float | None],
-    max_ranges: list[str],
+    max_ranges: list[str | None],
     poses: list[str],
 ) -> tuple[list[Combination], list[str]]:
     """Every valid combination, and one note per refused pairing (with the reason)."""
@@ -113,6 +113,7 @@ def combinations(
     refused: dict[str, str] = {}
     for model, fuse, e, d, mode, pose in itertools.product(models, fuses, eps, deltas, max_ranges, poses):
         fuse = fuse or default_fusion(model)
+        mode = mode or spec_of(model).max_range
         try:
             built = build_model(model, fuse, eps=e, delta=d)
         except GridmapError as exc:

@@ -136,8 +136,14 @@ def compute(
         from ..app.compute import map_recording, summary_line, write_maps
 
         job = planned[0]
-        with Progress(_messages(job.path), "reading") as bar:
-            mapped = map_recording(job.path, options, on_progress=lambda done, _total: bar.to(done))
+        search = _SearchBar(int(options.theory().options.as_dict().get("iterations", 0)))
+        try:
+            with Progress(_messages(job.path), "reading") as bar:
+                mapped = map_recording(
+                    job.path, options, on_progress=lambda done, _total: bar.to(done), on_iteration=search
+                )
+        finally:
+            search.close()
         written = write_maps(mapped, job.outdir)
         for warning in mapped.extraction.warnings:
             warn(warning)
@@ -152,6 +158,24 @@ def compute(
                 bar.echo(f"gridmap: warning: {warning}", err=True)
             bar.echo(outcome.line if outcome.ok else f"gridmap: error: {outcome.line}", err=not outcome.ok)
     _report(outcomes, notes, echoed=True)
+
+
+class _SearchBar:
+    """A second bar, over the iterations of a theory that searches for its map, opened when the
+    search starts (after the reading bar has closed)."""
+
+    def __init__(self, iterations: int) -> None:
+        self.iterations = iterations
+        self.bar: Progress | None = None
+
+    def __call__(self, iteration: int, _log_posterior: float) -> None:
+        if self.bar is None:
+            self.bar = Progress(self.iterations, "searching").__enter__()
+        self.bar.to(iteration)
+
+    def close(self) -> None:
+        if self.bar is not None:
+            self.bar.__exit__(None, None, None)
 
 
 def _messages(path: Path) -> int:
@@ -232,9 +256,7 @@ def evaluate(
 @click.option(
     "--max-range",
     "max_ranges",
-    default=MAX_RANGE_MODES[0],
-    show_default=True,
-    help=f"Comma list of {', '.join(MAX_RANGE_MODES)}.",
+    help=f"Comma list of {', '.join(MAX_RANGE_MODES)} [default: each model's: skip, use for forward].",
 )
 @click.option("--clear-range", "clear_range", type=float, help="For --max-range clear: clear this far, metres.")
 @click.option("--range-cap", "range_cap", type=float, help="Ranges beyond this are max-range readings at the cap.")
@@ -264,7 +286,7 @@ def sweep(
     fuses: str | None,
     eps_list: str | None,
     delta_list: str | None,
-    max_ranges: str,
+    max_ranges: str | None,
     clear_range: float | None,
     range_cap: float | None,
     poses: str,
@@ -305,6 +327,8 @@ def sweep(
         return convert
 
     modes = parse_list(max_ranges, choice(MAX_RANGE_MODES, "--max-range"), "--max-range")
+    if clear_range is not None and max_ranges is None:
+        modes = ["clear"]
     if clear_range is not None and "clear" not in modes:
         raise ParameterError("--clear-range applies to --max-range clear only")
     combos, refused = combinations(
@@ -321,7 +345,7 @@ def sweep(
         raise ParameterError("no valid combination of the listed models and parameters")
     base = ComputeOptions(
         grid=GridOptions(resolution=resolution, origin=origin, size=size),
-        policy=ReadingPolicy("clear" if clear_range is not None else modes[0], clear_range, range_cap),
+        policy=ReadingPolicy("clear" if clear_range is not None else modes[0] or "skip", clear_range, range_cap),
         pose_topic=pose_topic,
         rig=load_rig(rig_path) if rig_path is not None else None,
         truth_world=truth_world,

@@ -255,10 +255,9 @@ POLICY_OPTIONS = [
         "--max-range",
         "max_range",
         type=click.Choice(MAX_RANGE_MODES),
-        default=MAX_RANGE_MODES[0],
-        show_default=True,
-        help="Max-range readings: skip them (best on our worlds, see README), use them as echoes, let them only "
-        "clear (skip-occupied), or clear up to --clear-range.",
+        help="Max-range readings: skip them (best for the inverse models, see README), use them as echoes, let "
+        "them only clear (skip-occupied), or clear up to --clear-range [default: skip; use for --model forward, "
+        "which explains them].",
     ),
     click.option("--clear-range", type=POSITIVE, help="With --max-range clear: clear this far, metres."),
     click.option("--range-cap", type=POSITIVE, help="Ranges beyond this (metres) are max-range readings at the cap."),
@@ -368,7 +367,7 @@ def compute_options(
     eps: float | None,
     delta: float | None,
     sets: tuple[str, ...],
-    max_range: str,
+    max_range: str | None,
     clear_range: float | None,
     range_cap: float | None,
     resolution: float,
@@ -383,8 +382,11 @@ def compute_options(
     """The library's options from the command line's, checked before anything is read."""
     from ..app.options import ComputeOptions, GridOptions
     from ..engine.policy import ReadingPolicy
+    from ..models.registry import spec_of
     from ..rig import load_rig
 
+    if max_range is None:
+        max_range = "clear" if clear_range is not None else spec_of(model).max_range
     options = ComputeOptions(
         model=model,
         fuse=fuse,

@@ -986,6 +986,229 @@ static PyObject *scan_numbers(PyObject *self, PyObject *args)
     Py_RETURN_NONE;
 }
 
+/* ---- forward-model MAP search ----------------------------------------------------
+ * Each reading i lists the cells of its cone sorted by distance (r_cell, r_rho, and r_bin: the
+ * incidence bin of the cell, from its bearing off the axis) in r_ptr[i]..r_ptr[i+1]; each
+ * cell c lists where it sits in those lists (c_pos) in c_ptr[c]..c_ptr[c+1], with the reading
+ * (c_read). f1[i] is the position of reading i's first occupied cell (r_ptr[i+1]: none), k1[i]
+ * how many occupied cells lie within `band` behind it (itself included: the surface that can
+ * return the echo), and cur[i] the log-likelihood of the reading's measurement. */
+
+#define FORWARD_BINS 3
+
+typedef struct {
+    double log_miss[FORWARD_BINS]; /* log(1 - q): a reflecting cell returns no echo */
+    double w_short, norm, sigma, band;
+    const double *prior; /* each cell's prior log-odds of being occupied */
+    double line;         /* log-prior gain of each three occupied cells in a row (walls are lines) */
+    int64_t rows, cols;
+} Forward;
+
+typedef struct {
+    const int64_t *r_ptr, *c_ptr, *c_pos;
+    const int32_t *r_cell, *c_read;
+    const double *r_rho, *z, *inv_m;
+    const uint8_t *r_bin, *is_max;
+    uint8_t *occ;
+    int64_t *f1, *k1;
+    double *cur;
+} ForwardState;
+
+/* The log-likelihood of reading i when its first occupied cell is at position f with k
+ * occupied cells in its band: the echo comes back with probability 1 - (1 - q)^k. */
+static inline double forward_ll(const Forward *p, const ForwardState *s, int64_t i, int64_t f, int64_t k)
+{
+    double silent = k > 0 ? exp((double)k * p->log_miss[s->r_bin[f]]) : 1.0;
+    if (s->is_max[i]) return log(1.0 - p->w_short) + (k > 0 ? (double)k * p->log_miss[s->r_bin[f]] : 0.0);
+    double density = p->w_short * s->inv_m[i];
+    if (k > 0) {
+        double e = (s->z[i] - s->r_rho[f]) / p->sigma;
+        density += (1.0 - p->w_short) * (1.0 - silent) * p->norm * exp(-0.5 * e * e);
+    }
+    return log(density);
+}
+
+/* Occupied cells of reading i from position f to `band` behind it, not counting cell `skip`. */
+static inline int64_t band_count(const Forward *p, const ForwardState *s, int64_t i, int64_t f, int32_t skip)
+{
+    int64_t count = 0, end = s->r_ptr[i + 1];
+    double limit = s->r_rho[f] + p->band;
+    for (int64_t k = f; k < end && s->r_rho[k] <= limit; k++) count += s->occ[s->r_cell[k]] && s->r_cell[k] != skip;
+    return count;
+}
+
+/* The first occupied position of reading i after position pos. */
+static inline int64_t next_hit(const ForwardState *s, int64_t i, int64_t pos)
+{
+    int64_t k = pos + 1;
+    while (k < s->r_ptr[i + 1] && !s->occ[s->r_cell[k]]) k++;
+    return k;
+}
+
+/* Reading i's first hit and band count after cell c, at position pos, flips to `now`. */
+static inline void after_flip(const Forward *p, const ForwardState *s, int64_t i, int64_t pos, int32_t c,
+                              uint8_t now, int64_t *f, int64_t *k)
+{
+    int64_t first = s->f1[i], end = s->r_ptr[i + 1];
+    *f = first;
+    *k = s->k1[i];
+    if (now) {
+        if (pos < first) {
+            *f = pos;
+            *k = band_count(p, s, i, pos, c) + 1;
+        } else if (first < end && s->r_rho[pos] <= s->r_rho[first] + p->band) {
+            *k += 1;
+        }
+    } else if (pos == first) {
+        int64_t next = next_hit(s, i, pos);
+        *f = next;
+        *k = next < end ? band_count(p, s, i, next, c) : 0;
+    } else if (first < end && pos > first && s->r_rho[pos] <= s->r_rho[first] + p->band) {
+        *k -= 1;
+    }
+}
+
+static inline int occupied_at(const Forward *p, const uint8_t *occ, int64_t row, int64_t col)
+{
+    return row >= 0 && row < p->rows && col >= 0 && col < p->cols && occ[row * p->cols + col];
+}
+
+/* How many rows of three occupied cells (along a row, a column or a diagonal) cell c would
+ * complete: as their middle, or as one of their ends. */
+static inline int lines_through(const Forward *p, const uint8_t *occ, int32_t c)
+{
+    static const int dr[8] = {0, 1, 1, 1, 0, -1, -1, -1}, dc[8] = {1, 1, 0, -1, -1, -1, 0, 1};
+    int64_t row = c / p->cols, col = c % p->cols;
+    int count = 0;
+    for (int k = 0; k < 8; k++) {
+        if (!occupied_at(p, occ, row + dr[k], col + dc[k])) continue;
+        count += occupied_at(p, occ, row + 2 * dr[k], col + 2 * dc[k]);
+        if (k < 4) count += occupied_at(p, occ, row - dr[k], col - dc[k]);
+    }
+    return count;
+}
+
+/* The change of the log-posterior if cell c flips; with apply, flip it when that is a gain. */
+static double forward_flip(const Forward *p, const ForwardState *s, int32_t c, int apply)
+{
+    double own = p->prior[c] + (p->line != 0 ? p->line * lines_through(p, s->occ, c) : 0.0);
+    uint8_t now = !s->occ[c];
+    double gain = now ? own : -own;
+    for (int64_t j = s->c_ptr[c]; j < s->c_ptr[c + 1]; j++) {
+        int32_t i = s->c_read[j];
+        int64_t f, k;
+        after_flip(p, s, i, s->c_pos[j], c, now, &f, &k);
+        if (f != s->f1[i] || k != s->k1[i]) gain += forward_ll(p, s, i, f, k) - s->cur[i];
+    }
+    if (!apply || !(gain > 0)) return gain;
+    for (int64_t j = s->c_ptr[c]; j < s->c_ptr[c + 1]; j++) {
+        int32_t i = s->c_read[j];
+        int64_t f, k;
+        after_flip(p, s, i, s->c_pos[j], c, now, &f, &k);
+        if (f != s->f1[i] || k != s->k1[i]) {
+            s->f1[i] = f;
+            s->k1[i] = k;
+            s->cur[i] = forward_ll(p, s, i, f, k);
+        }
+    }
+    s->occ[c] = now;
+    return gain;
+}
+
+/* mode 0: one sweep of coordinate ascent over the cells in order (each flip that raises the
+ * log-posterior is made at once); returns the flips. mode 1: gains[c] = the change of flipping
+ * c alone, nothing flipped. mode 2: f1, k1 and cur recomputed from the map. */
+static PyObject *forward_sweep(PyObject *self, PyObject *args)
+{
+    PyObject *o[16], *miss_o;
+    Forward p;
+    int mode;
+    if (!PyArg_ParseTuple(args, "OOOOOOOOOOOOOOOO(Odddd)(dLL)i", &o[0], &o[1], &o[2], &o[3], &o[4], &o[5],
+                          &o[6], &o[7], &o[8], &o[9], &o[10], &o[11], &o[12], &o[13], &o[14], &o[15], &miss_o,
+                          &p.w_short, &p.norm, &p.sigma, &p.band, &p.line, &p.rows, &p.cols, &mode))
+        return NULL;
+    for (int k = 0; k < FORWARD_BINS; k++) {
+        PyObject *m = PySequence_GetItem(miss_o, k);
+        p.log_miss[k] = m ? PyFloat_AsDouble(m) : 0.0;
+        Py_XDECREF(m);
+        if (PyErr_Occurred()) return NULL;
+    }
+    static const char kinds[] = "qidBqiqdBdBqqddd";
+    static const char *names[] = {"r_ptr", "r_cell", "r_rho", "r_bin", "c_ptr", "c_read", "c_pos", "z",
+                                  "is_max", "inv_m", "occ", "f1", "k1", "cur", "gains", "prior"};
+    Buf b[16];
+    memset(b, 0, sizeof b);
+    for (int k = 0; k < 16; k++) {
+        if (get_buf(o[k], &b[k], kinds[k], k >= 10 && k < 15, names[k]) < 0) {
+            release(b, 16);
+            return NULL;
+        }
+    }
+    ForwardState s;
+    int64_t readings = LEN(b[0], int64_t) - 1, cells = LEN(b[4], int64_t) - 1, pairs = LEN(b[1], int32_t);
+    s.r_ptr = PTR(b[0], int64_t);
+    s.r_cell = PTR(b[1], int32_t);
+    s.r_rho = PTR(b[2], double);
+    s.r_bin = PTR(b[3], uint8_t);
+    s.c_ptr = PTR(b[4], int64_t);
+    s.c_read = PTR(b[5], int32_t);
+    s.c_pos = PTR(b[6], int64_t);
+    s.z = PTR(b[7], double);
+    s.is_max = PTR(b[8], uint8_t);
+    s.inv_m = PTR(b[9], double);
+    s.occ = PTR(b[10], uint8_t);
+    s.f1 = PTR(b[11], int64_t);
+    s.k1 = PTR(b[12], int64_t);
+    s.cur = PTR(b[13], double);
+    double *gains = PTR(b[14], double);
+    p.prior = PTR(b[15], double);
+    int bad = readings < 0 || cells < 0 || LEN(b[2], double) != pairs || b[3].view.len != pairs ||
+              LEN(b[5], int32_t) != pairs || LEN(b[6], int64_t) != pairs || LEN(b[7], double) != readings ||
+              b[8].view.len != readings || LEN(b[9], double) != readings || b[10].view.len != cells ||
+              LEN(b[11], int64_t) != readings || LEN(b[12], int64_t) != readings || LEN(b[13], double) != readings ||
+              (mode == 1 && LEN(b[14], double) != cells) || LEN(b[15], double) != cells || !(p.sigma > 0) ||
+              !(p.band >= 0) || p.rows < 1 || p.cols < 1 || p.rows * p.cols != cells;
+    for (int k = 0; k < FORWARD_BINS && !bad; k++) bad = !(p.log_miss[k] <= 0);
+    if (!bad) bad = s.r_ptr[0] != 0 || s.r_ptr[readings] != pairs || s.c_ptr[0] != 0 || s.c_ptr[cells] != pairs;
+    for (int64_t i = 0; i < readings && !bad; i++) bad = s.r_ptr[i + 1] < s.r_ptr[i];
+    for (int64_t c = 0; c < cells && !bad; c++) bad = s.c_ptr[c + 1] < s.c_ptr[c];
+    for (int64_t k = 0; k < pairs && !bad; k++)
+        bad = s.r_cell[k] < 0 || s.r_cell[k] >= cells || s.r_bin[k] >= FORWARD_BINS || s.c_read[k] < 0 ||
+              s.c_read[k] >= readings || s.c_pos[k] < s.r_ptr[s.c_read[k]] || s.c_pos[k] >= s.r_ptr[s.c_read[k] + 1];
+    for (int64_t c = 0; c < cells && !bad; c++) /* each pair points back at its own cell */
+        for (int64_t k = s.c_ptr[c]; k < s.c_ptr[c + 1] && !bad; k++) bad = s.r_cell[s.c_pos[k]] != c;
+    if (bad) {
+        release(b, 16);
+        PyErr_SetString(PyExc_ValueError, "forward_sweep: inconsistent lists, state or parameters");
+        return NULL;
+    }
+    int64_t flips = 0;
+    Py_BEGIN_ALLOW_THREADS
+    if (mode == 2) {
+        for (int64_t i = 0; i < readings; i++) {
+            int64_t f = s.r_ptr[i];
+            while (f < s.r_ptr[i + 1] && !s.occ[s.r_cell[f]]) f++;
+            s.f1[i] = f;
+            s.k1[i] = f < s.r_ptr[i + 1] ? band_count(&p, &s, i, f, -1) : 0;
+            s.cur[i] = forward_ll(&p, &s, i, f, s.k1[i]);
+        }
+    } else {
+        for (int32_t c = 0; c < (int32_t)cells; c++) {
+            if (s.c_ptr[c + 1] == s.c_ptr[c]) {
+                if (mode == 1) gains[c] = 0.0;
+                continue;
+            }
+            uint8_t before = s.occ[c];
+            double gain = forward_flip(&p, &s, c, mode == 0);
+            if (mode == 1) gains[c] = gain;
+            flips += s.occ[c] != before;
+        }
+    }
+    Py_END_ALLOW_THREADS
+    release(b, 16);
+    return PyLong_FromLongLong((long long)flips);
+}
+
 static PyMethodDef methods[] = {
     {"cone_cells", cone_cells, METH_VARARGS, "Cells of each reading's cone: free region and echo band."},
     {"ray_cells", ray_cells, METH_VARARGS, "Cells along each reading's axis, and its end cell."},
@@ -1000,6 +1223,7 @@ static PyMethodDef methods[] = {
     {"segment_index", segment_index, METH_VARARGS, "The records of decompressed chunks laid end to end."},
     {"gather_bytes", gather_bytes, METH_VARARGS, "Byte runs at many offsets, as rows or packed."},
     {"scan_numbers", scan_numbers, METH_VARARGS, "Scan number of each echo: a scan ends when a sensor fires again."},
+    {"forward_sweep", forward_sweep, METH_VARARGS, "Coordinate ascent of the forward-model MAP map."},
     {"edt", edt, METH_VARARGS, "Euclidean distance (cells) of every cell to the nearest set cell."},
     {"label8", label8, METH_VARARGS, "8-connected components of a mask; returns their number."},
     {NULL, NULL, 0, NULL},

@@ -16,7 +16,7 @@ from __future__ import annotations
 
 import math
 import time
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
@@ -40,6 +40,7 @@ class MapResult:
     cell_updates: int  # (reading, cell) updates applied
     seconds: float
     extent: tuple[float, float, float, float] | None = None  # what the readings reach, metres
+    details: dict[str, Any] = field(default_factory=dict)  # a theory's own account (the manifest shows it)
 
     @property
     def readings_used(self) -> int:
@@ -473,7 +474,17 @@ def build_map(
     jobs: int = 1,
 ) -> MapResult:
     """Fold every prepared reading into a map with ``theory``, on ``grid`` or on the fitted grid;
-    ``jobs`` threads share the rows of large batches."""
+    ``jobs`` threads share the rows of large batches. A theory that maps all readings at once
+    (``geometry`` "forward") is given them whole."""
+    if theory.geometry == "forward":
+        if grid is None:
+            if not len(prepared):
+                raise ValueError("no readings to map")
+            _, reach = reach_of(theory, prepared, resolution)
+            extent = cone_extent(prepared.x, prepared.y, prepared.theta, prepared.half, reach)
+            assert extent is not None
+            grid = fitted_grid(extent, resolution)
+        return theory.map(prepared, grid, counts=counts)
     accumulator = MapAccumulator(theory, grid, resolution=resolution, capacity=capacity, jobs=jobs)
     accumulator.add(prepared, counts)
     if accumulator.grid is None:

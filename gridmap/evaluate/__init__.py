@@ -2,7 +2,7 @@
 
 from .difference import difference_rgb
 from .metrics import HEADLINE, LOWER_IS_BETTER, METRIC_NAMES, format_metrics, metrics, roc_auc
-from .truth import Truth, grow, truth_from_map, truth_from_world
+from .truth import Truth, grow, truth_from_map, truth_from_world, within_sight
 
 __all__ = [
     "HEADLINE",
@@ -16,4 +16,5 @@ __all__ = [
     "roc_auc",
     "truth_from_map",
     "truth_from_world",
+    "within_sight",
 ]

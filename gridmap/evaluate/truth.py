@@ -20,14 +20,17 @@ class Truth:
 
     occupied: np.ndarray
     free: np.ndarray
+    seen: np.ndarray | None = None  # the wall cells the sensors had in sight (see within_sight)
 
     @property
     def labelled(self) -> np.ndarray:
         return self.occupied | self.free
 
     def surface(self) -> np.ndarray:
-        """Occupied cells next to free space: the walls a range sensor can see."""
-        return self.occupied & grow(self.free, 1, diagonal=False)
+        """Occupied cells next to free space: the walls a range sensor can see (of them, with
+        ``seen``, those the recording's sensors had in sight)."""
+        surface = self.occupied & grow(self.free, 1, diagonal=False)
+        return surface & self.seen if self.seen is not None else surface
 
 
 def grow(mask: np.ndarray, cells: int, *, diagonal: bool = True) -> np.ndarray:
@@ -81,6 +84,41 @@ def truth_from_world(world: World, grid: GridSpec) -> Truth:
         outside = grown
     window = np.s_[pad_bottom : pad_bottom + grid.rows, pad_left : pad_left + grid.cols]
     return Truth(occupied[window], (~occupied & ~outside)[window])
+
+
+def within_sight(
+    world: World,
+    grid: GridSpec,
+    x: np.ndarray,
+    y: np.ndarray,
+    theta: np.ndarray,
+    half: np.ndarray,
+    max_range: np.ndarray,
+    rays: int = 17,
+) -> np.ndarray:
+    """Cells where a ray of some reading's cone first meets the world within its max range:
+    the walls the recording could have shown (recall counts only these, so a map is not blamed
+    for rooms the robot never looked into). Each cone is cast as ``rays`` rays, 1.5 degrees
+    apart for a 25 degree sonar."""
+    seen = np.zeros(grid.shape, dtype=bool)
+    spread = np.linspace(-1.0, 1.0, rays)
+    for xi, yi, ti, hi, mi in zip(
+        x.tolist(), y.tolist(), theta.tolist(), half.tolist(), max_range.tolist(), strict=True
+    ):
+        angles = ti + hi * spread
+        directions = np.stack([np.cos(angles), np.sin(angles)], axis=1)
+        distance, _ = world.raycast(np.array([xi, yi]), directions)
+        hit = np.isfinite(distance) & (distance <= mi)
+        if not hit.any():
+            continue
+        reach = distance[hit] + 1e-3  # just inside the surface
+        px = xi + reach * directions[hit, 0]
+        py = yi + reach * directions[hit, 1]
+        col = np.floor((px - grid.origin_x) / grid.resolution).astype(np.int64)
+        row = np.floor((py - grid.origin_y) / grid.resolution).astype(np.int64)
+        inside = (row >= 0) & (row < grid.rows) & (col >= 0) & (col < grid.cols)
+        seen[row[inside], col[inside]] = True
+    return seen
 
 
 def truth_from_map(path: str | Path, grid: GridSpec) -> Truth:

@@ -9,11 +9,11 @@ from collections.abc import Mapping
 from typing import Any
 
 from ..errors import ParameterError
-from . import ds, logodds, ray, report, rsl
+from . import ds, forward, logodds, ray, report, rsl
 from .spec import TheorySpec
 
 THEORIES: dict[str, TheorySpec] = {
-    spec.name: spec for spec in (*report.SPECS, ds.SPEC, rsl.SPEC, logodds.SPEC, ray.SPEC)
+    spec.name: spec for spec in (*report.SPECS, ds.SPEC, rsl.SPEC, logodds.SPEC, ray.SPEC, forward.SPEC)
 }
 
 MODELS: tuple[str, ...] = tuple(THEORIES)

@@ -28,6 +28,7 @@ class TheorySpec:
     defaults: Callable[[str], Mapping[str, Any]]
     fusion: Callable[[str, Options], Fusion]
     build: Callable[[Options, Fusion], Any]
+    max_range: str = "skip"  # the max-range policy the theory runs with unless told otherwise
 
     def make(self, fuse: str | None = None, values: Mapping[str, Any] | None = None) -> Any:
         """The theory under ``fuse`` (default: the first) with ``values`` over the defaults."""

@@ -1,0 +1,197 @@
+"""The forward model: its search never loses posterior, finds the best map of a tiny grid, keeps
+a wall that grazing readings miss and a door that some readings see through."""
+
+from __future__ import annotations
+
+import itertools
+import json
+import math
+
+import numpy as np
+import pytest
+from click.testing import CliRunner
+
+from gridmap.cli import main
+from gridmap.engine import ReadingPolicy, build_map, prepare
+from gridmap.grid import GridSpec
+from gridmap.models.forward import Mixture, cone_lists
+from gridmap.models.registry import build_model
+
+from .helpers import readings
+
+
+def run(*args):
+    return CliRunner().invoke(main, [str(a) for a in args])
+
+
+def forward_map(rd, grid, **values):
+    prepared, counts = prepare(rd, ReadingPolicy("use"))
+    return build_model("forward", values=values).map(prepared, grid, counts=counts)
+
+
+def called(result, margin=0.1):
+    return result.observed & (result.layers["occ"] > 0.5 + margin)
+
+
+def log_posterior(occupied, lists, z, is_max, inv_m, prior, mixture, band):
+    """The model's log-posterior of one map, written out plainly (cell by cell, reading by reading)."""
+    total = float(np.where(occupied, np.log(prior), np.log1p(-prior))[lists.observed].sum())
+    for i in range(len(z)):
+        lo, hi = lists.r_ptr[i], lists.r_ptr[i + 1]
+        cells = [(lists.r_rho[k], lists.r_cell[k], lists.r_bin[k]) for k in range(lo, hi)]
+        hits = [(rho, b) for rho, c, b in cells if occupied[c]]
+        if hits:
+            d, b = hits[0]
+            k = sum(1 for rho, _ in hits if rho <= d + band)
+            silent = (1 - mixture.q[b]) ** k
+        else:
+            d, silent = math.inf, 1.0
+        if is_max[i]:
+            total += math.log((1 - mixture.w_short) * silent)
+        else:
+            echo = 0.0
+            if hits:
+                e = (z[i] - d) / mixture.sigma
+                echo = (
+                    (1 - mixture.w_short)
+                    * (1 - silent)
+                    * math.exp(-0.5 * e * e)
+                    / (mixture.sigma * math.sqrt(2 * math.pi))
+                )
+            total += math.log(echo + mixture.w_short * inv_m[i])
+    return total
+
+
+def tiny_scene():
+    """A 3 x 5 grid of 0.2 m cells; a wall on the top row, seen by echoes and one max-range reading."""
+    grid = GridSpec(0.0, 0.0, 0.2, 3, 5)
+    rd = readings(
+        x=[0.3, 0.5, 0.7, 0.1, 0.9, 0.5],
+        y=[-0.6, -0.6, -0.6, -0.6, -0.6, -0.6],
+        theta=[math.pi / 2] * 6,
+        range=[1.05, 1.1, 1.05, 3.0, 0.65, 1.1],
+        fov=[0.3] * 6,
+        max_range=[3.0] * 6,
+        scan=list(range(6)),
+    )
+    return grid, rd
+
+
+def test_the_search_finds_the_best_map_of_a_tiny_grid():
+    grid, rd = tiny_scene()
+    values = {"learn": 0, "inverse": 0.0, "iterations": 50}
+    result = forward_map(rd, grid, **values)
+    prepared, _ = prepare(rd, ReadingPolicy("use"))
+    options = build_model("forward", values=values).options
+    is_max = prepared.r >= prepared.max_range
+    reach = np.where(is_max, prepared.max_range, np.minimum(prepared.r + options.window, prepared.max_range))
+    lists = cone_lists(prepared.x, prepared.y, prepared.theta, prepared.half, reach, grid)
+    mixture = Mixture((options.q,) * 3, options.w_short, options.sigma)
+    prior = np.full(grid.size, options.prior)
+
+    def score(occupied):
+        return log_posterior(
+            occupied, lists, prepared.r, is_max, 1 / prepared.max_range, prior, mixture, options.surface
+        )
+
+    observed = np.flatnonzero(lists.observed)
+    best, best_map = -math.inf, None
+    for states in itertools.product((False, True), repeat=len(observed)):
+        occupied = np.zeros(grid.size, dtype=bool)
+        occupied[observed] = states
+        value = score(occupied)
+        if value > best:
+            best, best_map = value, occupied
+    found = (result.layers["llr"].ravel() > 0) & lists.observed
+    assert best_map is not None and found.any()
+    assert np.array_equal(found, best_map)
+    assert result.details["log_posterior"][-1] == pytest.approx(best, abs=1e-3)
+
+
+@pytest.mark.parametrize("values", [{}, {"line": 0.3}, {"learn": 0}, {"inverse": 0.0}])
+def test_every_iteration_raises_the_log_posterior(bundled, values):
+    from gridmap.inputs.extract import extract_readings
+
+    rd = extract_readings(bundled).readings
+    prepared, counts = prepare(rd[:2400], ReadingPolicy("use"))
+    result = build_map(prepared, None, build_model("forward", values=values), counts=counts)
+    history = result.details["log_posterior"]
+    assert len(history) >= 3
+    assert all(b >= a - 1e-6 * abs(a) for a, b in zip(history, history[1:], strict=False))
+
+
+def wall_scene(door: bool):
+    """A wall along y = 2 m, 4 m long. Sonars 1 m below look straight at it; with ``door`` a 0.8 m gap
+    at x = 1.6 .. 2.4 m shows the room behind (echoes at 2.8 m). Other sonars look along the wall
+    at a slant and lose their echo (max range), as a grazing wall does."""
+    xs, ys, th, r = [], [], [], []
+    for x in np.arange(0.2, 4.0, 0.1):
+        through = door and 1.7 <= x <= 2.3
+        xs.append(x)
+        ys.append(1.0)
+        th.append(math.pi / 2)
+        r.append(1.8 if through else 1.0)
+    for x in np.arange(0.0, 3.0, 0.25):
+        xs.append(x)
+        ys.append(1.75)
+        th.append(0.12)
+        r.append(3.0)
+    n = len(xs)
+    return readings(x=xs, y=ys, theta=th, range=r, fov=[0.44] * n, max_range=[3.0] * n, scan=list(range(n)))
+
+
+def wall_coverage(grid, called_cells, x0, x1, y=2.0):
+    """Share of the wall's columns from x0 to x1 with a called cell at the wall (either row the
+    surface touches), within one column, as the metrics' one-cell tolerance counts it."""
+    near = called_cells[:, :-2] | called_cells[:, 1:-1] | called_cells[:, 2:]
+    near = np.pad(near, ((0, 0), (1, 1)))
+    rows = [int(math.floor((y - grid.origin_y) / grid.resolution)) + k for k in (-1, 0)]
+    at_wall = near[rows].any(axis=0)
+    cols = np.arange(grid.cols)
+    centres = grid.origin_x + (cols + 0.5) * grid.resolution
+    span = (centres >= x0) & (centres <= x1)
+    return float(at_wall[span].mean())
+
+
+def test_a_wall_that_grazing_readings_miss_stays_a_wall():
+    grid = GridSpec(-1.0, 0.0, 0.1, 40, 60)
+    rd = wall_scene(door=False)
+    # With the model's parameters as given: the scene is too clean to learn them from (every
+    # echo returns, so EM would find q = 1 and need one cell per reading).
+    forward = forward_map(rd, grid, learn=0)
+    assert wall_coverage(grid, called(forward), 0.8, 3.6) > 0.9
+    # The inverse model, max-range readings used, lets the slanted readings erase the wall.
+    prepared, counts = prepare(rd, ReadingPolicy("use"))
+    p1 = build_map(prepared, grid, build_model("p1"), counts=counts)
+    assert wall_coverage(grid, called(p1), 0.8, 3.6) < 0.6
+
+
+def test_an_open_door_stays_open():
+    grid = GridSpec(-1.0, 0.0, 0.1, 40, 60)
+    forward = forward_map(wall_scene(door=True), grid, learn=0)
+    found = called(forward)
+    assert wall_coverage(grid, found, 1.85, 2.15) == 0.0
+    assert wall_coverage(grid, found, 0.8, 1.3) > 0.9 and wall_coverage(grid, found, 2.7, 3.6) > 0.9
+
+
+def test_compute_forward_writes_its_layers_and_reads_back(bundled, tmp_path):
+    result = run("compute", bundled, "--model", "forward", "--evaluate", "-o", tmp_path)
+    assert result.exit_code == 0, result.output
+    stem = tmp_path / "tour-default-seed0"
+    for suffix in (".occ.pgm", ".llr.pgm", ".yaml", ".png", ".json"):
+        assert stem.with_name(stem.name + suffix).is_file(), suffix
+    manifest = json.loads(stem.with_suffix(".json").read_text())
+    assert manifest["model"] == "forward" and manifest["max_range"] == "use"
+    history = manifest["search"]["log_posterior"]
+    assert history == sorted(history)
+    assert manifest["metrics"]["f1"] > 0.9
+    back = run("evaluate", stem.with_suffix(".yaml"))
+    assert back.exit_code == 0, back.output
+    assert "forward/map" in back.output
+
+
+def test_run_refuses_the_forward_model(tmp_path):
+    result = run("run", "--steps", "3", "--model", "forward", "-o", tmp_path)
+    assert result.exit_code != 0
+    assert "gridmap compute --model forward" in result.output
+    assert "Traceback" not in result.output

@@ -1,13 +1,19 @@
 """The README's leaderboard: every registered theory and fusion, each with its best max-range
-policy, on two simulated worlds, under ground-truth and odometry poses, with every metric.
+policy, on three simulated worlds, under ground-truth and odometry poses, with every metric.
 
-    python scripts/leaderboard.py [--cache study/] [--markdown]
+    python scripts/leaderboard.py [--cache study/]
 
-Worlds: the bundled apartment tour (500 steps) and the office tour (1000 steps,
-recorded once into the cache folder). Each theory runs with its defaults under
-every max-range policy; its best policy is the one with the highest F1 under
-ground-truth poses, averaged over the two worlds, and the tables show that
-policy. Prints Markdown tables, one per world, sorted by F1 under ground truth.
+Worlds: the bundled apartment tour (500 steps), an office tour (3000 steps) and
+the corridor with an open door (600 steps), the last two recorded once into the
+cache folder. Every map of a world is made on the same grid, the world's own
+(its bounds and half a metre), so that no theory's fitted grid decides what is
+scored; recall counts the walls the recording's sonars had in sight (each
+cone cast as 17 rays in the true world, gridmap.evaluate.within_sight), so that
+no map is blamed for a room the robot never looked into. Each theory runs with
+its defaults under every max-range policy; its best policy is the one with the
+highest F1 under ground-truth poses, averaged over the worlds, and the tables
+show that policy. Prints Markdown tables, one per world, sorted by F1 under
+ground truth.
 """
 
 from __future__ import annotations
@@ -15,12 +21,14 @@ from __future__ import annotations
 import argparse
 import math
 import sys
+from dataclasses import replace
 from pathlib import Path
 
 from gridmap.app.compute import map_readings
 from gridmap.app.options import ComputeOptions
-from gridmap.engine.policy import ReadingPolicy
-from gridmap.evaluate import metrics, truth_from_world
+from gridmap.engine.policy import ReadingPolicy, valid_mask
+from gridmap.evaluate import metrics, truth_from_world, within_sight
+from gridmap.grid import GridSpec
 from gridmap.inputs.extract import extract_readings
 from gridmap.models.registry import THEORIES
 from gridmap.world import load_world
@@ -28,7 +36,7 @@ from gridmap.world import load_world
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from simulated import recording  # noqa: E402
 
-WORLDS = {"apartment": "apartment-tour-500", "office": "office-tour-1000"}
+WORLDS = {"apartment": "apartment-tour-500", "office": "office-tour-3000", "corridor": "corridor-tour-600"}
 POSES = ("ground-truth", "odom")
 # The max-range policies tried (README, "Max-range readings"); clear reaches 1.5 m, as in the policy study.
 POLICIES = {
@@ -60,14 +68,23 @@ def score_all(cache: Path) -> dict[tuple[str, str, str, str, str], dict[str, flo
     for world, name in WORLDS.items():
         path = recording(name, cache)
         shape = load_world(world)
+        x0, y0, x1, y1 = shape.bounds()
+        grid = GridSpec.around(x0 - 0.5, y0 - 0.5, x1 + 0.5, y1 + 0.5, 0.1)
+        seen_by = extract_readings(path, pose="ground-truth").readings
+        ok = valid_mask(seen_by)
+        truth = replace(
+            truth_from_world(shape, grid),
+            seen=within_sight(
+                shape, grid, seen_by.x[ok], seen_by.y[ok], seen_by.theta[ok], seen_by.fov[ok] / 2, seen_by.max_range[ok]
+            ),
+        )
         for pose in POSES:
             readings = extract_readings(path, pose=pose).readings
             for model, fuse in pairs():
                 for policy, rule in POLICIES.items():
                     options = ComputeOptions(model=model, fuse=fuse, policy=rule)
                     theory = options.theory()
-                    result = map_readings(readings, None, theory, options)
-                    truth = truth_from_world(shape, result.grid)
+                    result = map_readings(readings, grid, theory, options)
                     score = theory.score(result.layers)
                     table[(world, model, fuse, policy, pose)] = metrics(
                         score, result.observed, truth, resolution=result.grid.resolution
@@ -110,7 +127,7 @@ def print_tables(table: dict, best: dict) -> None:
             odom = table[(world, model, fuse, best[(model, fuse)], "odom")]
             cells = [f"{show(gt[key], d)} / {show(odom[key], d)}" for key, _, d in COLUMNS]
             print(f"| {label(group)} | {best[(model, fuse)]} | " + " | ".join(cells) + " |")
-    print("\nF1 under ground-truth poses, every policy (apartment / office):\n")
+    print("\nF1 under ground-truth poses, every policy (" + " / ".join(WORLDS) + "):\n")
     print("| model | " + " | ".join(POLICIES) + " |")
     print("|---|" + "---|" * len(POLICIES))
     for group in groups:

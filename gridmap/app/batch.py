@@ -32,7 +32,8 @@ class Outcome:
     cells: int = 0
     seconds: float = 0.0
     warnings: tuple[str, ...] = ()
-    files: dict[str, bytes] | None = None  # the written files' bytes, when a remote worker sends them back
+    files: dict[Path, bytes] | None = None  # the files' bytes, when a remote worker sends them back
+    mapped: Any = None  # with ``files``: the map they hold, for the summary line
 
 
 def is_recording(path: Path) -> bool:

@@ -14,7 +14,7 @@ import json
 import math
 import time
 from collections.abc import Callable
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
@@ -116,22 +116,27 @@ def piece_end(scan: np.ndarray, size: int = PIECE_READINGS) -> int:
     return end if end > 0 else int(np.searchsorted(scan, scan[0], side="right"))
 
 
-def map_recording(
+@dataclass
+class _Read:
+    """A recording read through the engine: the stream, and what was folded or held."""
+
+    stream: InputStream
+    extraction: Extraction
+    accumulator: MapAccumulator | None
+    parts: list[Prepared]
+    counts: Counts
+    snapshots: list[tuple[float, MapResult]]
+    world_text: str | None
+
+
+def _read(
     path: Path,
     options: ComputeOptions,
-    theory: Any | None = None,
+    theory: Any,
     *,
+    window: tuple[float, float] | None = None,
     on_progress: Callable[[int, int], None] | None = None,
-    on_iteration: Callable[[int, float], None] | None = None,
-) -> Mapped:
-    """Read, extract and map one recording; nothing is written.
-
-    ``on_progress(done, total)`` is told the messages read so far (total: the
-    recording's message count where known, else 0); a theory that searches for its map
-    (``--model forward``) tells ``on_iteration(iteration, log_posterior)`` after each sweep.
-    """
-    theory = theory or options.theory()
-    started = time.perf_counter()
+) -> _Read:
     stream = InputStream(
         path,
         pose=options.pose,
@@ -139,6 +144,7 @@ def map_recording(
         rig=options.rig,
         beam_fov=options.beam_fov,
         keep_path=options.mcap,
+        window=window,
     )
     fixed = options.grid.fixed()
     whole = theory.geometry == "forward" or options.grid.partial
@@ -192,16 +198,76 @@ def map_recording(
         world_text = stream.source.world_text  # attachments are read on the way
     finally:
         stream.source.close()
-    extraction = stream.extraction()
+    return _Read(stream, stream.extraction(), accumulator, parts, counts, snapshots, world_text)
+
+
+def map_recording(
+    path: Path,
+    options: ComputeOptions,
+    theory: Any | None = None,
+    *,
+    on_progress: Callable[[int, int], None] | None = None,
+    on_iteration: Callable[[int, float], None] | None = None,
+) -> Mapped:
+    """Read, extract and map one recording; nothing is written.
+
+    ``on_progress(done, total)`` is told the messages read so far (total: the
+    recording's message count where known, else 0); a theory that searches for its map
+    (``--model forward``) tells ``on_iteration(iteration, log_posterior)`` after each sweep.
+    """
+    theory = theory or options.theory()
+    started = time.perf_counter()
+    read = _read(path, options, theory, on_progress=on_progress)
+    extraction, accumulator = read.extraction, read.accumulator
     if accumulator is None:
-        whole_log = Prepared.concatenate(parts) if parts else None
-        result = _map_whole(whole_log, counts, theory, options, str(path), extraction.pose_topic, on_iteration)
+        whole_log = Prepared.concatenate(read.parts) if read.parts else None
+        result = _map_whole(whole_log, read.counts, theory, options, str(path), extraction.pose_topic, on_iteration)
     else:
         if accumulator.grid is None:
             raise InputError(_nothing_to_map(str(path), accumulator.counts, extraction.pose_topic))
         result = accumulator.result()
     seconds = time.perf_counter() - started - result.seconds
-    return Mapped(path, theory, options, extraction, result, seconds, world_text, snapshots)
+    return Mapped(path, theory, options, extraction, result, seconds, read.world_text, read.snapshots)
+
+
+@dataclass
+class Slice:
+    """One time slice of a recording mapped, to be merged with the others (see merge_slices)."""
+
+    state: dict[str, Any]
+    extraction: Extraction
+    world_text: str | None
+    seconds: float
+
+
+def map_slice(path: Path, options: ComputeOptions, window: tuple[float, float]) -> Slice:
+    """The readings of ``path`` stamped in ``window`` (seconds, lo <= t < hi), folded into layers
+    (an order-free theory on a growing or the given grid)."""
+    theory = options.theory()
+    if not theory.fusion.order_free or theory.geometry == "forward" or options.grid.partial:
+        raise ParameterError(
+            f"--split needs an order-free fusion on a whole grid: {theory_label(theory)} "
+            + ("maps all readings at once" if theory.geometry == "forward" else "applies its updates in time order")
+        )
+    started = time.perf_counter()
+    read = _read(path, options, theory, window=window)
+    assert read.accumulator is not None
+    return Slice(read.accumulator.state(), read.extraction, read.world_text, time.perf_counter() - started)
+
+
+def merge_slices(path: Path, options: ComputeOptions, slices: list[Slice]) -> Mapped:
+    """The map of the whole recording from its slices (equal to the one-process map to rounding)."""
+    theory = options.theory()
+    merged = MapAccumulator.merged(theory, options.grid.resolution, [s.state for s in slices])
+    extraction = slices[0].extraction
+    if merged.grid is None:
+        raise InputError(_nothing_to_map(str(path), merged.counts, extraction.pose_topic))
+    warnings = list(dict.fromkeys(w for s in slices for w in s.extraction.warnings))
+    outside = sum(s.extraction.outside_pose_span for s in slices)
+    extraction = replace(extraction, warnings=warnings, outside_pose_span=outside, readings=None)
+    result = merged.result()
+    seconds = sum(s.seconds for s in slices) - result.seconds
+    return Mapped(path, theory, options, extraction, result, seconds, slices[0].world_text)
 
 
 def _nothing_to_map(source: str, counts: Counts, pose_topic: str) -> str:

@@ -30,7 +30,7 @@ from ..io.atomic import write_atomic
 from ..io.png import preview_rgb
 from ..models.registry import build_model, default_fusion, spec_of
 from .batch import process_pool
-from .compute import Mapped, truth_for, write_maps
+from .compute import Mapped, map_files, truth_for, write_maps
 from .options import ComputeOptions
 
 PARAMETERS = ("model", "fuse", "eps", "delta", "max_range", "pose")
@@ -144,7 +144,12 @@ def _init(**state: Any) -> None:
 
 
 def _run(combo: Combination) -> dict[str, Any]:
-    s = _SHARED
+    return run_combination(combo, _SHARED)
+
+
+def run_combination(combo: Combination, s: dict[str, Any], *, write: bool = True) -> dict[str, Any]:
+    """One combination mapped (and its files written, or with ``write`` False returned as
+    ``files``: path -> bytes), its table row and its contact-sheet tile."""
     extraction: Extraction = s["extractions"][combo.pose]
     options = combo.options(s["base"])
     theory = options.theory()
@@ -152,21 +157,30 @@ def _run(combo: Combination) -> dict[str, Any]:
     prepared, counts = prepare(extraction.readings, options.policy)
     result = build_map(prepared, s["grid"], theory, counts=counts)
     mapped = Mapped(s["path"], theory, options, extraction, result, 0.0, s["world_text"])
-    written = write_maps(mapped, s["outdir"], f"{s['stem']}.{combo.label()}")
+    stem = f"{s['stem']}.{combo.label()}"
+    files: dict[str, bytes] | None = None
+    if write:
+        written_stem = write_maps(mapped, s["outdir"], stem).stem
+    else:
+        made, _manifest = map_files(mapped, s["outdir"], stem)
+        files, written_stem = {str(p): data for p, data in made.items()}, stem
     row = {
         **asdict(combo),
         "readings_used": result.readings_used,
         "readings_skipped": result.readings_skipped,
         "cells_touched": result.cells_touched,
         "seconds": round(result.seconds, 4),
-        "stem": written.stem,
+        "stem": written_stem,
     }
     truth: Truth | None = s["truth"]
     score = theory.score(result.layers)
     if truth is not None:
         values = metrics(score, result.observed, truth, margin=options.margin, resolution=result.grid.resolution)
         row.update({name: round(values[name], 6) for name in METRIC_NAMES})
-    return {"combo": combo, "row": row, "tile": preview_rgb(score, result.observed)}
+    out = {"combo": combo, "row": row, "tile": preview_rgb(score, result.observed)}
+    if files is not None:
+        out["files"] = files
+    return out
 
 
 @dataclass
@@ -206,15 +220,8 @@ def shared_grid(extractions: dict[str, Extraction], combos: list[Combination], b
     return fitted_grid((box[0], box[1], box[2], box[3]), base.grid.resolution)
 
 
-def run_sweep(
-    path: Path,
-    combos: list[Combination],
-    refused: list[str],
-    base: ComputeOptions,
-    outdir: Path,
-    workers: int,
-    on_done: Callable[[dict[str, Any]], None] | None = None,
-) -> SweepResult:
+def sweep_state(path: Path, combos: list[Combination], base: ComputeOptions, outdir: Path) -> dict[str, Any]:
+    """What every combination shares: the recording decoded once per pose source, the grid, the truth."""
     extractions = {
         pose: extract_readings(
             path,
@@ -230,7 +237,7 @@ def run_sweep(
         raise ParameterError(f"{path}: no sonar readings inside the pose track")
     grid = shared_grid(extractions, combos, base)
     truth = truth_for(grid, base, world_text, str(path)) if (base.wants_truth or world_text is not None) else None
-    state = dict(
+    return dict(
         extractions=extractions,
         grid=grid,
         path=path.resolve(),
@@ -240,6 +247,19 @@ def run_sweep(
         truth=truth,
         world_text=world_text,
     )
+
+
+def run_sweep(
+    path: Path,
+    combos: list[Combination],
+    refused: list[str],
+    base: ComputeOptions,
+    outdir: Path,
+    workers: int,
+    on_done: Callable[[dict[str, Any]], None] | None = None,
+) -> SweepResult:
+    state = sweep_state(path, combos, base, outdir)
+    truth = state["truth"]
     results: list[dict[str, Any]] = []
     outputs: Iterator[dict[str, Any]]
     if workers <= 1 or len(combos) <= 1:

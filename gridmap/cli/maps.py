@@ -9,7 +9,7 @@ from typing import Any
 import click
 
 from ..constants import MAX_RANGE_MODES, POSE_SOURCES
-from ..errors import ParameterError
+from ..errors import InputError, ParameterError
 from . import Progress, _error, add_alias, main, note, warn
 from .options import (
     ASCII_OPTION,
@@ -128,8 +128,20 @@ def compute(
     if scheduler is not None:
         from ..app.cluster import run_on_cluster
 
-        outcomes = run_on_cluster(scheduler, planned, options, split=split, shared_output=shared_output)
-        _report(outcomes, notes)
+        with Progress(len(planned) if split is None else split, "mapping") as bar:
+
+            def done(outcome: Any) -> None:
+                bar.update(1 if split is None else split)
+                for warning in outcome.warnings:
+                    bar.echo(f"gridmap: warning: {warning}", err=True)
+                bar.echo(outcome.line if outcome.ok else f"gridmap: error: {outcome.line}", err=not outcome.ok)
+
+            outcomes = run_on_cluster(
+                scheduler, planned, options, split=split, shared_output=shared_output, workers=jobs, on_done=done
+            )
+        if split is not None and not outcomes[0].ok:
+            raise InputError(outcomes[0].line.removeprefix("gridmap: error: "))
+        _report(outcomes, notes, echoed=True)
         return
     if len(planned) == 1 and not notes:
         # One recording: its errors are the command's errors.

@@ -423,6 +423,64 @@ class MapAccumulator:
         K.mark(self.observed, cells.astype(np.int32))
         self.cell_updates += len(cells)
 
+    # ---- moving between processes --------------------------------------------------------
+
+    def state(self) -> dict[str, Any]:
+        """Everything :meth:`merged` needs, as plain values and arrays (for another process)."""
+        g = self.grid
+        return {
+            "grid": None if g is None else (g.origin_x, g.origin_y, g.resolution, g.rows, g.cols),
+            "fixed": self.fixed,
+            "acc": self.acc,
+            "observed": self.observed,
+            "counts": vars(self.counts),
+            "extent": self.extent,
+            "cell_updates": self.cell_updates,
+            "seconds": self.seconds,
+        }
+
+    @classmethod
+    def merged(cls, theory: Any, resolution: float, states: list[dict[str, Any]]) -> MapAccumulator:
+        """One map of the readings of several accumulators (each a :meth:`state`) of an order-free
+        fusion: encoded layers added (less the prior each one started from) or minimised, cell by cell."""
+        if not theory.fusion.order_free:
+            raise ValueError("only order-free fusions merge")
+        out = cls(theory, None, resolution=resolution)
+        grids = [GridSpec(*s["grid"]) for s in states if s["grid"] is not None]
+        for s in states:
+            out.counts += Counts(**s["counts"])
+            out.extent = _union(out.extent, s["extent"])
+            out.cell_updates += s["cell_updates"]
+            out.seconds += s["seconds"]
+        if not grids:
+            return out
+        if all(s["fixed"] for s in states if s["grid"] is not None):
+            out.fixed, union = True, grids[0]
+        else:
+            boxes = [g.extent() for g in grids]
+            union = GridSpec.around(
+                min(b[0] for b in boxes),
+                min(b[1] for b in boxes),
+                max(b[2] for b in boxes),
+                max(b[3] for b in boxes),
+                resolution,
+            ).snapped_to(grids[0])
+        out._regrid(union)
+        fusion = out.fusion
+        for s, g in zip([s for s in states if s["grid"] is not None], grids, strict=True):
+            offset = g.offset_in(union)
+            assert offset is not None, "slices share the lattice of their resolution"
+            block = np.s_[offset[0] : offset[0] + g.rows, offset[1] : offset[1] + g.cols]
+            for name, values in s["acc"].items():
+                target = out.acc[name].reshape(union.shape)
+                part = values.reshape(g.shape)
+                if fusion.kind == "min":
+                    target[block] = np.minimum(target[block], part)
+                else:
+                    target[block] += part - fusion.identity(name)
+            out.observed.reshape(union.shape)[block] |= s["observed"].reshape(g.shape)
+        return out
+
     # ---- reading out ----------------------------------------------------------------------
 
     def fitted(self) -> GridSpec | None:

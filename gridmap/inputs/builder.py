@@ -99,6 +99,7 @@ class ReadingsBuilder:
         self._scan_count = 0  # scans released so far
         self._laser_keys = 0
         self.outside = 0  # echoes stamped outside the pose track, dropped
+        self.window: tuple[float, float] | None = None  # only echoes stamped lo <= t < hi
         self.pose_samples = 0
         self.bad_wheels = 0
 
@@ -249,6 +250,12 @@ class ReadingsBuilder:
             return Readings.empty()
         events = _Events.concatenate(self._pending)
         self._pending = []
+        if self.window is not None:  # a time slice of the recording: the rest belongs to other slices
+            lo, hi = self.window
+            events = events[(events.t >= lo) & (events.t < hi)]
+            if not len(events):
+                self._prune()
+                return Readings.empty()
         order = np.argsort(events.t, kind="stable")
         events = events[order]
         track = self.track()

@@ -28,7 +28,7 @@ from ..constants import (
     WHEEL_RIGHT_JOINT,
     WHEEL_SEPARATION,
 )
-from ..errors import InputError, RecordingError
+from ..errors import InputError, ParameterError, RecordingError
 from ..readings import Readings
 from ..recording import open_recording
 from ..recording.source import Batch, Channel, Source
@@ -100,6 +100,7 @@ class InputStream:
         rig: SonarRig | None = None,
         beam_fov: float | None = None,
         keep_path: bool = False,
+        window: tuple[float, float] | None = None,
     ) -> None:
         self.source: Any = open_recording(source) if isinstance(source, (str, Path)) else source
         self.path = Path(self.source.path)
@@ -133,6 +134,14 @@ class InputStream:
             keep_path=keep_path,
         )
         self.builder.expect([c.id for c in self.sensors])
+        self.window = window
+        if window is not None:
+            if encoders:
+                raise ParameterError(
+                    f"{name}: wheel encoders are integrated from the start of a recording, so a time slice of it "
+                    "cannot be mapped with --pose encoders; use odometry or ground-truth poses"
+                )
+            self.builder.window = window
         self.bad_messages: dict[str, int] = {}
         self.warnings: list[str] = []
         self.sensor_messages = 0  # sensor messages decoded so far, for progress
@@ -186,8 +195,18 @@ class InputStream:
         if bad:
             self.bad_messages[channel.topic] = self.bad_messages.get(channel.topic, 0) + bad
 
+    def _between(self) -> tuple[int, int, frozenset[int]] | None:
+        """The part of the file a time slice reads: its span widened by SLICE_MARGIN (poses before
+        and after, log times that differ from stamps), and every chunk with transforms."""
+        if self.window is None:
+            return None
+        lo, hi = self.window
+        first = int(max(lo - SLICE_MARGIN, 0.0) * 1e9) if math.isfinite(lo) else 0
+        last = int(min(hi + SLICE_MARGIN, 1e10) * 1e9) if math.isfinite(hi) else 1 << 62
+        return first, last, frozenset(c.id for c in self.tf)
+
     def __iter__(self) -> Iterator[Readings]:
-        for batch in self.source.batches(self._wanted):
+        for batch in self.source.batches(self._wanted, between=self._between()):
             for piece in _pieces(batch):
                 self._feed(piece)
                 if self.builder.due():
@@ -226,6 +245,7 @@ class InputStream:
         )
 
 
+SLICE_MARGIN = 60.0  # seconds of a recording read on each side of a time slice
 SCAN_PIECE_BYTES = 1 << 17  # of laser scans: about 32 000 beams, released as readings together
 
 

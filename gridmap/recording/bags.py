@@ -74,7 +74,10 @@ class BagSource(SourceInfo):
     def close(self) -> None:
         self._reader.close()
 
-    def batches(self, select: Callable[[Channel], bool]) -> Iterator[Batch]:
+    def batches(
+        self, select: Callable[[Channel], bool], *, between: tuple[int, int, frozenset[int]] | None = None
+    ) -> Iterator[Batch]:
+        """See :class:`Source`; ``between`` is only a hint, which bags do not use (every message is read)."""
         for channel in self.channels.values():
             channel.count, channel.first_ns, channel.last_ns = 0, None, None
         self.first_ns = self.last_ns = None

@@ -77,8 +77,13 @@ class _Cursor:
     def string(self) -> str:
         return self.raw(self.u32()).decode("utf-8")
 
+    def map_end(self) -> int:
+        """Reads a map's byte length; returns where the map ends (its entries follow)."""
+        size = self.u32()
+        return self.pos + size
+
     def mapping(self) -> dict[str, str]:
-        end = self.pos + self.u32()
+        end = self.map_end()
         if end > self.end:
             raise struct.error("map runs past its record")
         out = {}
@@ -145,6 +150,8 @@ class McapSource(SourceInfo):
         self.attachment_names: list[str] = []
         self.warnings: list[str] = []
         self.chunk_offsets: list[int] = []
+        # From the summary's chunk index: each chunk's message time span (ns) and channels.
+        self.chunk_spans: dict[int, tuple[int, int, frozenset[int]]] = {}
         self.summary_counts: dict[int, int] = {}
         self.summary = False
         self.footer = False
@@ -183,16 +190,23 @@ class McapSource(SourceInfo):
                     elif op == OP_STATISTICS:
                         cur = _Cursor(self._map, at, at + n)
                         cur.u64(), cur.u16(), cur.u32(), cur.u32(), cur.u32(), cur.u32(), cur.u64(), cur.u64()
-                        end = cur.pos + cur.u32()
+                        end = cur.map_end()
                         while cur.pos + 10 <= end:
                             cid, count = cur.u16(), cur.u64()
                             self.summary_counts[cid] = count
                     elif op == OP_CHUNK_INDEX:
                         cur = _Cursor(self._map, at, at + n)
-                        cur.u64(), cur.u64()
+                        first, last = cur.u64(), cur.u64()
                         offset = cur.u64()
                         if len(MAGIC) <= offset < self.size:
                             self.chunk_offsets.append(offset)
+                            cur.u64()
+                            end = cur.map_end()
+                            ids = []
+                            while cur.pos + 10 <= end:
+                                ids.append(cur.u16())
+                                cur.u64()
+                            self.chunk_spans[offset] = (first, last, frozenset(ids))
                 except (struct.error, UnicodeDecodeError, ValueError):
                     continue
         self.chunk_offsets.sort()
@@ -269,7 +283,12 @@ class McapSource(SourceInfo):
 
     # ---- the walk -----------------------------------------------------------------------
 
-    def batches(self, select: Callable[[Channel], bool]) -> Iterator[Batch]:
+    def batches(
+        self, select: Callable[[Channel], bool], *, between: tuple[int, int, frozenset[int]] | None = None
+    ) -> Iterator[Batch]:
+        """See :class:`Source`. ``between`` (first ns, last ns, channel ids): chunks whose messages
+        all lie outside that span are not read, unless they hold one of the channels (the
+        summary's chunk index says; a chunk it does not list is read)."""
         self.warnings = [w for w in self.warnings if "summary" in w]
         self.damaged = False
         selected: dict[int, bool] = {}
@@ -298,6 +317,8 @@ class McapSource(SourceInfo):
                 for k in np.flatnonzero((ops[:last] != OP_MESSAGE) & (ops[:last] != OP_MESSAGE_INDEX)).tolist():
                     op, at, n = int(ops[k]), int(body[k]), int(length[k])
                     if op == OP_CHUNK:
+                        if between is not None and self._outside(at - 9, between):
+                            continue
                         yield from self._chunk(at, n, select, selected, self._lister(ops, length, k))
                         self._release_behind(at + n)
                     else:
@@ -328,6 +349,13 @@ class McapSource(SourceInfo):
                     f"{self.path} ends early at offset {lost_after} (cut off, e.g. by a crash): "
                     f"read the {read} messages before it"
                 )
+
+    def _outside(self, offset: int, between: tuple[int, int, frozenset[int]]) -> bool:
+        span = self.chunk_spans.get(offset)
+        if span is None:
+            return False
+        first, last, ids = span
+        return (last < between[0] or first > between[1]) and not (ids & between[2])
 
     def _release_behind(self, pos: int) -> None:
         """Let the pages of the file already walked leave this process's memory (they stay in the

@@ -106,9 +106,13 @@ class Source(Protocol):
         """Whether every channel is known before the messages are read (a summary, a bag index)."""
         ...
 
-    def batches(self, select: Callable[[Channel], bool]) -> Iterator[Batch]:
+    def batches(
+        self, select: Callable[[Channel], bool], *, between: tuple[int, int, frozenset[int]] | None = None
+    ) -> Iterator[Batch]:
         """Every message of the selected channels, batch by batch in file order; other channels
-        are only counted. Can be called again for a second pass."""
+        are only counted. Can be called again for a second pass. ``between`` (first ns, last ns,
+        channel ids) allows a reader to leave out parts of the file with no message in that span
+        and none of those channels; the caller still filters by time."""
         ...
 
     def close(self) -> None: ...

@@ -66,9 +66,12 @@ def cases(draw, *, many=False):
 @pytest.mark.parametrize("model, fuse", PAIRS)
 @given(data=st.data())
 def test_engine_equals_the_naive_reference(model, fuse, data):
-    grid, readings, mode, clear = data.draw(cases())
+    """Odd ranges and poses included; with many readings and a small buffer, across kernel calls."""
+    grid, readings, mode, clear = data.draw(cases(many=data.draw(st.booleans())))
     theory = theory_for(model, fuse, data)
-    got = engine(readings, grid, theory, mode, clear_range=clear).layers
+    capacity = data.draw(st.sampled_from([7, 100, None]))
+    sized = {} if capacity is None else {"capacity": capacity}
+    got = engine(readings, grid, theory, mode, clear_range=clear, **sized).layers
     want = reference(readings, grid, theory, mode, clear_range=clear)
     assert got.keys() == want.keys()
     for name in got:

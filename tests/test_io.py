@@ -1,6 +1,9 @@
+import errno
 import io
+import os
 
 import numpy as np
+import pytest
 import yaml
 from hypothesis import given
 from hypothesis import strategies as st
@@ -73,3 +76,42 @@ def test_compute_outputs_show_the_walls(bundled, tmp_path):
         and written.manifest["max_range"] == "skip"
         and written.manifest["model"] == "p1"
     )
+
+
+@pytest.mark.parametrize("failing", [0, 1, 2])
+def test_a_write_that_fails_half_way_leaves_the_old_files_and_no_temporary(tmp_path, monkeypatch, failing):
+    import gridmap.io.atomic as atomic
+
+    names = ["a.pgm", "b.png", "c.json"]
+    for name in names:
+        (tmp_path / name).write_bytes(b"old " + name.encode())
+    real_fdopen = os.fdopen
+    opened = []
+
+    class HalfWriter:
+        """Writes the first half of what it is given, then fails like a full disk."""
+
+        def __init__(self, f):
+            self.f = f
+
+        def __enter__(self):
+            return self
+
+        def __exit__(self, *exc):
+            self.f.close()
+
+        def write(self, data):
+            self.f.write(data[: len(data) // 2])
+            self.f.flush()
+            raise OSError(errno.ENOSPC, "No space left on device")
+
+    def fdopen(fd, mode):
+        opened.append(fd)
+        f = real_fdopen(fd, mode)
+        return HalfWriter(f) if len(opened) == failing + 1 else f
+
+    monkeypatch.setattr(atomic.os, "fdopen", fdopen)
+    with pytest.raises(OSError, match="No space"):
+        atomic.write_set({tmp_path / n: b"new " * 1000 for n in names}, remove=[tmp_path / "a.pgm"])
+    assert sorted(p.name for p in tmp_path.iterdir()) == names  # no temporary left
+    assert all((tmp_path / n).read_bytes() == b"old " + n.encode() for n in names)

@@ -180,7 +180,8 @@ def test_a_text_sonar_log_with_a_no_echo_value_in_millimetres(tmp_path):
     assert result.exit_code == 0, result.output
     assert "(80 no echo or at max range)" in result.output
     mapped = run("compute", tmp_path / "s.mcap", "-o", tmp_path / "maps")
-    assert mapped.exit_code == 0, mapped.output and "80 skipped" in mapped.output
+    assert mapped.exit_code == 0, mapped.output
+    assert "80 skipped" in mapped.output, mapped.output
     manifest = json.loads((tmp_path / "maps" / "s.json").read_text())
     assert manifest["readings"]["used"] == 80 and manifest["grid"]["origin"][1] < -1.5  # y mirrored: about -2 m
 
@@ -209,7 +210,8 @@ def test_a_pose_topic_is_named_truthfully_and_survives_import(tmp_path):
         )
     bag = write_mcap(tmp_path / "amcl.mcap", sorted(types_msgs, key=lambda m: m[2]))
     result = run("compute", bag, "-o", tmp_path / "a", "--pose-topic", "/amcl_pose")
-    assert result.exit_code == 0, result.output and "pose /amcl_pose (pose)" in result.output
+    assert result.exit_code == 0, result.output
+    assert "pose /amcl_pose (pose)" in result.output, result.output
     assert json.loads((tmp_path / "a" / "amcl.json").read_text())["pose_used"] == "/amcl_pose"
     info = run("info", bag, "--pose-topic", "/amcl_pose")
     assert "poses: /amcl_pose" in info.output and "/odom (nav_msgs/msg/Odometry, 201 messages): odometry" in info.output

@@ -81,10 +81,15 @@ def test_tour_visits_every_room_without_collisions():
 
 def test_wander_avoids_obstacles():
     world = load_world("default")
-    sim = Simulator(world, default_rig(), Wander(np.random.default_rng(2)))
-    for _ in sim.steps(120):
-        pass
-    assert sim.distance > 5
+    bumps, travelled = [], []
+    for seed in range(5):
+        sim = Simulator(world, default_rig(), Wander(np.random.default_rng(seed)))
+        for _ in sim.steps(200):
+            pass
+        bumps.append(sim.collisions)
+        travelled.append(sim.distance)
+    # Driving blind (sonars ignored, bumper only) gives about 25 bumper stops per run.
+    assert sum(bumps) <= 10 and min(travelled) > 30, (bumps, travelled)
 
 
 def test_a_rig_file_replaces_the_ring():

@@ -7,6 +7,7 @@ holds the group, its error handling and what the commands share.
 from __future__ import annotations
 
 import copy
+import os
 import signal
 import sys
 from types import FrameType
@@ -33,6 +34,23 @@ def note(message: str) -> None:
 def _terminate(signum: int, frame: FrameType | None) -> None:
     # SIGTERM stops a command the way Ctrl-C does, so that nothing is left half-written.
     raise KeyboardInterrupt
+
+
+def run() -> None:
+    """The program's entry point: the command, then a shutdown no late signal can turn into a traceback."""
+    try:
+        main()
+    finally:
+        signal.signal(signal.SIGINT, _exit_now)
+        signal.signal(signal.SIGTERM, _exit_now)
+
+
+def _exit_now(signum: int, frame: FrameType | None) -> None:
+    # The command is over and its files are whole; a signal during interpreter shutdown
+    # would otherwise surface as a KeyboardInterrupt traceback from an atexit callback.
+    sys.stdout.flush()
+    sys.stderr.flush()
+    os._exit(128 + signum)
 
 
 class GridmapGroup(click.Group):

@@ -1,3 +1,3 @@
-from gridmap.cli import main
+from gridmap.cli import run
 
-main()
+run()

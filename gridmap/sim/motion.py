@@ -86,11 +86,16 @@ class Wander:
     _turn: float = 0.0
     _until: float = 0.0
     _escaping: float = 0.0
+    _escape_until: float = -1.0
 
     def command(self, s: Situation) -> tuple[float, float]:
         bearings = np.angle(np.exp(1j * s.bearings))
         front = np.abs(bearings) <= math.radians(45)
-        if s.blocked or s.ranges[front].min(initial=np.inf) < self.safe_distance:
+        if s.blocked:
+            # The bumper met a wall the sonars missed (a grazing or specular one): turning
+            # until the sonars clear is not enough, they still miss it, so turn for a while.
+            self._escape_until = s.t + 1.5
+        if s.t < self._escape_until or s.ranges[front].min(initial=np.inf) < self.safe_distance:
             if self._escaping == 0.0:
                 left = s.ranges[bearings > 0].mean() if (bearings > 0).any() else 0.0
                 right = s.ranges[bearings < 0].mean() if (bearings < 0).any() else 0.0

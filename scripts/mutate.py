@@ -1,0 +1,162 @@
+"""Mutation testing: do the tests notice when the code that draws the maps is wrong?
+
+Two runs, both in a scratch copy of the working tree (the tree itself is never touched):
+
+    python scripts/mutate.py named          # the bugs listed below, one at a time, each must fail a test
+    python scripts/mutate.py mutmut         # every mutant mutmut makes in models, engine, io and evaluate
+
+The mutmut run takes hours on two cores; it resumes where it stopped when run again with the
+same --workdir, and ``--paths`` narrows it to some files. ``mutmut results`` in the work
+directory lists the survivors, ``mutmut show NAME`` shows one.
+"""
+
+from __future__ import annotations
+
+import shutil
+import subprocess
+import sys
+import time
+from dataclasses import dataclass
+from pathlib import Path
+
+import click
+
+ROOT = Path(__file__).resolve().parent.parent
+MUTATED = ["gridmap/models", "gridmap/engine", "gridmap/io", "gridmap/evaluate"]
+# Tests that start clusters or long child processes: mutants live in mutmut's trampolines in
+# this process, which child processes and Dask workers do not see.
+NOT_FOR_MUTANTS = ["tests/test_cluster.py", "tests/test_scale.py"]
+
+
+@dataclass(frozen=True)
+class Named:
+    """A small bug that changes what a user sees, with the tests most likely to see it."""
+
+    what: str
+    path: str
+    old: str
+    new: str
+    tests: tuple[str, ...]
+
+
+NAMED = [
+    Named(
+        "fuzzy occupancy score inverted",
+        "gridmap/models/fuzzy.py",
+        'return (1.0 + outputs["ept"] - outputs["occ"]) / 2',
+        'return (1.0 + outputs["occ"] - outputs["ept"]) / 2',
+        ("tests/test_meaning.py", "tests/test_models.py", "tests/test_theories.py"),
+    ),
+    Named(
+        "ept = occ for the probability models",
+        "gridmap/models/probability.py",
+        'return {"occ": occ, "ept": 1.0 - occ}',
+        'return {"occ": occ, "ept": occ}',
+        ("tests/test_meaning.py", "tests/test_models.py", "tests/test_theories.py"),
+    ),
+    Named(
+        "PGM rows not flipped",
+        "gridmap/io/pgm.py",
+        "    return levels[::-1]\n",
+        "    return levels\n",
+        ("tests/test_io.py", "tests/test_theories.py"),
+    ),
+    Named(
+        "PNG without the never-observed colour",
+        "gridmap/io/png.py",
+        "    rgb[~observed] = UNKNOWN_RGB\n",
+        "",
+        ("tests/test_meaning.py", "tests/test_io.py"),
+    ),
+    Named(
+        "--layers validated, then ignored",
+        "gridmap/app/compute.py",
+        "    for name in wanted:\n        path = outdir",
+        "    for name in layers:\n        path = outdir",
+        ("tests/test_cli.py",),
+    ),
+    Named(
+        "wander ignores its sonars",
+        "gridmap/sim/motion.py",
+        "        front = np.abs(bearings) <= math.radians(45)\n",
+        "        front = np.abs(bearings) < 0\n",
+        ("tests/test_sim.py",),
+    ),
+]
+
+
+def scratch_copy(workdir: Path) -> None:
+    """The working tree (package with its built extension, tests, configuration) copied to ``workdir``."""
+    workdir.mkdir(parents=True, exist_ok=True)
+    ignore = shutil.ignore_patterns("__pycache__", "*.pyc", "mutants", ".hypothesis")
+    for name in ("gridmap", "tests", "recordings"):
+        shutil.copytree(ROOT / name, workdir / name, ignore=ignore, dirs_exist_ok=True)
+    for name in ("pyproject.toml", "README.md"):
+        shutil.copy2(ROOT / name, workdir / name)
+
+
+def pytest_in(workdir: Path, tests: tuple[str, ...] | list[str]) -> subprocess.CompletedProcess[str]:
+    env = {"PYTHONPATH": str(workdir), "PATH": "/usr/bin:/bin"}
+    command = [sys.executable, "-m", "pytest", "-q", "-x", "-p", "no:cacheprovider", *tests]
+    return subprocess.run(command, cwd=workdir, env=env, capture_output=True, text=True)
+
+
+def first_failure(output: str) -> str:
+    failed = [line.split(" - ")[0] for line in output.splitlines() if line.startswith(("FAILED", "ERROR"))]
+    return failed[0] if failed else "(none)"
+
+
+@click.group()
+def main() -> None:
+    """Mutation testing of gridmap (see the module docstring)."""
+
+
+@main.command()
+@click.option("--workdir", type=click.Path(path_type=Path), default=Path("/tmp/gridmap-named-mutants"))
+def named(workdir: Path) -> None:
+    """Apply each listed bug to a fresh scratch copy; each must fail at least one test."""
+    escaped = 0
+    for bug in NAMED:
+        shutil.rmtree(workdir, ignore_errors=True)
+        scratch_copy(workdir)
+        target = workdir / bug.path
+        text = target.read_text()
+        if bug.old not in text:
+            raise click.ClickException(f"{bug.path}: the code to mutate for '{bug.what}' is no longer there")
+        target.write_text(text.replace(bug.old, bug.new, 1))
+        started = time.perf_counter()
+        done = pytest_in(workdir, bug.tests)
+        caught = done.returncode != 0
+        escaped += not caught
+        verdict = f"caught by {first_failure(done.stdout)}" if caught else "NOT CAUGHT"
+        click.echo(f"{bug.what:42s} {verdict}  ({time.perf_counter() - started:.0f} s)")
+    shutil.rmtree(workdir, ignore_errors=True)
+    sys.exit(1 if escaped else 0)
+
+
+@main.command()
+@click.option("--workdir", type=click.Path(path_type=Path), default=Path("/tmp/gridmap-mutmut"))
+@click.option("--paths", multiple=True, help="Files or folders to mutate (default: models, engine, io, evaluate).")
+@click.option("--children", type=int, default=2, show_default=True, help="Mutants tested at once.")
+def mutmut(workdir: Path, paths: tuple[str, ...], children: int) -> None:
+    """Run mutmut over the map-making code in a scratch copy, then list what survived."""
+    if shutil.which("mutmut") is None and not (Path(sys.executable).parent / "mutmut").exists():
+        raise click.ClickException("mutmut is not installed: pip install mutmut")
+    scratch_copy(workdir)
+    ignored = "".join(f', "--ignore={t}"' for t in NOT_FOR_MUTANTS)
+    config = (
+        "\n[tool.mutmut]\n"
+        f"paths_to_mutate = {list(paths or MUTATED)!r}\n"
+        'source_paths = ["gridmap"]\n'
+        'tests_dir = ["tests"]\n'
+        f'pytest_add_cli_args = ["-p", "no:cacheprovider"{ignored}]\n'
+    ).replace("'", '"')
+    pyproject = workdir / "pyproject.toml"
+    pyproject.write_text(pyproject.read_text() + config)
+    tool = str(Path(sys.executable).parent / "mutmut")
+    subprocess.run([tool, "run", "--max-children", str(children)], cwd=workdir, check=False)
+    subprocess.run([tool, "results"], cwd=workdir, check=False)
+
+
+if __name__ == "__main__":
+    main()

@@ -143,12 +143,14 @@ def mutmut(workdir: Path, paths: tuple[str, ...], children: int) -> None:
     if shutil.which("mutmut") is None and not (Path(sys.executable).parent / "mutmut").exists():
         raise click.ClickException("mutmut is not installed: pip install mutmut")
     scratch_copy(workdir)
+    patterns = [p if p.endswith(".py") else f"{p.rstrip('/')}/*" for p in (paths or MUTATED)]
     ignored = "".join(f', "--ignore={t}"' for t in NOT_FOR_MUTANTS)
     config = (
         "\n[tool.mutmut]\n"
-        f"paths_to_mutate = {list(paths or MUTATED)!r}\n"
         'source_paths = ["gridmap"]\n'
-        'tests_dir = ["tests"]\n'
+        f"only_mutate = {patterns!r}\n"
+        'also_copy = ["recordings"]\n'
+        'pytest_add_cli_args_test_selection = ["tests"]\n'
         f'pytest_add_cli_args = ["-p", "no:cacheprovider"{ignored}]\n'
     ).replace("'", '"')
     pyproject = workdir / "pyproject.toml"

@@ -1,10 +1,15 @@
 import json
+import math
+import re
 
 import numpy as np
 import pytest
 from click.testing import CliRunner
 
+from gridmap.app.options import GridOptions
 from gridmap.cli import main
+from gridmap.errors import ParameterError
+from gridmap.grid import GridSpec
 from gridmap.io.pgm import decode_pgm
 from tests.bagtools import write_mcap
 from tests.test_extract import straight_line_messages
@@ -126,6 +131,11 @@ def test_odometry_poses_smear_the_map(bundled, tmp_path):
         (["--origin", "-inf", "0"], "Invalid value for '--origin'", 2),
         (["--resolution", "0.0005"], "use a coarser --resolution", 1),
         (["--layers", "nope"], "--layers: nope not made by p1/bayes", 1),
+        (["--resolution", "0"], "Invalid value for '--resolution': 0 is not >= 0.0001", 2),
+        (["--size", "0", "5"], "Invalid value for '--size': 0 is not in the range x>=1", 2),
+        (["--size", "200000", "200000"], "grid of 200000 x 200000 cells needs about 1220703 MB", 1),
+        (["--origin", "2e7", "0"], "grid origin x must be a finite number of metres within 1e7", 1),
+        (["--jobs", "0"], "Invalid value for '-j' / '--jobs'", 2),
     ],
 )
 def test_bad_options_are_one_line_and_write_nothing(small_recording, tmp_path, args, message, code):
@@ -157,3 +167,48 @@ def test_bad_inputs_are_one_line(tmp_path):
         errors = [line for line in result.output.splitlines() if line.startswith("gridmap: error:")]
         assert len(errors) == 1 and message in errors[0] and "Traceback" not in result.output
         assert not out.exists()
+
+
+@pytest.mark.parametrize(
+    "args, check",
+    [
+        (["--origin", "-1.0", "-1.0"], lambda g: g["origin"][:2] == [-1.0, -1.0] and g["rows"] > 10),
+        (["--size", "40", "50"], lambda g: (g["rows"], g["cols"]) == (40, 50)),
+        (
+            ["--origin", "0", "0", "--size", "30", "20"],
+            lambda g: (g["origin"], g["rows"], g["cols"]) == ([0, 0], 30, 20),
+        ),
+    ],
+)
+def test_origin_or_size_alone_fix_that_part_and_fit_the_rest(small_recording, tmp_path, args, check):
+    result = run("compute", small_recording, "-o", tmp_path, "--max-range", "use", *args)
+    assert result.exit_code == 0, result.output
+    grid = json.loads((tmp_path / "small.json").read_text())["grid"]
+    assert check(grid), grid
+    whole = run("compute", small_recording, "-o", tmp_path / "fitted", "--max-range", "use")
+    fitted = json.loads((tmp_path / "fitted" / "small.json").read_text())["grid"]
+    if "--size" not in args:  # the fitted part reaches as far as the fitted grid does
+        top = fitted["origin"][1] + fitted["rows"] * fitted["resolution"]
+        assert grid["origin"][1] + grid["rows"] * grid["resolution"] >= top - 1e-9
+    if "--origin" not in args:
+        assert grid["origin"] == fitted["origin"]
+
+
+@pytest.mark.parametrize(
+    "make, message",
+    [
+        (lambda: GridOptions(resolution=0.0), "--resolution must be a positive number of metres, got 0.0"),
+        (lambda: GridOptions(resolution=math.nan), "--resolution must be a positive number of metres"),
+        (lambda: GridOptions(origin=(math.inf, 0.0)), "--origin must be finite numbers of metres, got inf 0.0"),
+        (lambda: GridOptions(size=(0, 5)), "--size must be positive numbers of cells, got 0 5"),
+        (lambda: GridOptions(origin=(2e7, 0.0)), "grid origin x must be a finite number of metres within 1e7"),
+        (lambda: GridOptions(size=(200_000, 200_000)), "over the limit of"),
+        (lambda: GridSpec(0, 0, 1e-5, 2, 2), "below the 0.1 mm this tool supports"),
+        (lambda: GridSpec(0, 0, 0.1, 0, 2), "grid size must be positive, got 0 x 2"),
+        (lambda: GridSpec.around(0, 0, math.nan, 1, 0.1), "outside the 1e7 m this tool maps"),
+        (lambda: GridSpec.around(0, 0, 1, 1, -0.1), "--resolution must be a positive number of metres"),
+    ],
+)
+def test_grids_the_library_is_asked_for_are_checked(make, message):
+    with pytest.raises(ParameterError, match=re.escape(message)):
+        make()

@@ -131,3 +131,23 @@ def test_evaluate_without_any_truth(tmp_path):
 def test_truth_type():
     t = Truth(np.array([[True, False]]), np.array([[False, True]]))
     assert t.surface().tolist() == [[True, False]]
+
+
+def test_within_sight_marks_only_the_walls_a_cone_reached():
+    from gridmap.evaluate import within_sight
+
+    room = parse_world(ROOM)
+    one = lambda v: np.array([v])  # noqa: E731
+    # From the room's centre, a 10 deg cone facing +x: the right wall (x = 2.9 inside face) only.
+    seen = within_sight(room, GRID, one(1.5), one(1.0), one(0.0), one(math.radians(5)), one(3.0))
+    rows, cols = np.nonzero(seen)
+    assert len(rows) and GRID.centre_x(cols).min() > 2.85 and GRID.centre_x(cols).max() < 3.0
+    assert np.abs(GRID.centre_y(rows) - 1.0).max() < 0.25  # within the cone's spread at 1.4 m
+    assert truth_from_world(room, GRID).occupied[seen].all()
+    # A max range short of the wall sees nothing; readings off the grid are ignored.
+    assert not within_sight(room, GRID, one(1.5), one(1.0), one(0.0), one(0.1), one(1.0)).any()
+    assert not within_sight(room, GRID, one(50.0), one(50.0), one(0.0), one(0.1), one(3.0)).any()
+    # The walls seen count for recall; walls the robot never faced do not.
+    truth = truth_from_world(room, GRID)
+    limited = Truth(truth.occupied, truth.free, seen)
+    assert limited.surface().sum() < truth.surface().sum() and (limited.surface() <= seen).all()

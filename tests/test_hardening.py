@@ -125,11 +125,11 @@ def garbage_schema(tmp: Path) -> Path:
     return path
 
 
-def bad_metadata(tmp: Path, small: Path, key: str, value: str) -> Path:
+def bad_metadata(tmp: Path, small: Path, key: str, value: str, *, bad_world: bool = False) -> Path:
     from mcap.writer import Writer
 
     recording = ReadBack(small)
-    path = tmp / f"meta-{key}.mcap"
+    path = tmp / f"meta-{key}-{len(list(tmp.glob('meta-*')))}.mcap"  # one file per case
     with open(path, "wb") as f:
         w = Writer(f)
         w.start(profile="ros2")
@@ -138,7 +138,8 @@ def bad_metadata(tmp: Path, small: Path, key: str, value: str) -> Path:
             sid = w.register_schema(typename, "ros2msg", rosmsg.msgdef(typename).encode())
             channels[topic] = w.register_channel(topic, "cdr", sid)
         w.add_metadata("gridmap", {**recording.info, key: value})
-        w.add_attachment(0, 0, "world.yaml", "application/yaml", b"\xff\xfe\x00not utf-8")
+        if bad_world:
+            w.add_attachment(0, 0, "world.yaml", "application/yaml", b"\xff\xfe\x00not utf-8")
         for topic, held in recording.raw.items():
             for ns, data in held:
                 w.add_message(channels[topic], ns, data, ns)
@@ -160,21 +161,28 @@ def test_bad_recordings_are_one_line_each(tmp_path, small_recording):
         (["compute", garbage_schema(tmp_path)], "schema"),
         (
             ["compute", bad_metadata(tmp_path, small_recording, "start_pose", "{oops"), "--pose", "encoders"],
-            "start_pose",
+            "gridmap metadata start_pose must be [x, y, theta], got '{oops'",
+        ),
+        (
+            ["compute", bad_metadata(tmp_path, small_recording, "start_pose", "[1, 2]"), "--pose", "encoders"],
+            "gridmap metadata start_pose must be [x, y, theta], got '[1, 2]'",
         ),
         (
             ["compute", bad_metadata(tmp_path, small_recording, "wheel_radius", "abc"), "--pose", "encoders"],
-            "wheel_radius",
+            "gridmap metadata wheel_radius must be a number, got 'abc'",
         ),
         (
             ["compute", bad_metadata(tmp_path, small_recording, "wheel_radius", "nan"), "--pose", "encoders"],
-            "wheel_radius",
+            "gridmap metadata wheel_radius must be a positive number, got nan",
         ),
         (
-            ["compute", bad_metadata(tmp_path, small_recording, "start_pose", '{"x": 1}'), "--pose", "encoders"],
-            "start_pose",
+            ["compute", bad_metadata(tmp_path, small_recording, "wheel_separation", "-1"), "--pose", "encoders"],
+            "gridmap metadata wheel_separation must be a positive number, got -1.0",
         ),
-        (["compute", bad_metadata(tmp_path, small_recording, "seed", "1"), "--evaluate"], "not UTF-8"),
+        (
+            ["compute", bad_metadata(tmp_path, small_recording, "seed", "1", bad_world=True), "--evaluate"],
+            "the attached world.yaml is not UTF-8 text",
+        ),
         (["compute", sparse_zeros(tmp_path)], "no sensor_msgs/Range"),
         (["info", sparse_zeros(tmp_path)], None),
         (["compute", nan_poses(tmp_path)], "no sonar readings"),

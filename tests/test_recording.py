@@ -4,6 +4,7 @@ import subprocess
 import sys
 import time
 
+import numpy as np
 import pytest
 from click.testing import CliRunner
 from hypothesis import given, settings
@@ -205,3 +206,24 @@ def test_info_on_a_file_that_is_not_mcap(tmp_path):
     junk.write_text("hello")
     result = CliRunner().invoke(main, ["info", str(junk)])
     assert result.exit_code == 1 and "not an MCAP recording" in result.output
+
+
+def test_metadata_and_world_are_known_from_the_summary_before_any_pass(small_recording, tmp_path):
+    from gridmap.inputs.extract import extract_readings
+    from gridmap.recording import open_recording
+    from tests.test_hardening import bad_metadata
+
+    source = open_recording(small_recording)
+    assert source.info["wheel_radius"] == "0.0985" and "walls" in (source.world_text or "")
+    # The wheels' radius recorded in the metadata is the one --pose encoders integrates with.
+    doubled = bad_metadata(tmp_path, small_recording, "wheel_radius", "0.197")
+    plain = extract_readings(small_recording, pose="encoders").readings
+    wide = extract_readings(doubled, pose="encoders").readings
+
+    def turned_and_travelled(r):
+        # Every sonar's heading turns with the base and every sonar moves with it: twice the
+        # radius, twice the angle turned and about twice the way travelled.
+        return np.abs(np.diff(np.unwrap(r.theta[::12]))).sum(), np.hypot(np.diff(r.x[::12]), np.diff(r.y[::12])).sum()
+
+    (turned, travelled), (turned2, travelled2) = turned_and_travelled(plain), turned_and_travelled(wide)
+    assert turned2 == pytest.approx(2 * turned, rel=0.05) and travelled2 == pytest.approx(2 * travelled, rel=0.15)

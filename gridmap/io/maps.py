@@ -31,7 +31,7 @@ class LoadedMap:
 
 def stem_of(path: Path) -> tuple[Path, str]:
     name = path.name
-    for suffix in SUFFIXES:
+    for suffix in sorted(SUFFIXES, key=len, reverse=True):  # .diff.png before .png
         if name.endswith(suffix):
             return path.parent, name[: -len(suffix)]
     if name.endswith(".pgm") and name.count(".") >= 2:

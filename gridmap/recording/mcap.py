@@ -39,6 +39,7 @@ OP_MESSAGE_INDEX, OP_CHUNK_INDEX, OP_ATTACHMENT, OP_STATISTICS, OP_METADATA, OP_
     0x0C,
     0x0F,
 )
+OP_ATTACHMENT_INDEX, OP_METADATA_INDEX = 0x0A, 0x0D
 MAX_CHUNK_BYTES = 1 << 30  # uncompressed: larger chunks are damage (writers use a few MB)
 INDEX_BATCH = 1 << 10  # top-level records indexed at a time: walking their headers reads their pages in
 BATCH_MESSAGES = 16384  # messages held before they are decoded together: enough for numpy to pay off
@@ -146,6 +147,7 @@ class McapSource(SourceInfo):
         self.channels: dict[int, Channel] = {}
         self.schemas: dict[int, tuple[str, str, str]] = {}  # id: name, encoding, text
         self.metadata: dict[str, dict[str, str]] = {}
+        self._records_read: set[int] = set()  # body offsets of the attachments and metadata read
         self.attachments: dict[str, bytes] = {}
         self.attachment_names: list[str] = []
         self.warnings: list[str] = []
@@ -194,6 +196,17 @@ class McapSource(SourceInfo):
                         while cur.pos + 10 <= end:
                             cid, count = cur.u16(), cur.u64()
                             self.summary_counts[cid] = count
+                    elif op in (OP_METADATA_INDEX, OP_ATTACHMENT_INDEX):
+                        # The records themselves lie in the data section: read them now, so that the
+                        # robot's parameters and the attached world are known before any pass.
+                        cur = _Cursor(self._map, at, at + n)
+                        offset, length = cur.u64(), cur.u64()
+                        wanted = OP_METADATA if op == OP_METADATA_INDEX else OP_ATTACHMENT
+                        if len(MAGIC) <= offset and offset + length <= self.data_end and length >= 9:
+                            if self._map[offset] == wanted:
+                                body = struct.unpack_from("<Q", self._map, offset + 1)[0]
+                                if 9 + body <= length:
+                                    self._small_record(self._map, wanted, offset + 9, body, "summary")
                     elif op == OP_CHUNK_INDEX:
                         cur = _Cursor(self._map, at, at + n)
                         first, last = cur.u64(), cur.u64()
@@ -265,6 +278,10 @@ class McapSource(SourceInfo):
         self.metadata.setdefault(name, values)
 
     def _small_record(self, data: Any, op: int, at: int, n: int, where: str) -> None:
+        if op in (OP_ATTACHMENT, OP_METADATA) and data is self._map:
+            if at in self._records_read:  # read already through the summary's index
+                return
+            self._records_read.add(at)
         try:
             cur = _Cursor(data, at, at + n)
             if op == OP_SCHEMA:

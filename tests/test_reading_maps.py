@@ -1,0 +1,213 @@
+"""Maps read back (PGM, map_server YAML, manifests): what is accepted, and a clear one-line
+refusal naming the file and the fault for everything else."""
+
+from __future__ import annotations
+
+import json
+import os
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+import gridmap.io.maps as maps
+import gridmap.io.mapyaml as mapyaml
+import gridmap.io.pgm as pgm
+from gridmap.errors import InputError
+from gridmap.io.maps import load_map, stem_of
+from gridmap.io.mapyaml import inside, read_map_yaml
+from gridmap.io.pgm import decode_pgm, encode_pgm, read_pgm
+
+
+@pytest.mark.parametrize(
+    "data, message",
+    [
+        (b"", "not a PGM image"),
+        (b"P2 3 2", "not a PGM image"),
+        (b"P2 " + b"9" * 30 + b" 1 100\n0", "not a PGM image"),
+        (b"P3 1 1 255\n0 0 0", "not a PGM image (P2 or P5)"),
+        (b"P2 x 1 100\n0", "malformed PGM header"),
+        (b"P2 1 1 0\n0", "maxval must be 1..65535, got 0"),
+        (b"P2 1 1 70000\n0", "maxval must be 1..65535, got 70000"),
+        (b"P2 0 1 100\n", "PGM size 0 x 1 is empty or too large"),
+        (b"P2 100000 100000 100\n0", "is empty or too large"),
+        (b"P5 2 2 100\n\x00\x01\x02", "PGM image is truncated"),
+        (b"P5 2 1 1000\n\x00\x01\x00", "PGM image is truncated"),  # 16-bit samples need 4 bytes
+        (b"P2 2 1 100\n1", "PGM image has 1 values, expected 2"),
+        (b"P2 2 1 100\n1 2.5", "values that are not whole numbers"),
+        (b"P2 2 1 100\n1 " + b"9" * 30, "values that are not whole numbers"),
+        (b"P2 2 1 100\n1 101", "PGM values outside 0..100"),
+        (b"P2 2 1 100\n1 -1", "PGM values outside 0..100"),
+    ],
+)
+def test_bad_pgm_images_are_refused_by_name(data, message):
+    with pytest.raises(InputError, match=message.replace("(", r"\(").replace(")", r"\)")) as caught:
+        decode_pgm(data, "m.pgm")
+    assert str(caught.value).startswith("m.pgm: ") and "\n" not in str(caught.value)
+
+
+def test_sixteen_bit_and_commented_pgms_read():
+    levels, maxval = decode_pgm(b"P5\n# made by hand\n2 1\n# the maxval\n1000\n\x03\xe8\x00\x07")
+    assert maxval == 1000 and levels.tolist() == [[1000, 7]]
+    ascii_levels, _ = decode_pgm(encode_pgm(np.array([[0.0, 1.0]]), ascii=True, comment="two cells"))
+    assert ascii_levels.tolist() == [[0, 100]]
+
+
+def test_reading_a_pgm_file(tmp_path, monkeypatch):
+    with pytest.raises(InputError, match="map image not found"):
+        read_pgm(tmp_path / "none.pgm")
+    with pytest.raises(InputError, match="is a folder"):
+        read_pgm(tmp_path)
+    image = tmp_path / "m.pgm"
+    image.write_bytes(encode_pgm(np.zeros((2, 2))))
+    assert read_pgm(image)[0].shape == (2, 2)
+    monkeypatch.setattr(pgm, "MAX_PGM_BYTES", 4)
+    with pytest.raises(InputError, match="over 1 GB, not a map image"):
+        read_pgm(image)
+
+
+def _yaml(tmp_path: Path, text: str) -> Path:
+    path = tmp_path / "m.yaml"
+    path.write_text(text)
+    return path
+
+
+GOOD = "image: m.pgm\nresolution: 0.1\norigin: [1.0, 2.0, 0.0]\n"
+
+
+@pytest.mark.parametrize(
+    "text, message",
+    [
+        ("image: [unclosed\n", "not a readable map YAML"),
+        ("- a list\n", "needs image, resolution and origin"),
+        ("image: m.pgm\nresolution: 0.1\n", "needs image, resolution and origin"),
+        ("image: ''\nresolution: 0.1\norigin: [0, 0]\n", "image must be a file name"),
+        ("image: 3\nresolution: 0.1\norigin: [0, 0]\n", "image must be a file name"),
+        ("image: m.pgm\nresolution: 0.1\norigin: [0]\n", "origin must be a list of two or three numbers"),
+        ("image: m.pgm\nresolution: 0.1\norigin: [0, .nan]\n", "origin must be a list of two or three numbers"),
+        ("image: m.pgm\nresolution: 0.1\norigin: [0, true]\n", "origin must be a list of two or three numbers"),
+        ("image: m.pgm\nresolution: fine\norigin: [0, 0]\n", "resolution must be a finite number"),
+        ("image: m.pgm\nresolution: true\norigin: [0, 0]\n", "resolution must be a finite number"),
+        ("image: m.pgm\nresolution: 0\norigin: [0, 0]\n", "resolution must be positive"),
+        (GOOD + "occupied_thresh: 1.5\n", "must lie in \\[0, 1\\]"),
+        (GOOD + "free_thresh: -0.1\n", "must lie in \\[0, 1\\]"),
+        (GOOD + "negate: 2\n", "negate must be 0 or 1"),
+    ],
+)
+def test_bad_map_yamls_are_refused_by_name(tmp_path, text, message):
+    with pytest.raises(InputError, match=message) as caught:
+        read_map_yaml(_yaml(tmp_path, text))
+    assert str(caught.value).startswith(str(tmp_path / "m.yaml"))
+
+
+def test_a_good_map_yaml_gets_its_defaults(tmp_path, monkeypatch):
+    doc = read_map_yaml(_yaml(tmp_path, GOOD))
+    assert doc == {
+        "image": "m.pgm",
+        "resolution": 0.1,
+        "origin": [1.0, 2.0, 0.0],
+        "negate": 0,
+        "occupied_thresh": 0.65,
+        "free_thresh": 0.196,
+        "mode": "trinary",
+    }
+    with pytest.raises(InputError, match="map YAML not found"):
+        read_map_yaml(tmp_path / "none.yaml")
+    (tmp_path / "bad.yaml").write_bytes(b"\xff\xfe")
+    with pytest.raises(InputError, match="not a readable map YAML"):
+        read_map_yaml(tmp_path / "bad.yaml")
+    monkeypatch.setattr(mapyaml, "MAX_YAML_BYTES", 8)
+    with pytest.raises(InputError, match="over 1 MB"):
+        read_map_yaml(tmp_path / "m.yaml")
+
+
+def test_an_image_name_may_not_lead_out_of_its_folder(tmp_path):
+    (tmp_path / "maps").mkdir()
+    (tmp_path / "secret.pgm").write_bytes(b"P2 1 1 1\n0")
+    os.symlink(tmp_path / "secret.pgm", tmp_path / "maps" / "link.pgm")
+    for name in ("/etc/passwd", "../secret.pgm", "", "link.pgm"):
+        with pytest.raises(InputError, match="must be a file in"):
+            inside(tmp_path / "maps", name, "image")
+    assert inside(tmp_path / "maps", "sub/m.pgm", "image") == tmp_path / "maps" / "sub" / "m.pgm"
+
+
+@pytest.mark.parametrize(
+    "name, stem",
+    [
+        ("run.json", "run"),
+        ("run.diff.png", "run"),
+        ("run.map.mcap", "run"),
+        ("run.occ.pgm", "run"),
+        ("run.pgm", "run"),
+        ("run.v2.saver.yaml", "run.v2"),
+    ],
+)
+def test_any_file_of_a_set_names_its_stem(name, stem):
+    assert stem_of(Path("out") / name) == (Path("out"), stem)
+
+
+@pytest.fixture()
+def written(small_recording, tmp_path):
+    from click.testing import CliRunner
+
+    from gridmap.cli import main
+
+    result = CliRunner().invoke(main, ["compute", str(small_recording), "-o", str(tmp_path / "set")])
+    assert result.exit_code == 0, result.output
+    return tmp_path / "set"
+
+
+def _edit_manifest(folder: Path, change) -> Path:
+    path = folder / "small.json"
+    manifest = json.loads(path.read_text())
+    change(manifest)
+    path.write_text(json.dumps(manifest))
+    return path
+
+
+@pytest.mark.parametrize(
+    "change, message",
+    [
+        (lambda m: m.pop("grid"), "not a gridmap manifest"),
+        (lambda m: m["grid"].pop("rows"), "the manifest's grid is not origin, resolution, rows and cols"),
+        (lambda m: m["grid"].update(resolution=-1), "the manifest's grid: "),
+        (lambda m: m.update(model="nope"), "names a theory gridmap cannot rebuild"),
+        (lambda m: m["files"].pop("occ"), "the layers written do not include 'occ'"),
+        (lambda m: m["grid"].update(rows=m["grid"]["rows"] + 1), "the occ layer is"),
+        (lambda m: m["files"].update(occ="../../etc/passwd"), "must be a file in"),
+    ],
+)
+def test_a_damaged_manifest_is_refused_by_name(written, change, message):
+    path = _edit_manifest(written, change)
+    with pytest.raises(InputError, match=message) as caught:
+        load_map(path)
+    assert str(caught.value).startswith(str(path))
+
+
+def test_manifests_that_are_not_json_or_too_big(written, monkeypatch):
+    path = written / "small.json"
+    path.write_text("{not json")
+    with pytest.raises(InputError, match="not readable JSON"):
+        load_map(path)
+    path.write_text("[1, 2]")
+    with pytest.raises(InputError, match="not a gridmap manifest"):
+        load_map(path)
+    monkeypatch.setattr(maps, "MAX_MANIFEST_BYTES", 2)
+    with pytest.raises(InputError, match="over 4 MB"):
+        load_map(path)
+
+
+def test_an_older_manifest_with_eps_and_delta_reads(written):
+    path = _edit_manifest(written, lambda m: (m.pop("options"), m.update(eps=0.2, delta=0.1)))
+    assert "eps 0.2 delta 0.1" in load_map(path).label
+
+
+def test_a_bare_map_server_map_needs_its_model_and_reads_with_it(written):
+    (written / "small.json").unlink()
+    with pytest.raises(InputError, match="no manifest small.json beside it; give --model"):
+        load_map(written / "small.yaml")
+    loaded = load_map(written / "small.yaml", model="p1", fuse="bayes")
+    assert loaded.label == "p1/bayes" and loaded.manifest is None
+    occ, _ = read_pgm(written / "small.occ.pgm")
+    np.testing.assert_allclose(loaded.score, occ[::-1] / 100)  # negate: 1, the image is P(occ)
+    assert loaded.observed.any() and not loaded.observed.all()

@@ -185,7 +185,7 @@ def test_origin_or_size_alone_fix_that_part_and_fit_the_rest(small_recording, tm
     assert result.exit_code == 0, result.output
     grid = json.loads((tmp_path / "small.json").read_text())["grid"]
     assert check(grid), grid
-    whole = run("compute", small_recording, "-o", tmp_path / "fitted", "--max-range", "use")
+    assert run("compute", small_recording, "-o", tmp_path / "fitted", "--max-range", "use").exit_code == 0
     fitted = json.loads((tmp_path / "fitted" / "small.json").read_text())["grid"]
     if "--size" not in args:  # the fitted part reaches as far as the fitted grid does
         top = fitted["origin"][1] + fitted["rows"] * fitted["resolution"]

@@ -200,13 +200,13 @@ class McapSource(SourceInfo):
                         # The records themselves lie in the data section: read them now, so that the
                         # robot's parameters and the attached world are known before any pass.
                         cur = _Cursor(self._map, at, at + n)
-                        offset, length = cur.u64(), cur.u64()
+                        offset, record_length = cur.u64(), cur.u64()
                         wanted = OP_METADATA if op == OP_METADATA_INDEX else OP_ATTACHMENT
-                        if len(MAGIC) <= offset and offset + length <= self.data_end and length >= 9:
-                            if self._map[offset] == wanted:
-                                body = struct.unpack_from("<Q", self._map, offset + 1)[0]
-                                if 9 + body <= length:
-                                    self._small_record(self._map, wanted, offset + 9, body, "summary")
+                        fits = len(MAGIC) <= offset and offset + record_length <= self.data_end
+                        if fits and record_length >= 9 and self._map[offset] == wanted:
+                            body_length = struct.unpack_from("<Q", self._map, offset + 1)[0]
+                            if 9 + body_length <= record_length:
+                                self._small_record(self._map, wanted, offset + 9, body_length, "summary")
                     elif op == OP_CHUNK_INDEX:
                         cur = _Cursor(self._map, at, at + n)
                         first, last = cur.u64(), cur.u64()

@@ -51,23 +51,6 @@ class SonarRig:
     def index(self) -> dict[str, int]:
         return {name: i for i, name in enumerate(self.names)}
 
-    def to_yaml(self) -> str:
-        sonars = [
-            {
-                "name": n,
-                "x": round(float(x), 6),
-                "y": round(float(y), 6),
-                "yaw": round(float(w), 9),
-                "aperture": round(float(a), 9),
-                "min_range": float(lo),
-                "max_range": float(hi),
-            }
-            for n, x, y, w, a, lo, hi in zip(
-                self.names, self.x, self.y, self.yaw, self.aperture, self.min_range, self.max_range, strict=True
-            )
-        ]
-        return yaml.safe_dump({"sonars": sonars}, sort_keys=False)
-
 
 def default_rig() -> SonarRig:
     """The TIAGo-like ring: 12 sonars every 30 deg on a 0.26 m ring, 25 deg aperture, 3 m range."""

@@ -184,10 +184,6 @@ def world_text(name: str) -> str:
     return resources.files("gridmap").joinpath(f"data/worlds/{name}.yaml").read_text(encoding="utf-8")
 
 
-def default_world_text() -> str:
-    return world_text("apartment")
-
-
 def load_world(spec: str | Path) -> World:
     """Load ``spec``: ``"default"`` or a built-in world's name, else a path to a world YAML."""
     name = "apartment" if str(spec) == "default" else str(spec)

@@ -134,6 +134,9 @@ def test_a_killed_worker_does_not_lose_the_batch(folder, tmp_path):
         (["--scheduler", "local", "--split", "2", "--model", "logodds"], "--split needs an order-free fusion"),
         (["--scheduler", "local", "--split", "2", "--model", "forward"], "--model forward maps all readings"),
         (["--scheduler", "local", "--split", "0"], "Invalid value for '--split'"),
+        (["--scheduler", "local", "--split", "2", "--origin", "0", "0"], "--split needs a whole grid"),
+        (["--scheduler", "local", "--split", "2", "--pose", "encoders"], "cannot slice --pose encoders"),
+        (["--scheduler", "local", "--split", "2", "--mcap", "--snapshot-every", "5"], "cannot write --snapshot-every"),
         (["--split", "2"], "--split needs --scheduler"),
         (["--shared-output"], "--shared-output needs --scheduler"),
     ],
@@ -156,3 +159,13 @@ def test_no_dask_installed_is_one_line(bundled, tmp_path, monkeypatch):
     monkeypatch.setitem(sys.modules, "dask.distributed", None)
     result = run("compute", bundled, "--scheduler", "local", "-o", tmp_path / "o")
     assert result.exit_code != 0 and "pip install 'gridmap[dask]'" in result.output
+
+
+def test_a_local_cluster_maps_a_batch_with_a_broken_recording_in_it(folder, tmp_path):
+    batch = tmp_path / "batch"
+    shutil.copytree(folder, batch)
+    (batch / "broken.mcap").write_bytes((batch / "run1.mcap").read_bytes()[:3000])  # cut: no sonar yet
+    result = run("compute", batch, "--scheduler", "local", "--jobs", "2", "-o", tmp_path / "o")
+    assert result.exit_code == 1, result.output  # one recording failed, the others are written
+    assert "FAILED" in result.output and "1 of 5 recordings failed" in result.output
+    assert len(pgms(tmp_path / "o")) == 8 and not list((tmp_path / "o").glob("broken.*"))

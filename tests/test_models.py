@@ -159,6 +159,7 @@ def test_p2_product_is_the_fuzzy_model():
     ],
 )
 def test_parameter_checks_name_the_bound(kwargs, message):
+    kwargs = dict(kwargs)  # the parameters are shared by every run of the test
     model = kwargs.pop("model")
     fuse = kwargs.pop("fuse", None)
     with pytest.raises(ParameterError, match=message):

@@ -124,3 +124,44 @@ def test_teleop_keys_and_terminal_check(monkeypatch):
     monkeypatch.setattr("sys.stdin.isatty", lambda: False)
     with pytest.raises(Exception, match="needs an interactive terminal"):
         Teleop().__enter__()
+
+
+@pytest.mark.parametrize(
+    "text, message",
+    [
+        (None, "motion script not found"),
+        ("commands: [unclosed\n", "cannot read motion script"),
+        ("commands: []\n", "needs a non-empty 'commands' list"),
+        ("- 1\n", "needs a non-empty 'commands' list"),
+        ("commands: [{v: 0.2}]\n", "commands[0] needs numbers duration, v and w"),
+        ("commands: [{duration: 2}, {duration: fast}]\n", "commands[1] needs numbers duration, v and w"),
+        ("commands: [{duration: -1, v: 0.2}]\n", "commands[0] needs a positive duration and finite v, w"),
+        ("commands: [{duration: 1, v: .inf}]\n", "commands[0] needs a positive duration and finite v, w"),
+    ],
+)
+def test_bad_motion_scripts_are_one_line(tmp_path, text, message):
+    from click.testing import CliRunner
+
+    from gridmap.cli import main
+
+    script = tmp_path / "moves.yaml"
+    if text is not None:
+        script.write_text(text)
+    out = tmp_path / "r.mcap"
+    result = CliRunner().invoke(main, ["record", "--motion", "script", "--script", str(script), "-o", str(out)])
+    assert result.exit_code == 1 and message in result.output and "Traceback" not in result.output
+    assert not out.exists()
+
+
+def test_a_script_drives_its_commands_then_stops(tmp_path):
+    from gridmap.sim.motion import load_script
+
+    path = tmp_path / "moves.yaml"
+    path.write_text("commands: [{duration: 2, v: 0.2}, {duration: 1, w: 0.5}]\n")
+    script = load_script(path)
+    assert script.commands == [(2.0, 0.2, 0.0), (1.0, 0.0, 0.5)]
+    world = load_world("default")
+    sim = Simulator(world, default_rig(), script, start=world_start(world, BODY_RADIUS))
+    for _ in sim.steps(5):
+        pass
+    assert sim.distance == pytest.approx(0.4, abs=0.03)  # 2 s at 0.2 m/s, then a turn on the spot, then still

@@ -11,7 +11,7 @@ from ..constants import DEFAULT_RESOLUTION
 from ..engine.policy import ReadingPolicy
 from ..errors import ParameterError
 from ..grid import GridSpec
-from ..models.registry import build_model, default_fusion
+from ..models.registry import build_model
 from ..rig import SonarRig
 
 DEFAULT_MARGIN = 0.1
@@ -76,10 +76,6 @@ class ComputeOptions:
 
     def theory(self) -> Any:
         return build_model(self.model, self.fuse, eps=self.eps, delta=self.delta, values=dict(self.sets))
-
-    @property
-    def fusion_name(self) -> str:
-        return self.fuse or default_fusion(self.model)
 
     @property
     def wants_truth(self) -> bool:

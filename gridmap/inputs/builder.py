@@ -19,7 +19,6 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..engine import _kernels
-from ..errors import RecordingError
 from ..poses import PoseTrack, WheelOdometry, wrap
 from ..readings import Readings
 from .messages import Ranges, Scans
@@ -333,8 +332,3 @@ class ReadingsBuilder:
         cut = int(np.searchsorted(track.t, horizon - KEEP_SECONDS, side="right")) - 1
         if cut > 0:
             self._track = [PoseTrack(track.t[cut:], track.x[cut:], track.y[cut:], track.theta[cut:])]
-
-
-def require_readings(readings: Readings, source: str) -> None:
-    if not len(readings):
-        raise RecordingError(f"{source}: no readings inside the pose track")

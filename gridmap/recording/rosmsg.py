@@ -50,15 +50,6 @@ def _quaternion(yaw: float) -> Any:
     return typestore().types["geometry_msgs/msg/Quaternion"](x=0.0, y=0.0, z=math.sin(yaw / 2), w=math.cos(yaw / 2))
 
 
-def yaw_of(q: Any) -> float:
-    """Heading (radians) of a quaternion message, for a robot on the floor."""
-    return math.atan2(2.0 * (q.w * q.z + q.x * q.y), 1.0 - 2.0 * (q.y * q.y + q.z * q.z))
-
-
-def stamp_of(header: Any) -> float:
-    return header.stamp.sec + header.stamp.nanosec * 1e-9
-
-
 def range_msg(t: float, frame_id: str, fov: float, min_range: float, max_range: float, value: float) -> Any:
     return typestore().types[TYPE_RANGE](
         header=_header(t, frame_id),
@@ -163,8 +154,3 @@ def pose_covariance_msg(t: float, frame_id: str, pose: Sequence[float]) -> Any:
 
 
 MAX_STAMP = 2.0**31 - 1  # seconds: ROS 2 Time holds an int32
-
-
-def stamp_ok(t: float) -> bool:
-    """A stamp a recording can hold: finite, not negative, within ROS 2's int32 seconds."""
-    return math.isfinite(t) and 0.0 <= t <= MAX_STAMP

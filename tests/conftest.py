@@ -4,7 +4,7 @@ import os
 from pathlib import Path
 
 import pytest
-from hypothesis import settings
+from hypothesis import HealthCheck, settings
 
 from gridmap.app.compute import bundled_recording
 from gridmap.app.record import record
@@ -15,8 +15,12 @@ from gridmap.world import load_world
 
 # On a developer's machine hypothesis explores new examples every run; CI runs a
 # fixed set, so that its verdict does not depend on the draw.
-settings.register_profile("dev", max_examples=40, deadline=None)
-settings.register_profile("ci", max_examples=40, deadline=None, derandomize=True, database=None)
+# Draws are judged by what they hold, not how long a busy machine took to make them.
+SLOW_IS_FINE = [HealthCheck.too_slow]
+settings.register_profile("dev", max_examples=40, deadline=None, suppress_health_check=SLOW_IS_FINE)
+settings.register_profile(
+    "ci", max_examples=40, deadline=None, derandomize=True, database=None, suppress_health_check=SLOW_IS_FINE
+)
 settings.load_profile("ci" if os.environ.get("CI") else "dev")
 
 

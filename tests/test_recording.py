@@ -1,4 +1,7 @@
+import contextlib
+import errno
 import os
+import resource
 import signal
 import subprocess
 import sys
@@ -227,3 +230,68 @@ def test_metadata_and_world_are_known_from_the_summary_before_any_pass(small_rec
 
     (turned, travelled), (turned2, travelled2) = turned_and_travelled(plain), turned_and_travelled(wide)
     assert turned2 == pytest.approx(2 * turned, rel=0.05) and travelled2 == pytest.approx(2 * travelled, rel=0.15)
+
+
+TOPICS = {"/odom": "nav_msgs/msg/Odometry"}
+
+
+def _odometry(t):
+    from gridmap.recording import rosmsg
+
+    return rosmsg.odometry_msg(t, "odom", "base_link", (t, 0.0, 0.0), (1.0, 0.0))
+
+
+@contextlib.contextmanager
+def files_limited_to(size):
+    """Writes that would make any file larger than ``size`` bytes fail (EFBIG), as on a full disk."""
+    previous = signal.signal(signal.SIGXFSZ, signal.SIG_IGN)
+    soft, hard = resource.getrlimit(resource.RLIMIT_FSIZE)
+    resource.setrlimit(resource.RLIMIT_FSIZE, (size, hard))
+    try:
+        yield
+    finally:
+        resource.setrlimit(resource.RLIMIT_FSIZE, (soft, hard))
+        signal.signal(signal.SIGXFSZ, previous)
+
+
+def test_a_full_disk_while_recording_keeps_what_was_written(tmp_path):
+    from gridmap.errors import InputError
+    from gridmap.recording.writer import RecordingWriter
+
+    out = tmp_path / "r.mcap"
+    writer = RecordingWriter(out, TOPICS, {"steps": "3"})
+    writer.write("/odom", 0.0, _odometry(0.0))
+    writer.flush()
+    kept = writer.part.read_bytes()
+    with files_limited_to(len(kept)), pytest.raises(InputError, match="what was written so far is kept"):
+        for k in range(1, 20000):  # enough to fill a chunk and make it reach the file
+            writer.write("/odom", 0.1 * k, _odometry(0.1 * k))
+        writer.flush()
+    with files_limited_to(len(kept)), pytest.raises(InputError, match="cannot finish .*r.mcap.part: .*it is kept"):
+        writer.close()
+    assert writer.part.read_bytes()[: len(kept)] == kept and not out.exists()
+    from gridmap.recording.repair import repair
+    from tests.helpers import ReadBack
+
+    repair(writer.part, tmp_path / "fixed.mcap")  # the step flushed before the disk filled is there
+    assert len(ReadBack(tmp_path / "fixed.mcap").raw["/odom"]) >= 1
+
+
+def test_a_recording_that_appears_meanwhile_is_not_replaced(tmp_path):
+    from gridmap.errors import InputError
+    from gridmap.recording.writer import RecordingWriter, check_output
+
+    out = tmp_path / "r.mcap"
+    writer = RecordingWriter(out, TOPICS, {"steps": "1"})
+    writer.write("/odom", 0.0, _odometry(0.0))
+    out.write_bytes(b"someone else's")
+    with pytest.raises(InputError, match="appeared while recording; the recording is kept as .*r.mcap.part"):
+        writer.close()
+    assert out.read_bytes() == b"someone else's" and writer.part.exists()
+    with pytest.raises(InputError, match="is a folder; give a file name ending in .mcap"):
+        check_output(tmp_path, force=True)
+    with pytest.raises(InputError, match="holds an unfinished recording \\(gridmap repair"):
+        RecordingWriter(out, TOPICS, {}, force=False)
+    with RecordingWriter(out, TOPICS, {"steps": "1"}, force=True) as again:  # --force starts over
+        again.write("/odom", 0.0, _odometry(0.0))
+    assert not writer.part.exists() and out.read_bytes().startswith(b"\x89MCAP0\r\n")

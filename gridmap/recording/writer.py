@@ -155,7 +155,8 @@ class RecordingWriter:
             self._file.flush()
             os.fsync(self._file.fileno())
         except OSError as exc:
-            self._file.close()
+            with contextlib.suppress(OSError):  # closing flushes the same buffer, and fails the same way
+                self._file.close()
             raise InputError(f"cannot finish {self.part}: {exc.strerror or exc}; it is kept as it is") from None
         try:
             if self.force:

@@ -163,3 +163,59 @@ def test_import_bad_inputs(tmp_path):
     empty.write_text("PARAM a 1\n")
     result = run("import", empty, "-o", tmp_path / "x.mcap")
     assert result.exit_code == 1 and "not a CARMEN laser log" in result.output
+
+
+def test_a_cut_ros1_bag_reads_what_it_holds_and_a_garbage_one_is_one_line(bundled, tmp_path):
+    from tests.bagtools import copy_recording
+
+    bag = copy_recording(bundled, tmp_path / "b.bag", "bag", keep=lambda topic, ns: ns < 20 * 10**9)
+    data = bag.read_bytes()
+    cut = tmp_path / "cut.bag"
+    cut.write_bytes(data[: len(data) * 2 // 3])
+    result = run("compute", cut, "-o", tmp_path / "m")
+    # rosbags needs the index at the end of a ROS 1 bag: without it, one line says so and how to fix it.
+    assert result.exit_code == 1 and "Traceback" not in result.output
+    assert f"cannot read {cut} as a ROS 1 bag: Bag index looks damaged" in result.output
+    assert "rebuilt by `rosbag reindex`" in result.output
+    junk = tmp_path / "junk.bag"
+    junk.write_bytes(b"#ROSBAG V2.0\n" + b"\x00" * 300)
+    bad = run("compute", junk, "-o", tmp_path / "j")
+    assert bad.exit_code == 1 and "cannot read" in bad.output and not (tmp_path / "j").exists()
+
+
+def test_import_a_bag_with_a_laser_and_one_without_sensors(tmp_path):
+    from gridmap.recording import rosmsg
+    from tests.bagtools import write_mcap
+    from tests.test_interop import TYPE_LASER_SCAN, TYPE_RANGE, _sonar_messages
+
+    types = rosmsg.typestore().types
+    msgs = [m for m in _sonar_messages(5) if m[1] != TYPE_RANGE]
+    for k in range(1, 4):
+        header = types["std_msgs/msg/Header"](
+            stamp=types["builtin_interfaces/msg/Time"](sec=k, nanosec=0), frame_id="/sonar_00"
+        )
+        scan = types[TYPE_LASER_SCAN](
+            header=header,
+            angle_min=-0.2,
+            angle_max=0.2,
+            angle_increment=0.1,
+            time_increment=0.0,
+            scan_time=0.1,
+            range_min=0.05,
+            range_max=4.0,
+            ranges=np.array([1.0, np.inf, 1.5, 2.0, 2.5], dtype=np.float32),
+            intensities=np.zeros(0, np.float32),
+        )
+        msgs.append(("/scan", TYPE_LASER_SCAN, float(k), scan))
+    laser = write_mcap(tmp_path / "laser.mcap", sorted(msgs, key=lambda m: m[2]))
+    result = run("import", laser, "-o", tmp_path / "imported.mcap")
+    assert result.exit_code == 0, result.output
+    before = extract_readings(laser).readings
+    after = extract_readings(tmp_path / "imported.mcap").readings
+    assert len(after) == len(before) == 15
+    np.testing.assert_allclose(after.theta, before.theta, atol=1e-6)
+    np.testing.assert_allclose(after.range, before.range, atol=1e-6)
+    no_sensors = write_mcap(tmp_path / "poses.mcap", [m for m in msgs if m[1] != TYPE_LASER_SCAN])
+    refused = run("import", no_sensors, "-o", tmp_path / "none.mcap")
+    assert refused.exit_code == 1 and "no sensor_msgs/Range or LaserScan messages to import" in refused.output
+    assert not (tmp_path / "none.mcap").exists()

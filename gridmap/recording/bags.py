@@ -53,6 +53,8 @@ class BagSource(SourceInfo):
             self._reader.open()
         except Exception as exc:  # rosbags raises many kinds on a broken bag; one line names it
             detail = str(exc).splitlines()[0][:200] if str(exc) else type(exc).__name__
+            if self.kind == "ROS 1 bag" and "index" in detail.lower():
+                detail += "; a bag cut before its index is rebuilt by `rosbag reindex`"
             raise InputError(f"cannot read {path} as a {self.kind}: {detail}") from None
         self._connections: dict[int, Any] = {}
         for cid, connection in enumerate(self._reader.connections):

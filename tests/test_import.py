@@ -5,6 +5,7 @@ import pytest
 from click.testing import CliRunner
 
 from gridmap.cli import main
+from gridmap.importers.common import MAX_LINE
 from gridmap.inputs.extract import extract_readings
 from tests.helpers import ReadBack
 
@@ -219,3 +220,46 @@ def test_import_a_bag_with_a_laser_and_one_without_sensors(tmp_path):
     refused = run("import", no_sensors, "-o", tmp_path / "none.mcap")
     assert refused.exit_code == 1 and "no sensor_msgs/Range or LaserScan messages to import" in refused.output
     assert not (tmp_path / "none.mcap").exists()
+
+
+ROBOTLASER = "ROBOTLASER1 0 -1.5708 3.1416 3.1416 {max} 0.01 0 2 1.0 1.5 0 1 2 0 1 2 0 0 0 0 0 0 {t} host {t}"
+
+
+@pytest.mark.parametrize(
+    "line, message",
+    [
+        ("FLASER x", "FLASER needs a whole-number count at field 2"),
+        ("FLASER 999999 1", "FLASER count 999999 is not in 0..100000"),
+        ("RLASER 3 1 2", "RLASER with 3 readings needs 14 fields, found 4"),
+        ("FLASER 2 1 2 nan 0 0 0 0 0 1.0 host 1.0", "the FLASER pose is not finite"),
+        ("FLASER 2 1 2 0 0 0 0 0 0 abc host 1.0", "not a number"),
+        ("ROBOTLASER1 0 0 0 0 0 0 0 y", "ROBOTLASER1 needs a whole-number count at field 9"),
+        (ROBOTLASER.format(max=0, t=1.0), "ROBOTLASER1 max range 0.0 is not positive"),
+        ("ROBOTLASER1 0 -1.5708 3.1416 3.1416 8 0.01 0 2 1.0 1.5 0 1 2", "expected 14 more fields, found 2"),
+        ("ODOM 1 2", "expected 9 more fields, found 2"),
+        ("FLASER 2 " + "1 " * (MAX_LINE // 2), "a line of"),
+    ],
+)
+def test_bad_carmen_lines_name_their_line(tmp_path, line, message):
+    log = tmp_path / "bad.clf"
+    good = "FLASER 3 1.0 1.2 1.4 0 0 0 0 0 0 0.5 host 0.5"
+    log.write_text(f"{good}\n{line}\n")
+    result = run("import", log, "-o", tmp_path / "x.mcap")
+    assert result.exit_code == 1, result.output
+    assert f"{log}:2: " in result.output and message in result.output and "--skip-bad-rows" in result.output
+    assert not (tmp_path / "x.mcap").exists()
+    skipped = run("import", log, "-o", tmp_path / "x.mcap", "--skip-bad-rows")
+    assert skipped.exit_code == 0 and "skipped 1 bad rows, first at" in skipped.output, skipped.output
+
+
+def test_robotlaser_lines_give_the_scan_and_its_mount(tmp_path):
+    log = tmp_path / "rl.clf"
+    log.write_text("\n".join(ROBOTLASER.format(max=8, t=k) for k in range(1, 4)) + "\n")
+    result = run("import", log, "-o", tmp_path / "rl.mcap")
+    assert result.exit_code == 0, result.output
+    readings = extract_readings(tmp_path / "rl.mcap").readings
+    assert len(readings) == 6 and set(np.round(readings.range, 3)) == {1.0, 1.5}
+    # The laser sits at (1, 2) facing +x while the robot is at (1, 2) as well: beams start there.
+    np.testing.assert_allclose(readings.x, 1.0, atol=1e-6)
+    np.testing.assert_allclose(readings.y, 2.0, atol=1e-6)
+    assert run("import", log, "-o", tmp_path / "z.mcap", "--scan-max-range", "0").exit_code != 0

@@ -1,4 +1,5 @@
 import math
+import re
 
 import numpy as np
 import pytest
@@ -263,3 +264,51 @@ def test_robotlaser_lines_give_the_scan_and_its_mount(tmp_path):
     np.testing.assert_allclose(readings.x, 1.0, atol=1e-6)
     np.testing.assert_allclose(readings.y, 2.0, atol=1e-6)
     assert run("import", log, "-o", tmp_path / "z.mcap", "--scan-max-range", "0").exit_code != 0
+
+
+@pytest.mark.parametrize(
+    "args, rows, message",
+    [
+        (["--length-scale", "0"], "0 1 2 0 1.0 1.0\n", "Invalid value for '--length-scale': 0 is not > 0"),
+        (["--no-echo", "nan"], "0 1 2 0 1.0 1.0\n", "Invalid value for '--no-echo': nan is not a finite number"),
+        (["--separator", "::::::::::"], "0 1 2 0 1.0 1.0\n", "--separator must be one to eight characters"),
+        ([], "0 1 2 0 1.0 1.0\n1 nan 2 0 1.0 1.0\n", "log.txt:2: the pose is not finite"),
+        ([], "0 1 2 0 1.0 1.0\n" + "7 " * MAX_LINE + "\n", "log.txt:2: a line of"),
+        (["--poses", "missing.txt"], "0 1.0 1.0\n", "text log not found"),
+    ],
+)
+def test_bad_text_logs_and_options(tmp_path, args, rows, message):
+    (tmp_path / "rig.yaml").write_text(RIG)
+    log = tmp_path / "log.txt"
+    log.write_text(rows)
+    extra = [str(tmp_path / a) if a.endswith(".txt") else a for a in args]
+    result = run("import", log, "-o", tmp_path / "t.mcap", "--rig", tmp_path / "rig.yaml", *extra)
+    assert result.exit_code != 0 and message in result.output and "Traceback" not in result.output, result.output
+    assert not (tmp_path / "t.mcap").exists()
+
+
+def test_a_text_log_with_its_own_separator(tmp_path):
+    (tmp_path / "rig.yaml").write_text(RIG)
+    log = tmp_path / "log.txt"
+    log.write_text("0;1;2;0;1.5;2.5\n1;1.5;2;0;1.0;0.5\n")
+    result = run("import", log, "-o", tmp_path / "t.mcap", "--rig", tmp_path / "rig.yaml", "--separator", ";")
+    assert result.exit_code == 0, result.output
+    np.testing.assert_allclose(extract_readings(tmp_path / "t.mcap", pose=None).readings.range, [1.5, 2.5, 1.0, 0.5])
+
+
+@pytest.mark.parametrize(
+    "kwargs, message",
+    [
+        ({"length_scale": 0.0}, "--length-scale must be a positive number, got 0.0"),
+        ({"time_scale": -1.0}, "--time-scale must be a positive number, got -1.0"),
+        ({"angle_scale": math.inf}, "--angle-scale must be a positive number, got inf"),
+        ({"no_echo": math.nan}, "--no-echo must be a finite number, got nan"),
+        ({"separator": ""}, "--separator must be one to eight characters"),
+    ],
+)
+def test_text_formats_asked_for_by_the_library_are_checked(kwargs, message):
+    from gridmap.errors import ParameterError
+    from gridmap.importers.text import TextFormat
+
+    with pytest.raises(ParameterError, match=re.escape(message)):
+        TextFormat(**kwargs)

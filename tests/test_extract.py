@@ -1,4 +1,5 @@
 import math
+import re
 
 import numpy as np
 import pytest
@@ -170,3 +171,44 @@ def test_joint_states_without_wheels(tmp_path):
     path = write_mcap(tmp_path / "j.mcap", msgs)
     with pytest.raises(RecordingError, match="no wheel_left_joint/wheel_right_joint"):
         extract_readings(path, pose="encoders")
+
+
+@pytest.mark.parametrize(
+    "name, text, message",
+    [
+        ("pkg/msg/A", "int32\n", "cannot read line 'int32'"),
+        ("pkg/msg/A", "int32 9lives\n", "cannot read field"),
+        ("pkg/msg/A", "uint8[2000000] data\n", "fixed array of 2000000 elements in data"),
+        ("pkg/msg/A", "x" * 4_000_001, "is over 4 MB"),
+        ("not a name", "int32 a\n", "is not a message type name"),
+        ("pkg/msg/A", "B inner\n", "schema lacks the definition of pkg/msg/B"),
+        ("pkg/msg/A", "A again\n", "types nest too deeply or refer to themselves"),
+    ],
+)
+def test_schemas_that_cannot_be_decoded_are_one_line(name, text, message):
+    from gridmap.errors import InputError
+    from gridmap.recording.schema import parse_schema
+
+    with pytest.raises(InputError, match=re.escape(message)):
+        parse_schema(name, text)
+
+
+def test_schema_constants_time_and_nested_types():
+    from gridmap.recording.schema import parse_schema
+
+    text = (
+        "uint8 RED=1\nstring NAME = x\nHeader header\ntime stamp\nduration[] lags\nInner[<=3] inner\n"
+        "================================================================================\n"
+        "MSG: std_msgs/Header\nuint32 seq\ntime stamp\nstring frame_id\n"
+        "================================================================================\n"
+        "MSG: pkg/Inner\nfloat64 v\n"
+    )
+    types = parse_schema("pkg/A", text, ros1=True)
+    fields = {f.name: (f.type, f.array) for f in types["pkg/msg/A"].fields}
+    assert fields == {
+        "header": ("std_msgs/msg/Header", None),
+        "stamp": ("ros1/time", None),
+        "lags": ("ros1/duration", -1),
+        "inner": ("pkg/msg/Inner", -1),
+    }
+    assert [f.name for f in types["pkg/msg/Inner"].fields] == ["v"]

@@ -165,3 +165,46 @@ def test_a_script_drives_its_commands_then_stops(tmp_path):
     for _ in sim.steps(5):
         pass
     assert sim.distance == pytest.approx(0.4, abs=0.03)  # 2 s at 0.2 m/s, then a turn on the spot, then still
+
+
+def test_teleop_drives_in_a_terminal_and_q_ends_the_recording(tmp_path):
+    import os
+    import subprocess
+    import sys
+    import termios
+    import time
+
+    from tests.helpers import ReadBack
+
+    out = tmp_path / "teleop.mcap"
+    controller, terminal = os.openpty()
+    before = termios.tcgetattr(terminal)
+    child = subprocess.Popen(
+        [sys.executable, "-m", "gridmap", "record", "--motion", "teleop", "--steps", "400", "--period", "0.05"]
+        + ["-o", str(out)],
+        stdin=terminal,
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+    )
+    try:
+        time.sleep(2.0)  # start-up
+        os.write(controller, b"\x1b[A\x1b[A\x1b[A\x1b[A")  # four presses of the up arrow: 0.2 m/s
+        time.sleep(1.5)
+        os.write(controller, b" ")  # stop
+        time.sleep(0.3)
+        os.write(controller, b"q")
+        _, err = child.communicate(timeout=30)
+        restored = termios.tcgetattr(terminal)
+    finally:
+        child.kill()
+        os.close(controller)
+        os.close(terminal)
+    assert child.returncode == 0, err.decode()
+    assert b"arrow keys drive, space stops, q quits" in err
+    poses = ReadBack(out).raw["/ground_truth_odom"]
+    assert 10 < len(poses) < 400 * 20  # it stopped at q, before the 400 steps
+    assert restored == before  # the terminal is given back as it was
+    from gridmap.inputs.extract import extract_readings
+
+    readings = extract_readings(out).readings
+    assert np.ptp(readings.x) > 0.1  # it drove

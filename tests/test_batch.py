@@ -197,3 +197,27 @@ def test_ctrl_c_ends_a_run_with_its_maps_and_recording(tmp_path):
 
     assert ReadBack(record_path).complete
     assert all((tmp_path / f"r.{suffix}").exists() for suffix in MAP_FILES)
+
+
+@pytest.mark.parametrize(
+    "args, message",
+    [
+        (["--shared-output"], "--shared-output needs --scheduler"),
+        (["--max-range", "skip,drop"], "--max-range: 'drop' is not one of"),
+        (["--max-range", "skip", "--clear-range", "1.0"], "--clear-range applies to --max-range clear only"),
+        (["--pose", "odom,compass"], "--pose: 'compass' is not one of"),
+        (["--eps", "0.1,abc"], "--eps"),
+        (["--model", "p1,nope"], "nope"),
+    ],
+)
+def test_bad_sweep_options_are_one_line(bundled, tmp_path, args, message):
+    result = CliRunner().invoke(main, ["sweep", str(bundled), "-o", str(tmp_path / "s"), *args])
+    assert result.exit_code != 0 and message in result.output and "Traceback" not in result.output, result.output
+    assert len(result.output.strip().splitlines()) == 1 and not (tmp_path / "s").exists()
+
+
+def test_a_sweep_of_clear_ranges(bundled, tmp_path):
+    result = CliRunner().invoke(main, ["sweep", str(bundled), "-o", str(tmp_path / "s"), "--clear-range", "1.0"])
+    assert result.exit_code == 0, result.output
+    rows = list(csv.DictReader((tmp_path / "s" / "sweep.csv").open()))
+    assert len(rows) == 1 and rows[0]["max_range"].startswith("clear")

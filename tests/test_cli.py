@@ -212,3 +212,34 @@ def test_origin_or_size_alone_fix_that_part_and_fit_the_rest(small_recording, tm
 def test_grids_the_library_is_asked_for_are_checked(make, message):
     with pytest.raises(ParameterError, match=re.escape(message)):
         make()
+
+
+@pytest.mark.parametrize(
+    "failure, message, code",
+    [
+        (RecursionError, "gridmap: error: the input nests too deeply to read", 1),
+        (MemoryError, "gridmap: error: out of memory; try a coarser --resolution or a smaller input", 1),
+        (KeyboardInterrupt, "gridmap: error: interrupted", 130),
+    ],
+)
+def test_failures_deep_inside_a_command_are_one_line(monkeypatch, failure, message, code):
+    import gridmap.app.models as models
+
+    def fail():
+        raise failure()
+
+    monkeypatch.setattr(models, "describe_theories", fail)
+    result = CliRunner().invoke(main, ["models"])
+    assert result.exit_code == code and result.output.strip() == message
+
+
+def test_the_progress_bar_clears_its_line_for_messages(monkeypatch, capsys):
+    from gridmap.cli import Progress
+
+    with Progress(3, "mapping") as bar:
+        bar.visible = True  # as on a terminal
+        bar.update()
+        bar.echo("one line between")
+        bar.to(3)
+    captured = capsys.readouterr()
+    assert "\r\x1b[K" in captured.err and captured.out == "one line between\n"

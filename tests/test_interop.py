@@ -198,3 +198,33 @@ def test_laser_scan_beams_become_readings(tmp_path):
     np.testing.assert_allclose(r.fov, 0.1, atol=1e-7)
     wide = extract_readings(path, pose=None, beam_fov=0.3).readings
     np.testing.assert_allclose(wide.fov, 0.3)
+
+
+def test_info_on_a_laser_log_and_on_damaged_worlds(small_recording, tmp_path):
+    from tests.test_hardening import bad_metadata
+
+    types = rosmsg.typestore().types
+    msgs = [m for m in _sonar_messages(3) if m[1] != TYPE_RANGE]
+    header = types["std_msgs/msg/Header"](
+        stamp=types["builtin_interfaces/msg/Time"](sec=1, nanosec=0), frame_id="lidar"
+    )
+    scan = types[TYPE_LASER_SCAN](
+        header=header,
+        angle_min=-0.1,
+        angle_max=0.1,
+        angle_increment=0.1,
+        time_increment=0.0,
+        scan_time=0.1,
+        range_min=0.05,
+        range_max=4.0,
+        ranges=np.array([1.0, 2.0, 3.0], dtype=np.float32),
+        intensities=np.zeros(0, np.float32),
+    )
+    msgs.append(("/scan", TYPE_LASER_SCAN, 1.0, scan))
+    laser = write_mcap(tmp_path / "laser.mcap", sorted(msgs, key=lambda m: m[2]))
+    info = CliRunner().invoke(main, ["info", str(laser)])
+    assert info.exit_code == 0, info.output
+    assert "scans: /scan (sensor_msgs/msg/LaserScan): every beam is a reading" in info.output
+    assert "lidar: no transform (give --rig)" in info.output and "sensor frames have no transform" in info.output
+    damaged = bad_metadata(tmp_path, small_recording, "seed", "1", bad_world=True)
+    assert "ground truth: world attached but not UTF-8 text" in CliRunner().invoke(main, ["info", str(damaged)]).output

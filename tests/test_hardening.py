@@ -3,6 +3,7 @@
 import json
 import os
 import random
+import resource
 import signal
 import struct
 import subprocess
@@ -125,6 +126,11 @@ def garbage_schema(tmp: Path) -> Path:
     return path
 
 
+def peak_memory_mb() -> float:
+    """This process's peak resident memory so far (Linux reports kilobytes)."""
+    return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
+
+
 def bad_metadata(tmp: Path, small: Path, key: str, value: str, *, bad_world: bool = False) -> Path:
     from mcap.writer import Writer
 
@@ -199,6 +205,7 @@ def test_bad_recordings_are_one_line_each(tmp_path, small_recording):
         else:
             assert message in one_error(result), (args, result.output)
             assert not out.exists(), args
+    assert peak_memory_mb() < 2048  # the test process's peak so far, so every case stayed below it
 
 
 def test_foreign_header_maps_with_its_own_schema(tmp_path):
@@ -243,6 +250,7 @@ def test_bad_options_and_worlds_are_one_line_each(tmp_path):
         assert time.monotonic() - started < 60
         assert message in one_error(result), (args, result.output)
         assert not out.exists() and not out.with_name("out.mcap.part").exists() and not (tmp_path / "maps").exists()
+    assert peak_memory_mb() < 2048
 
 
 def test_bad_maps_for_evaluate(tmp_path, small_recording):

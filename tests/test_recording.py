@@ -294,3 +294,61 @@ def test_a_recording_that_appears_meanwhile_is_not_replaced(tmp_path):
     with RecordingWriter(out, TOPICS, {"steps": "1"}, force=True) as again:  # --force starts over
         again.write("/odom", 0.0, _odometry(0.0))
     assert not writer.part.exists() and out.read_bytes().startswith(b"\x89MCAP0\r\n")
+
+
+def _rewrite(small, path, **writer_options):
+    """The recording's messages written again by mcap's own writer with other settings."""
+    from mcap.writer import Writer
+
+    from gridmap.recording import rosmsg
+    from tests.helpers import ReadBack
+
+    recording = ReadBack(small)
+    with open(path, "wb") as f:
+        w = Writer(f, **writer_options)
+        w.start(profile="ros2")
+        channels = {}
+        for topic, typename in recording.types.items():
+            sid = w.register_schema(typename, "ros2msg", rosmsg.msgdef(typename).encode())
+            channels[topic] = w.register_channel(topic, "cdr", sid)
+        w.add_metadata("gridmap", recording.info)
+        for ns, topic, data in sorted((ns, t, d) for t, held in recording.raw.items() for ns, d in held):
+            w.add_message(channels[topic], ns, data, ns)
+        w.finish()
+    return path
+
+
+@pytest.mark.parametrize(
+    "options",
+    [
+        {"use_chunking": False},
+        {"compression": "none"},
+        {"compression": "lz4", "chunk_size": 4096},
+        {"use_summary_offsets": False, "use_statistics": False, "repeat_channels": False},
+    ],
+)
+def test_mcap_files_written_every_way_read_the_same(small_recording, tmp_path, options):
+    from mcap.writer import CompressionType
+
+    from gridmap.inputs.extract import extract_readings
+
+    if "compression" in options:
+        options = {**options, "compression": CompressionType[options["compression"].upper()]}
+    other = _rewrite(small_recording, tmp_path / "other.mcap", **options)
+    want = extract_readings(small_recording).readings
+    got = extract_readings(other).readings
+    assert len(got) == len(want)
+    np.testing.assert_array_equal(got.range, want.range)
+    np.testing.assert_allclose(got.x, want.x, atol=1e-12)
+
+
+def test_missing_and_unreadable_recordings_are_one_line(tmp_path):
+    from gridmap.errors import InputError
+    from gridmap.recording import open_recording
+
+    with pytest.raises(InputError, match="recording not found"):
+        open_recording(tmp_path / "none.mcap")
+    empty = tmp_path / "empty.mcap"
+    empty.write_bytes(b"")
+    with pytest.raises(InputError):
+        open_recording(empty).close()

@@ -40,6 +40,9 @@ def run() -> None:
     """The program's entry point: the command, then a shutdown no late signal can turn into a traceback."""
     try:
         main()
+    except KeyboardInterrupt:  # Ctrl-C or SIGTERM just as the command ended, past its own handling
+        _error("interrupted")
+        sys.exit(130)
     finally:
         signal.signal(signal.SIGINT, _exit_now)
         signal.signal(signal.SIGTERM, _exit_now)

@@ -225,7 +225,9 @@ class McapSource(SourceInfo):
         self.chunk_offsets.sort()
         for cid, channel in self.channels.items():
             channel.count = self.summary_counts.get(cid, -1)  # -1: not counted yet
-        self.summary = True
+        # A summary without the channels (written with repeat_channels off) does not say what
+        # the file holds: the channel records are then found on a pass through the data.
+        self.summary = bool(self.channels)
 
     @property
     def complete(self) -> bool:

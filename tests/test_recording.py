@@ -352,3 +352,38 @@ def test_missing_and_unreadable_recordings_are_one_line(tmp_path):
     empty.write_bytes(b"")
     with pytest.raises(InputError):
         open_recording(empty).close()
+
+
+def test_big_endian_cdr_and_empty_frame_names_decode_like_little_endian(small_recording, tmp_path):
+    """CDR lets a writer pick its byte order per message; some (old DDS vendors) write big-endian."""
+    from mcap.writer import Writer
+
+    from gridmap.inputs.extract import extract_readings
+    from gridmap.recording import rosmsg
+    from tests.helpers import ReadBack
+
+    store = rosmsg.typestore()
+    recording = ReadBack(small_recording)
+    path = tmp_path / "big.mcap"
+    with open(path, "wb") as f:
+        w = Writer(f)
+        w.start(profile="ros2")
+        channels = {}
+        for topic, typename in recording.types.items():
+            sid = w.register_schema(typename, "ros2msg", rosmsg.msgdef(typename).encode())
+            channels[topic] = w.register_channel(topic, "cdr", sid)
+        w.add_metadata("gridmap", recording.info)
+        for k, (ns, topic, data) in enumerate(
+            sorted((ns, t, d) for t, held in recording.raw.items() for ns, d in held)
+        ):
+            typename = recording.types[topic]
+            if k % 2 and typename != "tf2_msgs/msg/TFMessage":  # every other message big-endian
+                data = store.serialize_cdr(store.deserialize_cdr(data, typename), typename, little_endian=False)
+            w.add_message(channels[topic], ns, data, ns)
+        w.finish()
+    want = extract_readings(small_recording).readings
+    got = extract_readings(path).readings
+    assert len(got) == len(want)
+    np.testing.assert_array_equal(got.range, want.range)
+    np.testing.assert_allclose(got.x, want.x, atol=1e-12)
+    np.testing.assert_allclose(got.theta, want.theta, atol=1e-12)

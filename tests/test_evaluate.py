@@ -151,3 +151,25 @@ def test_within_sight_marks_only_the_walls_a_cone_reached():
     truth = truth_from_world(room, GRID)
     limited = Truth(truth.occupied, truth.free, seen)
     assert limited.surface().sum() < truth.surface().sum() and (limited.surface() <= seen).all()
+
+
+def test_the_summary_line_of_metrics_reads_as_documented():
+    from gridmap.evaluate.metrics import format_metrics
+
+    values = {
+        "auc": 0.91234,
+        "f1": 0.5,
+        "precision": 0.25,
+        "recall": 1.0,
+        "f1_strict": math.nan,
+        "free_accuracy": 0.9,
+        "coverage": 0.75,
+        "brier": 0.0625,
+        "map_score": -12.6,
+        "speckle": 0.125,
+        "continuity": None,
+    }
+    assert format_metrics(values) == (
+        "AUC 0.912, F1 0.500 (P 0.250 R 1.000; exact n/a), free 0.900, coverage 0.750, Brier 0.062, "
+        "map score -13 bits, speckle 0.12/m2, continuity n/a"
+    )

@@ -115,3 +115,25 @@ def test_a_write_that_fails_half_way_leaves_the_old_files_and_no_temporary(tmp_p
         atomic.write_set({tmp_path / n: b"new " * 1000 for n in names}, remove=[tmp_path / "a.pgm"])
     assert sorted(p.name for p in tmp_path.iterdir()) == names  # no temporary left
     assert all((tmp_path / n).read_bytes() == b"old " + n.encode() for n in names)
+
+
+def test_panels_sit_side_by_side_each_under_its_label():
+    from gridmap.io.png import LABEL_HEIGHT, PANEL_GAP, panels_png
+
+    rng = np.random.default_rng(0)
+    tiles = [rng.integers(0, 256, (3, 20, 3), dtype=np.uint8) for _ in range(3)]
+    sheet = np.asarray(Image.open(io.BytesIO(panels_png([(f"layer {k}", t) for k, t in enumerate(tiles)], scale=5))))
+    w, h = 20 * 5, 3 * 5
+    assert sheet.shape == (h + LABEL_HEIGHT, 3 * (w + PANEL_GAP) - PANEL_GAP, 3)
+    for k, tile in enumerate(tiles):
+        x = k * (w + PANEL_GAP)
+        panel = sheet[LABEL_HEIGHT:, x : x + w]
+        np.testing.assert_array_equal(panel, np.repeat(np.repeat(tile, 5, axis=0), 5, axis=1))  # nearest, no blur
+        label = sheet[:LABEL_HEIGHT, x : x + w]
+        dark = label.max(axis=2) < 80
+        assert dark.sum() > 20  # the label drawn dark on white
+        assert 1 <= np.flatnonzero(dark.any(axis=0))[0] <= 5  # starting just inside its panel
+        assert 2 <= np.flatnonzero(dark.any(axis=1))[0] <= 8  # below the top edge
+        if k:
+            assert (sheet[:, x - PANEL_GAP : x] == 255).all()  # a white gap between panels
+    assert (sheet[:2, :, :] == 255).all()  # the label strip is white above the text

@@ -173,3 +173,23 @@ def test_the_summary_line_of_metrics_reads_as_documented():
         "AUC 0.912, F1 0.500 (P 0.250 R 1.000; exact n/a), free 0.900, coverage 0.750, Brier 0.062, "
         "map score -13 bits, speckle 0.12/m2, continuity n/a"
     )
+
+
+def test_evaluate_finds_maps_and_their_recordings_or_says_why_not(small_recording, tmp_path):
+    import shutil
+
+    (tmp_path / "empty").mkdir()
+    run = lambda *a: CliRunner().invoke(main, [str(x) for x in a])  # noqa: E731
+    assert "no maps (*.json manifests or *.yaml) in folder" in run("evaluate", tmp_path / "empty").output
+    assert "map not found" in run("evaluate", tmp_path / "none.json").output
+    moved = tmp_path / "rec" / "small.mcap"
+    moved.parent.mkdir()
+    shutil.copy(small_recording, moved)
+    assert run("compute", moved, "-o", tmp_path / "maps").exit_code == 0
+    found = run("evaluate", tmp_path / "maps")  # a folder: every manifest in it, truth from the recording
+    assert found.exit_code == 0 and "small" in found.output, found.output
+    moved.unlink()  # the recording is gone: the truth has to be given
+    gone = run("evaluate", tmp_path / "maps" / "small.json")
+    assert gone.exit_code == 1 and "no ground truth (its recording has no world, or is not here)" in gone.output
+    given = run("evaluate", tmp_path / "maps" / "small.json", "--world", "default")
+    assert given.exit_code == 0, given.output

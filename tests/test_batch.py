@@ -208,6 +208,7 @@ def test_ctrl_c_ends_a_run_with_its_maps_and_recording(tmp_path):
         (["--pose", "odom,compass"], "--pose: 'compass' is not one of"),
         (["--eps", "0.1,abc"], "--eps"),
         (["--model", "p1,nope"], "nope"),
+        (["--eps", " , "], "--eps: give at least one value"),
     ],
 )
 def test_bad_sweep_options_are_one_line(bundled, tmp_path, args, message):
@@ -221,3 +222,18 @@ def test_a_sweep_of_clear_ranges(bundled, tmp_path):
     assert result.exit_code == 0, result.output
     rows = list(csv.DictReader((tmp_path / "s" / "sweep.csv").open()))
     assert len(rows) == 1 and rows[0]["max_range"].startswith("clear")
+
+
+def test_a_sweep_on_a_fixed_grid_with_rays_and_cones(bundled, tmp_path):
+    result = CliRunner().invoke(
+        main,
+        ["sweep", str(bundled), "-o", str(tmp_path / "s"), "--model", "ray,p1", "--origin", "0", "0"]
+        + ["--size", "80", "120"],
+    )
+    assert result.exit_code == 0, result.output
+    grids = {
+        json.loads(p.read_text())["grid"]["rows"] for p in (tmp_path / "s").glob("*.json") if p.name != "sweep.json"
+    }
+    assert grids == {80}
+    rows = list(csv.DictReader((tmp_path / "s" / "sweep.csv").open()))
+    assert {r["model"] for r in rows} == {"ray", "p1"} and all(float(r["f1"]) > 0.8 for r in rows)

@@ -524,3 +524,43 @@ def test_crc_of_the_summary_is_checked(small_recording, tmp_path):
     path.write_bytes(bytes(data))
     got = ReadBack(path)
     assert any("summary" in w for w in got.warnings) and sum(len(v) for v in got.raw.values()) > 1000
+
+
+def _chunk_fields(data: bytes, at: int) -> dict[str, int]:
+    """Offsets of a chunk record's header fields (MCAP spec: start, end, size, crc, compression, records)."""
+    body = at + 9
+    clen = struct.unpack_from("<I", data, body + 28)[0]
+    return {"size": body + 16, "crc": body + 24, "compression": body + 32, "records": body + 32 + clen, "clen": clen}
+
+
+@pytest.mark.parametrize(
+    "damage, why",
+    [
+        ("huge", "bytes uncompressed"),
+        ("size", "damaged"),
+        ("compression", "its header is damaged"),
+        ("records", "damaged"),
+    ],
+)
+def test_each_kind_of_damaged_chunk_header_costs_only_that_chunk(small_recording, tmp_path, damage, why):
+    data = bytearray(small_recording.read_bytes())
+    middle = chunk_offsets(small_recording)[len(chunk_offsets(small_recording)) // 2]
+    fields = _chunk_fields(data, middle)
+    if damage == "huge":
+        struct.pack_into("<Q", data, fields["size"], 1 << 40)
+    elif damage == "size":
+        size = struct.unpack_from("<Q", data, fields["size"])[0]
+        struct.pack_into("<Q", data, fields["size"], size + 7)
+    elif damage == "compression":
+        data[fields["compression"] + 4 : fields["compression"] + 4 + fields["clen"]] = b"zzzz"[: fields["clen"]]
+    else:
+        struct.pack_into("<Q", data, fields["records"], 1 << 33)
+    damaged = tmp_path / "damaged.mcap"
+    damaged.write_bytes(bytes(data))
+    full, got = ReadBack(small_recording), ReadBack(damaged)
+    warnings = [w for w in got.warnings if f"chunk at offset {middle}" in w]
+    assert len(warnings) == 1 and why in warnings[0], got.warnings
+    lost = sum(len(v) for v in full.raw.values()) - sum(len(v) for v in got.raw.values())
+    assert 0 < lost < 100  # one chunk's worth (a step), the rest read
+    result = run("compute", damaged, "-o", tmp_path / "m")
+    assert result.exit_code == 0 and "gridmap: warning:" in result.output, result.output

@@ -75,6 +75,14 @@ def test_rasterise_matches_the_box_walls():
         ("- 1\n- 2", "must be a YAML mapping"),
         ("name: empty", "no walls, boxes or circles"),
         ("wals: []", "unknown key(s) wals"),
+        ("walls: {from: [0, 0]}", "'walls' must be a list"),
+        ("walls: [3]", "walls[0] must be a mapping, got 3"),
+        ("walls: [{from: [1, 1], to: [1, 1]}]", "walls[0]: 'from' and 'to' are the same point"),
+        ("boxes: [{center: [0, 0]}]", "boxes[0]: needs 'center' and 'size'"),
+        ("circles: [{radius: 1}]", "circles[0]: needs 'center' and 'radius'"),
+        ("walls: [{from: [0, 0], to: [4, 0]}]\nstart: [1, 1]", "start must be [x, y, theta]"),
+        ("x" * (1 << 20 + 1), "over 1 MB, not a world file"),
+        ("circles:\n" + "  - {center: [0, 0], radius: 0.1}\n" * 5001, "a world holds at most 5000"),
     ],
 )
 def test_bad_world_files_name_the_problem(text, message):
@@ -87,3 +95,18 @@ def test_bad_world_files_name_the_problem(text, message):
 def test_missing_world_file(tmp_path):
     with pytest.raises(InputError, match="world file not found"):
         load_world(tmp_path / "nope.yaml")
+    with pytest.raises(InputError, match="is a folder"):
+        load_world(tmp_path)
+    big = tmp_path / "big.yaml"
+    big.write_text("#" * ((1 << 20) + 10))
+    with pytest.raises(InputError, match="is over 1 MB"):
+        load_world(big)
+
+
+def test_clearance_of_many_points_equals_point_by_point():
+    world = load_world("default")
+    rng = np.random.default_rng(1)
+    points = rng.uniform([0, 0], [12, 8], (20_000, 2))
+    many = world.clearance(points[:, 0], points[:, 1])
+    few = np.concatenate([world.clearance(points[k : k + 7, 0], points[k : k + 7, 1]) for k in range(0, 20_000, 7)])
+    np.testing.assert_array_equal(many, few)

@@ -296,7 +296,7 @@ def test_a_recording_that_appears_meanwhile_is_not_replaced(tmp_path):
     assert not writer.part.exists() and out.read_bytes().startswith(b"\x89MCAP0\r\n")
 
 
-def _rewrite(small, path, **writer_options):
+def _rewrite(small, path, info=None, **writer_options):
     """The recording's messages written again by mcap's own writer with other settings."""
     from mcap.writer import Writer
 
@@ -311,7 +311,7 @@ def _rewrite(small, path, **writer_options):
         for topic, typename in recording.types.items():
             sid = w.register_schema(typename, "ros2msg", rosmsg.msgdef(typename).encode())
             channels[topic] = w.register_channel(topic, "cdr", sid)
-        w.add_metadata("gridmap", recording.info)
+        w.add_metadata("gridmap", recording.info if info is None else info)
         for ns, topic, data in sorted((ns, t, d) for t, held in recording.raw.items() for ns, d in held):
             w.add_message(channels[topic], ns, data, ns)
         w.finish()
@@ -387,3 +387,15 @@ def test_big_endian_cdr_and_empty_frame_names_decode_like_little_endian(small_re
     np.testing.assert_array_equal(got.range, want.range)
     np.testing.assert_allclose(got.x, want.x, atol=1e-12)
     np.testing.assert_allclose(got.theta, want.theta, atol=1e-12)
+
+
+def test_encoders_start_at_the_first_true_pose_when_the_metadata_does_not_say(small_recording, tmp_path):
+    from gridmap.inputs.extract import extract_readings
+    from tests.helpers import ReadBack
+
+    info = {k: v for k, v in ReadBack(small_recording).info.items() if k != "start_pose"}
+    without = _rewrite(small_recording, tmp_path / "no-start.mcap", info=info)
+    want = extract_readings(small_recording, pose="encoders").readings  # recorded start: the first true pose
+    got = extract_readings(without, pose="encoders").readings
+    np.testing.assert_allclose(got.x, want.x, atol=1e-6)
+    np.testing.assert_allclose(got.y, want.y, atol=1e-6)

@@ -1,4 +1,5 @@
 import math
+import re
 
 import numpy as np
 import pytest
@@ -208,3 +209,34 @@ def test_teleop_drives_in_a_terminal_and_q_ends_the_recording(tmp_path):
 
     readings = extract_readings(out).readings
     assert np.ptp(readings.x) > 0.1  # it drove
+
+
+@pytest.mark.parametrize(
+    "text, message",
+    [
+        ("sonars: [\n", "not valid YAML"),
+        ("sonars: []\n", "a rig file needs a non-empty 'sonars' list"),
+        ("sonars: [3]\n", "sonars[0]: must be a mapping"),
+        ("sonars: [{x: 0, y: 0}]\n", "sonars[0]: missing yaw"),
+        ("sonars: [{x: 0, y: 0, yaw: true}]\n", "sonars[0]: yaw must be a number, got True"),
+        ("sonars: [{x: 0, y: 0, yaw: 0, aperture_deg: 400}]\n", "aperture must be between 0 and 360 degrees"),
+        ("max_range: 0.01\nsonars: [{x: 0, y: 0, yaw: 0}]\n", "need 0 <= min_range < max_range"),
+        ("sonars: [{name: a, x: 0, y: 0, yaw: 0}, {name: a, x: 1, y: 0, yaw: 0}]\n", "sonar names must be unique"),
+    ],
+)
+def test_bad_rig_files_name_the_problem(text, message):
+    from gridmap.errors import InputError
+
+    with pytest.raises(InputError, match=re.escape(message)):
+        parse_rig(text, "rig.yaml")
+
+
+def test_rig_files_that_cannot_be_read(tmp_path):
+    from gridmap.errors import InputError
+    from gridmap.rig import load_rig
+
+    with pytest.raises(InputError, match="rig file not found"):
+        load_rig(tmp_path / "none.yaml")
+    (tmp_path / "bad.yaml").write_bytes(b"\xff\xfe\x00")
+    with pytest.raises(InputError, match="cannot read rig file"):
+        load_rig(tmp_path / "bad.yaml")

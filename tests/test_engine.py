@@ -177,3 +177,29 @@ def test_build_map_needs_readings_or_a_grid():
     prepared, counts = prepare(Readings.empty(), ReadingPolicy())
     with pytest.raises(ValueError):
         build_map(prepared, None, build_model("p1"), counts=counts)
+
+
+def test_the_accumulator_refuses_what_it_cannot_do():
+    from gridmap.engine.accumulate import MapAccumulator, build_map
+
+    p1 = build_model("p1", "bayes")
+    with pytest.raises(ValueError, match="a growing grid needs its resolution"):
+        MapAccumulator(p1, None)
+    empty = MapAccumulator(p1, None, resolution=0.1)
+    assert empty.fitted() is None
+    with pytest.raises(ValueError, match="no readings reached the grid"):
+        empty.result()
+    with pytest.raises(ValueError, match="only order-free fusions merge"):
+        MapAccumulator.merged(build_model("logodds", "clamped"), 0.1, [])
+    nothing = MapAccumulator.merged(p1, 0.1, [empty.state()])
+    assert nothing.grid is None and nothing.counts.used == 0
+    grid = GridSpec(0.0, 0.0, 0.1, 10, 10)
+    fixed = MapAccumulator(p1, grid)
+    with pytest.raises(ValueError, match="window is not a block of the grid's cells"):
+        fixed.result(GridSpec(0.05, 0.0, 0.1, 2, 2))
+    from gridmap.readings import Readings
+
+    none = Readings(*(np.zeros(0) for _ in range(7)))
+    prepared, _ = prepare(none, ReadingPolicy("use"))
+    with pytest.raises(ValueError, match="no readings to map"):
+        build_map(prepared, None, build_model("forward"))

@@ -243,3 +243,20 @@ def test_the_progress_bar_clears_its_line_for_messages(monkeypatch, capsys):
         bar.to(3)
     captured = capsys.readouterr()
     assert "\r\x1b[K" in captured.err and captured.out == "one line between\n"
+
+
+def test_a_log_of_only_max_range_readings_says_what_to_do(tmp_path):
+    from gridmap.recording import rosmsg
+    from tests.test_extract import TYPE_RANGE
+
+    msgs = [
+        (topic, kind, t, rosmsg.range_msg(t, "sonar_0", 0.4, 0.05, 3.0, 3.0) if kind == TYPE_RANGE else msg)
+        for topic, kind, t, msg in straight_line_messages([1.0, 2.0, 3.0])
+    ]
+    blank = write_mcap(tmp_path / "blank.mcap", msgs)
+    result = run("compute", blank, "-o", tmp_path / "o")
+    assert result.exit_code == 1 and not (tmp_path / "o").exists()
+    assert "all 3 readings are max-range readings, which --max-range skip leaves out; try --max-range clear or use" in (
+        result.output
+    )
+    assert run("compute", blank, "-o", tmp_path / "o", "--max-range", "clear").exit_code == 0

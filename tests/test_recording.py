@@ -399,3 +399,16 @@ def test_encoders_start_at_the_first_true_pose_when_the_metadata_does_not_say(sm
     got = extract_readings(without, pose="encoders").readings
     np.testing.assert_allclose(got.x, want.x, atol=1e-6)
     np.testing.assert_allclose(got.y, want.y, atol=1e-6)
+
+
+def test_a_recording_that_cannot_start_leaves_nothing(tmp_path):
+    from gridmap.errors import InputError
+    from gridmap.recording.writer import RecordingWriter
+
+    (tmp_path / "file").write_text("not a folder")
+    with pytest.raises(InputError, match="cannot create the folder of"):
+        RecordingWriter(tmp_path / "file" / "r.mcap", TOPICS, {})
+    out = tmp_path / "r.mcap"
+    with files_limited_to(0), pytest.raises(InputError, match=r"cannot write .*r\.mcap\.part: File too large"):
+        RecordingWriter(out, TOPICS, {"steps": "1"})
+    assert not list(tmp_path.glob("r.mcap*"))

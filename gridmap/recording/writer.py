@@ -88,8 +88,9 @@ class RecordingWriter:
             self._writer.add_metadata(METADATA_NAME, metadata)
             if world_text is not None:
                 self._writer.add_attachment(0, 0, WORLD_ATTACHMENT, WORLD_MEDIA_TYPE, world_text.encode())
-            self.flush()
-        except OSError as exc:
+            self._writer.flush()
+            self._file.flush()
+        except OSError as exc:  # nothing recorded yet: no part file is left behind
             self.abandon()
             raise InputError(f"cannot write {self.part}: {exc.strerror or exc}") from None
 

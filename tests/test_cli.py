@@ -136,6 +136,7 @@ def test_odometry_poses_smear_the_map(bundled, tmp_path):
         (["--size", "200000", "200000"], "grid of 200000 x 200000 cells needs about 1220703 MB", 1),
         (["--origin", "2e7", "0"], "grid origin x must be a finite number of metres within 1e7", 1),
         (["--jobs", "0"], "Invalid value for '-j' / '--jobs'", 2),
+        (["--snapshot-every", "5"], "--snapshot-every goes with --mcap (the snapshots are written into it)", 1),
     ],
 )
 def test_bad_options_are_one_line_and_write_nothing(small_recording, tmp_path, args, message, code):

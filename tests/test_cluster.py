@@ -169,3 +169,13 @@ def test_a_local_cluster_maps_a_batch_with_a_broken_recording_in_it(folder, tmp_
     assert result.exit_code == 1, result.output  # one recording failed, the others are written
     assert "FAILED" in result.output and "1 of 5 recordings failed" in result.output
     assert len(pgms(tmp_path / "o")) == 8 and not list((tmp_path / "o").glob("broken.*"))
+
+
+def test_a_split_log_that_cannot_be_mapped_is_one_line(scheduler, tmp_path):
+    from tests.bagtools import write_mcap
+    from tests.test_cli import straight_line_messages
+
+    no_sonar = write_mcap(tmp_path / "ns.mcap", [m for m in straight_line_messages([1.0]) if m[0] != "/sonar_base"])
+    result = run("compute", no_sonar, "--scheduler", scheduler, "--split", "2", "-o", tmp_path / "o")
+    assert result.exit_code == 1 and "no sensor_msgs/Range or LaserScan messages" in result.output, result.output
+    assert not (tmp_path / "o").exists()

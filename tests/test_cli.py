@@ -261,3 +261,24 @@ def test_a_log_of_only_max_range_readings_says_what_to_do(tmp_path):
         result.output
     )
     assert run("compute", blank, "-o", tmp_path / "o", "--max-range", "clear").exit_code == 0
+
+
+def test_pose_choices_that_cannot_be_met_say_what_there_is(small_recording, tmp_path):
+    no_poses = write_mcap(
+        tmp_path / "odom.mcap", [m for m in straight_line_messages([1.0, 2.0]) if m[0] != "/ground_truth_odom"]
+    )
+    cases = [
+        ([small_recording, "--pose-topic", "/nope"], "no topic /nope for --pose-topic; topics seen:"),
+        (
+            [small_recording, "--pose-topic", "/sonar_base"],
+            "--pose-topic /sonar_base is a sensor_msgs/msg/Range, not a pose",
+        ),
+        ([no_poses, "--pose", "ground-truth"], "no ground-truth pose topic for --pose ground-truth"),
+        ([no_poses, "--pose", "encoders"], "no /joint_states for --pose encoders; topics seen: /tf_static"),
+    ]
+    for args, message in cases:
+        result = run("compute", *args, "-o", tmp_path / "o")
+        assert result.exit_code == 1 and message in result.output, (args, result.output)
+        assert not (tmp_path / "o").exists()
+    by_topic = run("compute", small_recording, "--pose-topic", "/joint_states", "-o", tmp_path / "wheels")
+    assert by_topic.exit_code == 0 and "pose /joint_states (encoders)" in by_topic.output, by_topic.output

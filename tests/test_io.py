@@ -137,3 +137,34 @@ def test_panels_sit_side_by_side_each_under_its_label():
         if k:
             assert (sheet[:, x - PANEL_GAP : x] == 255).all()  # a white gap between panels
     assert (sheet[:2, :, :] == 255).all()  # the label strip is white above the text
+
+
+def test_a_signal_during_a_held_block_acts_when_the_block_ends():
+    import signal
+
+    from gridmap.io.atomic import signals_held
+
+    reached_the_end = False
+    with pytest.raises(KeyboardInterrupt):
+        with signals_held():
+            os.kill(os.getpid(), signal.SIGINT)
+            reached_the_end = True  # held: the block runs to its end first
+    assert reached_the_end
+    assert signal.getsignal(signal.SIGINT) is signal.default_int_handler  # the usual handler is back
+
+
+def test_temporaries_of_dead_writers_are_cleared_and_live_ones_kept(tmp_path):
+    import subprocess
+
+    from gridmap.io.atomic import write_atomic
+
+    dead = subprocess.Popen(["true"])
+    dead.wait()
+    stale = tmp_path / f".m.pgm.{dead.pid}.abc.tmp"
+    live = tmp_path / f".m.pgm.{os.getpid()}.def.tmp"
+    odd = tmp_path / ".m.pgm.notapid.tmp"
+    for p in (stale, live, odd):
+        p.write_bytes(b"half")
+    write_atomic(tmp_path / "m.pgm", b"whole")
+    assert (tmp_path / "m.pgm").read_bytes() == b"whole"
+    assert not stale.exists() and live.exists() and odd.exists()

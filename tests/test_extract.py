@@ -212,3 +212,37 @@ def test_schema_constants_time_and_nested_types():
         "inner": ("pkg/msg/Inner", -1),
     }
     assert [f.name for f in types["pkg/msg/Inner"].fields] == ["v"]
+
+
+def test_sonar_messages_in_an_encoding_gridmap_does_not_read_are_one_line(tmp_path):
+    from click.testing import CliRunner
+    from mcap.writer import Writer
+
+    from gridmap.cli import main
+
+    path = tmp_path / "json.mcap"
+    with open(path, "wb") as f:
+        w = Writer(f)
+        w.start(profile="")
+        sid = w.register_schema("sensor_msgs/msg/Range", "jsonschema", b"{}")
+        cid = w.register_channel("/sonar", "json", sid)
+        odom_sid = w.register_schema("nav_msgs/msg/Odometry", "jsonschema", b"{}")
+        odom = w.register_channel("/ground_truth_odom", "json", odom_sid)
+        for k in range(3):
+            w.add_message(odom, k * 10**8, b"{}", k * 10**8)
+            w.add_message(cid, k * 10**8, b'{"range": 1.0}', k * 10**8)
+        w.finish()
+    result = CliRunner().invoke(main, ["compute", str(path), "-o", str(tmp_path / "o")])
+    assert result.exit_code == 1 and "Traceback" not in result.output
+    assert "messages encoded as 'json'; gridmap reads ROS 2 (cdr) and ROS 1 messages" in result.output, result.output
+
+
+def test_readings_columns_are_checked():
+    from gridmap.readings import Readings
+
+    one = np.zeros(1)
+    with pytest.raises(ValueError, match="must be 1-D"):
+        Readings(np.zeros((1, 1)), one, one, one, one, one, one)
+    with pytest.raises(ValueError, match="must have the same length"):
+        Readings(one, np.zeros(2), one, one, one, one, one)
+    assert len(Readings.concatenate([])) == 0

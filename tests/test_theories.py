@@ -256,3 +256,31 @@ def test_models_lists_every_theory_with_parameters_and_sources():
         for fuse in spec.fusions:
             assert f"--fuse {fuse}" in result.output
     assert "hit = 0.7  in (0.5, 1)" in result.output and "hit_occ = 0.825" in result.output
+
+
+@pytest.mark.parametrize(
+    "args, message",
+    [
+        (["--set", "hit"], "'hit': give NAME=VALUE"),
+        (["--set", "9x=1"], "'9x=1': give NAME=VALUE"),
+        (["--model", "forward", "--set", "learn=0.5"], "learn must be 0 or 1"),
+        (["--model", "logodds", "--set", "hit=much"], "hit must be a number; got 'much'"),
+        (["--model", "ds", "--set", "shape=round"], "shape"),
+        (["--model", "ds", "--set", "shape=true"], "shape"),
+    ],
+)
+def test_bad_theory_parameters_are_one_line(small_recording, tmp_path, args, message):
+    result = CliRunner().invoke(main, ["compute", str(small_recording), "-o", str(tmp_path / "o"), *args])
+    assert result.exit_code != 0 and message in result.output and "Traceback" not in result.output, result.output
+    assert not (tmp_path / "o").exists()
+
+
+def test_forward_parameters_by_set_reach_the_search(small_recording, tmp_path):
+    result = CliRunner().invoke(
+        main,
+        ["compute", str(small_recording), "-o", str(tmp_path), "--model", "forward"]
+        + ["--set", "learn=0", "--set", "iterations=3", "--set", "line=0.5"],
+    )
+    assert result.exit_code == 0, result.output
+    search = json.loads((tmp_path / "small.json").read_text())["search"]
+    assert search["iterations"] <= 3

@@ -240,3 +240,15 @@ def test_rig_files_that_cannot_be_read(tmp_path):
     (tmp_path / "bad.yaml").write_bytes(b"\xff\xfe\x00")
     with pytest.raises(InputError, match="cannot read rig file"):
         load_rig(tmp_path / "bad.yaml")
+
+
+def test_world_starts_given_or_found():
+    from gridmap.errors import InputError
+
+    walls = "walls: [{from: [0, 0], to: [4, 0]}, {from: [4, 0], to: [4, 3]}, {from: [4, 3], to: [0, 3]}, {from: [0, 3], to: [0, 0]}]"
+    with pytest.raises(InputError, match=re.escape("the world's start [0.1, 1.5] is closer than")):
+        world_start(parse_world(walls + "\nstart: [0.1, 1.5, 0]"), BODY_RADIUS)
+    # Without a start, the robot starts where it is farthest from anything: the room's middle.
+    x, y, theta = world_start(parse_world(walls), BODY_RADIUS)
+    assert 1.4 <= x <= 2.6 and abs(y - 1.5) < 0.1 and theta == 0.0  # 1.5 m from the long walls
+    assert world_start(parse_world(walls + "\nstart: [1, 1, 0.5]"), BODY_RADIUS) == (1.0, 1.0, 0.5)

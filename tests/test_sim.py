@@ -245,7 +245,10 @@ def test_rig_files_that_cannot_be_read(tmp_path):
 def test_world_starts_given_or_found():
     from gridmap.errors import InputError
 
-    walls = "walls: [{from: [0, 0], to: [4, 0]}, {from: [4, 0], to: [4, 3]}, {from: [4, 3], to: [0, 3]}, {from: [0, 3], to: [0, 0]}]"
+    corners = ([0, 0], [4, 0], [4, 3], [0, 3], [0, 0])
+    walls = (
+        "walls: [" + ", ".join(f"{{from: {a}, to: {b}}}" for a, b in zip(corners[:-1], corners[1:], strict=True)) + "]"
+    )
     with pytest.raises(InputError, match=re.escape("the world's start [0.1, 1.5] is closer than")):
         world_start(parse_world(walls + "\nstart: [0.1, 1.5, 0]"), BODY_RADIUS)
     # Without a start, the robot starts where it is farthest from anything: the room's middle.

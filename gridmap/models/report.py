@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import dataclass
 from typing import Any, ClassVar
@@ -60,15 +61,17 @@ def _options(fuse: str) -> type[Options]:
     return ProbabilityOptions if fuse == "bayes" else FuzzyOptions
 
 
-def _spec(name: str, fusions: tuple[str, ...], summary: str, equation: str) -> TheorySpec:
+def build_report_model(shape: str, options: Options, fusion: Fusion) -> Any:
+    """The report's model of support ``shape`` under ``fusion``: probabilities under bayes, memberships else."""
     from .fuzzy import FuzzyModel
     from .probability import ProbabilityModel
 
-    def build(options: Options, fusion: Fusion) -> Any:
-        if fusion.name == "bayes":
-            return ProbabilityModel(name, options, fusion)  # type: ignore[arg-type]
-        return FuzzyModel(name, options, fusion)  # type: ignore[arg-type]
+    if fusion.name == "bayes":
+        return ProbabilityModel(shape, options, fusion)  # type: ignore[arg-type]
+    return FuzzyModel(shape, options, fusion)  # type: ignore[arg-type]
 
+
+def _spec(name: str, fusions: tuple[str, ...], summary: str, equation: str) -> TheorySpec:
     return TheorySpec(
         name=name,
         summary=summary,
@@ -76,9 +79,9 @@ def _spec(name: str, fusions: tuple[str, ...], summary: str, equation: str) -> T
         equation=equation,
         fusions=fusions,
         options=_options,
-        defaults=lambda fuse: report_defaults(name, fuse),
+        defaults=functools.partial(report_defaults, name),
         fusion=lambda fuse, _options: REPORT_FUSIONS[fuse],
-        build=build,
+        build=functools.partial(build_report_model, name),
     )
 
 

@@ -193,3 +193,55 @@ def test_evaluate_finds_maps_and_their_recordings_or_says_why_not(small_recordin
     assert gone.exit_code == 1 and "no ground truth (its recording has no world, or is not here)" in gone.output
     given = run("evaluate", tmp_path / "maps" / "small.json", "--world", "default")
     assert given.exit_code == 0, given.output
+
+
+def _row(pattern: str) -> np.ndarray:
+    return np.array([[c == "#" for c in pattern]])
+
+
+@pytest.mark.parametrize(
+    "pattern, kept",
+    [
+        ("..###..", "..###.."),  # three in a row: a run
+        ("..##...", "......."),  # two: not yet
+        ("#.#.#..", "#.#.#.."),  # one-cell gaps are bridged
+        ("#..#..#", "......."),  # two-cell gaps are not
+    ],
+)
+def test_runs_are_three_cells_with_one_cell_gaps_bridged(pattern, kept):
+    from gridmap.evaluate.metrics import runs
+
+    np.testing.assert_array_equal(runs(_row(pattern)), _row(kept))
+
+
+def test_diagonal_runs_count_and_runs_never_add_cells():
+    from gridmap.evaluate.metrics import runs
+
+    diagonal = np.eye(4, dtype=bool)
+    np.testing.assert_array_equal(runs(diagonal), diagonal)
+    lone = np.zeros((5, 5), dtype=bool)
+    lone[2, 2] = True
+    assert not runs(lone).any() and not runs(np.zeros((3, 3), dtype=bool)).any()
+
+
+def test_cells_exactly_at_the_margin_are_not_called(truth):
+    score = np.where(truth.occupied, 0.6, 0.4)  # exactly 0.5 + margin and 0.5 - margin
+    values = metrics(score, np.ones(GRID.shape, dtype=bool), truth, margin=0.1)
+    assert values["precision"] == 0.0 and values["free_accuracy"] == 0.0
+    assert metrics(score + 1e-9, np.ones(GRID.shape, dtype=bool), truth)["precision"] == 1.0
+
+
+def test_f1_is_the_harmonic_mean_even_when_both_are_small():
+    from gridmap.evaluate.metrics import _f1
+
+    assert _f1(0.25, 0.25) == pytest.approx(0.25)
+    assert _f1(0.0, 0.0) == 0.0 and math.isnan(_f1(0.5, math.nan))
+
+
+def test_speckle_is_per_square_metre_at_the_grid_resolution(truth):
+    score = np.where(truth.occupied, 1.0, 0.0)
+    score[10, 10] = 1.0  # one lone cell inside the room
+    seen = np.ones(GRID.shape, dtype=bool)
+    at_default = metrics(score, seen, truth)["speckle"]
+    assert at_default == pytest.approx(1 / (truth.free.sum() * 0.1**2))
+    assert metrics(score, seen, truth, resolution=0.2)["speckle"] == pytest.approx(at_default / 4)

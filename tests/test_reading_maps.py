@@ -4,6 +4,7 @@ refusal naming the file and the fault for everything else."""
 from __future__ import annotations
 
 import json
+import re
 import os
 from pathlib import Path
 
@@ -211,3 +212,50 @@ def test_a_bare_map_server_map_needs_its_model_and_reads_with_it(written):
     occ, _ = read_pgm(written / "small.occ.pgm")
     np.testing.assert_allclose(loaded.score, occ[::-1] / 100)  # negate: 1, the image is P(occ)
     assert loaded.observed.any() and not loaded.observed.all()
+
+
+@pytest.mark.parametrize(
+    "data, levels, maxval",
+    [
+        (b"P2 2 1 1\n0 1", [[0, 1]], 1),  # a bilevel image
+        (b"P5 1 1 255\n\xff\n", [[255]], 255),  # one byte per sample up to 255, trailing bytes ignored
+        (b"P5 1 1 256\n\x01\x00", [[256]], 256),  # two bytes from 256 on, most significant first
+        (b"P5 1 1 65535\n\xff\xff", [[65535]], 65535),
+        (b"P2 00000000000000000002 1 100\n3 4", [[3, 4]], 100),  # a field of 20 characters still reads
+    ],
+)
+def test_pgm_images_at_the_edges_of_the_format(data, levels, maxval):
+    got, got_maxval = decode_pgm(data)
+    assert got.tolist() == levels and got_maxval == maxval and got.dtype == np.int64
+
+
+@pytest.mark.parametrize(
+    "data, message",
+    [
+        (b"P2 1 1 65536\n0", "maxval must be 1..65535, got 65536"),
+        (b"P2 1 0 100\n", "PGM size 1 x 0 is empty or too large"),
+        (b"P2 000000000000000000002 1 100\n3 4", "not a PGM image"),
+    ],
+)
+def test_pgm_images_just_past_the_edges(data, message):
+    with pytest.raises(InputError, match=re.escape(message)):
+        decode_pgm(data)
+
+
+def test_pgm_size_limit_is_inclusive(monkeypatch):
+    monkeypatch.setattr(pgm, "MAX_CELLS", 6)
+    assert decode_pgm(b"P2 3 2 9\n1 2 3 4 5 6")[0].shape == (2, 3)
+    with pytest.raises(InputError, match="is empty or too large"):
+        decode_pgm(b"P2 7 1 9\n1 2 3 4 5 6 7")
+
+
+def test_a_bad_pgm_file_is_named_in_its_error(tmp_path):
+    bad = tmp_path / "m.pgm"
+    bad.write_bytes(b"P2 2 1 100\n1")
+    with pytest.raises(InputError, match=re.escape(f"{bad}: PGM image has 1 values, expected 2")):
+        read_pgm(bad)
+    (tmp_path / "file").write_text("")
+    with pytest.raises(
+        InputError, match=re.escape(f"cannot read map image {tmp_path / 'file' / 'm.pgm'}: Not a directory")
+    ):
+        read_pgm(tmp_path / "file" / "m.pgm")

@@ -4,8 +4,8 @@ refusal naming the file and the fault for everything else."""
 from __future__ import annotations
 
 import json
-import re
 import os
+import re
 from pathlib import Path
 
 import numpy as np

@@ -245,3 +245,54 @@ def test_speckle_is_per_square_metre_at_the_grid_resolution(truth):
     at_default = metrics(score, seen, truth)["speckle"]
     assert at_default == pytest.approx(1 / (truth.free.sum() * 0.1**2))
     assert metrics(score, seen, truth, resolution=0.2)["speckle"] == pytest.approx(at_default / 4)
+
+
+def test_every_metric_of_a_perfect_map_and_of_a_blank_one(truth):
+    score, seen = perfect(truth)
+    m = metrics(score, seen, truth)
+    assert m["f1_strict"] == 1.0 and m["continuity"] == 1.0 and m["speckle"] == 0.0
+    assert m["wall_distance_mean"] == 0.0 and m["wall_distance_p95"] == 0.0 and m["map_score_per_cell"] == 1.0
+    blank = metrics(np.full(GRID.shape, 0.5), seen, truth)  # seen everywhere, sure of nothing
+    assert blank["precision"] == 0.0 and blank["recall"] == 0.0 and blank["f1_strict"] == 0.0
+    assert blank["free_accuracy"] == 0.0 and blank["continuity"] == 0.0 and blank["speckle"] == 0.0
+    assert blank["brier"] == 0.25 and blank["map_score_per_cell"] == 0.0 and blank["coverage"] == 1.0
+    assert math.isnan(blank["wall_distance_mean"]) and math.isnan(blank["wall_distance_p95"])
+    wrong = metrics(1.0 - score, seen, truth)  # sure of everything, all of it wrong
+    assert wrong["free_accuracy"] == 0.0 and wrong["brier"] == 1.0 and wrong["f1_strict"] == 0.0
+    assert wrong["map_score_per_cell"] < -10  # each certain wrong cell costs many bits
+    clipped = metrics(np.where(truth.occupied, 1.5, -0.5), seen, truth)  # scores past [0, 1] count as 1 and 0
+    assert clipped["map_score_per_cell"] == 1.0
+
+
+def test_exact_f1_sees_what_the_tolerance_forgives(truth):
+    score, seen = perfect(truth)
+    shifted = metrics(np.roll(score, 1, axis=1), seen, truth)
+    assert shifted["f1"] == 1.0 and 0.5 < shifted["f1_strict"] < 0.9  # thick walls: part lands one cell off
+
+
+def test_wall_distances_are_those_of_the_called_cells(truth):
+    from gridmap.engine.kernels import distance_to
+
+    score = np.where(truth.occupied, 1.0, 0.0)
+    row = 10
+    wall = np.flatnonzero(truth.occupied[row])[0]
+    score[row, wall + 1 : wall + 13] = 1.0  # a line of cells walking away from the wall
+    called = score > 0.6
+    distances = distance_to(truth.occupied)[called]
+    m = metrics(score, np.ones(GRID.shape, dtype=bool), truth)
+    assert m["wall_distance_mean"] == pytest.approx(distances.mean())
+    assert m["wall_distance_p95"] == pytest.approx(np.percentile(distances, 95))
+    assert distances.max() >= 4 and len(set(distances.tolist())) >= 4 and m["precision"] < 1.0
+
+
+def test_the_map_score_is_martin_and_moravecs_match(truth):
+    score = np.full(GRID.shape, 0.8)
+    m = metrics(score, np.ones(GRID.shape, dtype=bool), truth)
+    occupied, free = int(truth.occupied.sum()), int(truth.free.sum())
+    want = occupied * (1 + math.log2(0.8)) + free * (1 + math.log2(0.2))
+    assert m["map_score"] == pytest.approx(want) and m["map_score_per_cell"] == pytest.approx(want / (occupied + free))
+
+
+def test_auc_needs_both_kinds_of_cell():
+    assert math.isnan(roc_auc(np.array([0.2, 0.9]), np.array([True, True])))
+    assert math.isnan(roc_auc(np.array([0.2, 0.9]), np.array([False, False])))

@@ -181,6 +181,11 @@ def test_policy_checks(kwargs, message):
 
 
 def test_eps_at_or_over_a_half_warns_under_bayes():
-    assert "inverted" in build_model("p1", "bayes", eps=0.8).options.warnings()[0]
-    assert "blank" in build_model("p1", "bayes", eps=0.5).options.warnings()[0]
+    assert build_model("p1", "bayes", eps=0.8).options.warnings() == [
+        "eps 0.8 is above 0.5 under bayes: free space gets supports above 0.5 and echoes below, "
+        "so the map comes out inverted"
+    ]
+    assert build_model("p1", "bayes", eps=0.5).options.warnings() == [
+        "eps 0.5 makes every support 0.5 under bayes: the map stays blank"
+    ]
     assert build_model("p1", "bayes", eps=0.1).options.warnings() == []

@@ -83,6 +83,84 @@ NAMED = [
         ("tests/test_sim.py",),
     ),
 ]
+# Mutants mutmut reported as surviving that the suite does catch when they are applied to the
+# source: mutmut maps tests to functions by tracing calls, and calls made while a module-scoped
+# fixture builds its maps are not traced to the tests that check those maps.
+NAMED += [
+    Named(what, path, old, new, tests)
+    for what, path, old, new, tests in [
+        (
+            "PNG rows not flipped",
+            "gridmap/io/png.py",
+            "    return rgb[::-1]\n",
+            "    return rgb[::+1]\n",
+            ("tests/test_meaning.py",),
+        ),
+        (
+            "grey scaled by 256",
+            "gridmap/io/png.py",
+            "np.rint(255 * np.asarray(values",
+            "np.rint(256 * np.asarray(values",
+            ("tests/test_meaning.py",),
+        ),
+        (
+            "report models swapped",
+            "gridmap/models/report.py",
+            'if fusion.name == "bayes":',
+            'if fusion.name != "bayes":',
+            ("tests/test_models.py",),
+        ),
+        (
+            "summary line digits",
+            "gridmap/evaluate/metrics.py",
+            "digits: int = 3)",
+            "digits: int = 4)",
+            ("tests/test_evaluate.py",),
+        ),
+        (
+            "panel offset",
+            "gridmap/io/png.py",
+            "x = k * (w + PANEL_GAP)",
+            "x = k * (w - PANEL_GAP)",
+            ("tests/test_io.py",),
+        ),
+        (
+            "label colour",
+            "gridmap/io/png.py",
+            'label, fill="black", font=font)',
+            "label, fill=None, font=font)",
+            ("tests/test_io.py",),
+        ),
+        (
+            "exact precision",
+            "gridmap/evaluate/metrics.py",
+            "int((called & truth.occupied).sum()) / predicted",
+            "int((called | truth.occupied).sum()) / predicted",
+            ("tests/test_evaluate.py",),
+        ),
+        (
+            "speckle area",
+            "gridmap/evaluate/metrics.py",
+            "(free_cells * resolution**2)",
+            "(free_cells * resolution**3)",
+            ("tests/test_evaluate.py",),
+        ),
+        (
+            "bilevel PGM refused",
+            "gridmap/io/pgm.py",
+            "if not (0 < maxval < 65536):",
+            "if not (1 < maxval < 65536):",
+            ("tests/test_reading_maps.py",),
+        ),
+        (
+            "PGM bytes after the image read",
+            "gridmap/io/pgm.py",
+            "dtype=dtype, count=count, offset=pos)",
+            "dtype=dtype, offset=pos)",
+            ("tests/test_reading_maps.py",),
+        ),
+    ]
+]
 
 
 def scratch_copy(workdir: Path) -> None:

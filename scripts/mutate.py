@@ -216,7 +216,10 @@ def named(workdir: Path) -> None:
 @click.option("--workdir", type=click.Path(path_type=Path), default=Path("/tmp/gridmap-mutmut"))
 @click.option("--paths", multiple=True, help="Files or folders to mutate (default: models, engine, io, evaluate).")
 @click.option("--children", type=int, default=2, show_default=True, help="Mutants tested at once.")
-def mutmut(workdir: Path, paths: tuple[str, ...], children: int) -> None:
+@click.option(
+    "--survivors", is_flag=True, help="Test again only what survived the last run, with the tests as they are now."
+)
+def mutmut(workdir: Path, paths: tuple[str, ...], children: int, survivors: bool) -> None:
     """Run mutmut over the map-making code in a scratch copy, then list what survived."""
     if shutil.which("mutmut") is None and not (Path(sys.executable).parent / "mutmut").exists():
         raise click.ClickException("mutmut is not installed: pip install mutmut")
@@ -234,7 +237,13 @@ def mutmut(workdir: Path, paths: tuple[str, ...], children: int) -> None:
     pyproject = workdir / "pyproject.toml"
     pyproject.write_text(pyproject.read_text() + config)
     tool = str(Path(sys.executable).parent / "mutmut")
-    subprocess.run([tool, "run", "--max-children", str(children)], cwd=workdir, check=False)
+    names: list[str] = []
+    if survivors:
+        listed = subprocess.run([tool, "results"], cwd=workdir, capture_output=True, text=True).stdout
+        names = [line.split(":")[0].strip() for line in listed.splitlines() if line.strip().endswith("survived")]
+        # The tests changed: which test calls which function is traced again.
+        (workdir / "mutants" / "mutmut-stats.json").unlink(missing_ok=True)
+    subprocess.run([tool, "run", "--max-children", str(children), *names], cwd=workdir, check=False)
     subprocess.run([tool, "results"], cwd=workdir, check=False)
 
 

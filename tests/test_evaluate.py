@@ -161,18 +161,20 @@ def test_the_summary_line_of_metrics_reads_as_documented():
         "f1": 0.5,
         "precision": 0.25,
         "recall": 1.0,
-        "f1_strict": math.nan,
+        "f1_strict": 0.375,
         "free_accuracy": 0.9,
         "coverage": 0.75,
         "brier": 0.0625,
         "map_score": -12.6,
         "speckle": 0.125,
-        "continuity": None,
+        "continuity": 0.5,
     }
     assert format_metrics(values) == (
-        "AUC 0.912, F1 0.500 (P 0.250 R 1.000; exact n/a), free 0.900, coverage 0.750, Brier 0.062, "
-        "map score -13 bits, speckle 0.12/m2, continuity n/a"
+        "AUC 0.912, F1 0.500 (P 0.250 R 1.000; exact 0.375), free 0.900, coverage 0.750, Brier 0.062, "
+        "map score -13 bits, speckle 0.12/m2, continuity 0.500"
     )
+    unknown = {**values, "f1_strict": math.nan, "continuity": None}  # undefined metrics read n/a
+    assert "exact n/a" in format_metrics(unknown) and format_metrics(unknown).endswith("continuity n/a")
 
 
 def test_evaluate_finds_maps_and_their_recordings_or_says_why_not(small_recording, tmp_path):

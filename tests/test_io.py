@@ -168,3 +168,10 @@ def test_temporaries_of_dead_writers_are_cleared_and_live_ones_kept(tmp_path):
     write_atomic(tmp_path / "m.pgm", b"whole")
     assert (tmp_path / "m.pgm").read_bytes() == b"whole"
     assert not stale.exists() and live.exists() and odd.exists()
+
+
+def test_previews_are_scaled_to_about_600_pixels_and_pgms_carry_their_comment():
+    from gridmap.io.png import scale_for
+
+    assert scale_for((100, 300, 3)) == 2 and scale_for((700, 10, 3)) == 1 and scale_for((10, 10, 3)) == 8
+    assert b"\n# gridmap p1/bayes layer occ\n" in encode_pgm(np.zeros((1, 1)), comment="gridmap p1/bayes layer occ")

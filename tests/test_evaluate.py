@@ -298,3 +298,20 @@ def test_the_map_score_is_martin_and_moravecs_match(truth):
 def test_auc_needs_both_kinds_of_cell():
     assert math.isnan(roc_auc(np.array([0.2, 0.9]), np.array([True, True])))
     assert math.isnan(roc_auc(np.array([0.2, 0.9]), np.array([False, False])))
+
+
+@pytest.mark.parametrize(
+    "cells, speckle",
+    [
+        ([(10, 10), (10, 11)], 1),  # two cells in the open: one speck
+        ([(10, 10), (10, 11), (10, 12)], 0),  # three: a wall the map believes in, not a speck
+        ([(6, 12), (7, 12)], 0),  # two cells, one within a cell of a true wall: not a speck
+    ],
+)
+def test_specks_are_small_blobs_away_from_walls(truth, cells, speckle):
+    score = np.where(truth.occupied, 1.0, 0.0)
+    score[:6, 9:16] = 0.0  # a stretch of the lower wall (rows 4 and 5) the map missed
+    for r, c in cells:
+        score[r, c] = 1.0
+    m = metrics(score, np.ones(GRID.shape, dtype=bool), truth)
+    assert m["speckle"] * truth.free.sum() * 0.1**2 == pytest.approx(speckle)

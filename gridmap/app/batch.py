@@ -99,21 +99,31 @@ def run_job(job: Job, options: ComputeOptions) -> Outcome:
     """Map and write one recording; any failure becomes an outcome, never an exception."""
     try:
         mapped = map_recording(job.path, replace(options, jobs=1))
-        written = write_maps(mapped, job.outdir)
-    except GridmapError as exc:
-        return Outcome(job, False, str(exc))
+        return written_outcome(job, write_maps(mapped, job.outdir))
     except Exception as exc:  # one broken recording must not stop the batch
-        return Outcome(job, False, f"{job.path}: cannot be mapped ({type(exc).__name__}: {str(exc)[:200]})")
+        return failed_outcome(job, exc)
+
+
+def written_outcome(job: Job, written: Any, note: str = "") -> Outcome:
+    """The outcome of a recording whose map set is written: its summary line and figures."""
+    mapped = written.mapped
     r = mapped.result
     return Outcome(
         job,
         True,
-        f"{summary_line(written)} -> {job.outdir / written.stem}.*",
+        f"{summary_line(written)} -> {job.outdir / written.stem}.*{note}",
         r.readings_used,
         r.cells_touched,
         mapped.seconds_read + r.seconds,
         tuple(mapped.extraction.warnings),
     )
+
+
+def failed_outcome(job: Job, exc: Exception) -> Outcome:
+    """Our own errors say what is wrong; anything else is named with the recording it broke on."""
+    if isinstance(exc, GridmapError):
+        return Outcome(job, False, str(exc))
+    return Outcome(job, False, f"{job.path}: cannot be mapped ({type(exc).__name__}: {str(exc)[:200]})")
 
 
 def default_jobs() -> int:

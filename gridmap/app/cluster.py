@@ -17,8 +17,8 @@ from pathlib import Path
 from typing import Any
 
 from ..errors import GridmapError, InputError, ParameterError
-from .batch import Job, Outcome, default_jobs, run_job
-from .compute import Mapped, check_overwrite, map_files, map_slice, merge_slices, summary_line, write_maps
+from .batch import Job, Outcome, default_jobs, failed_outcome, run_job, written_outcome
+from .compute import Mapped, check_overwrite, map_files, map_slice, merge_slices, write_maps
 from .options import ComputeOptions
 
 CONNECT_TIMEOUT = 10.0  # seconds to reach a scheduler before saying it cannot be reached
@@ -74,10 +74,8 @@ def _remote_job(job: Job, options: ComputeOptions, shared_output: bool) -> Outco
 
         mapped = map_recording(job.path, replace(options, jobs=1))
         files, manifest = map_files(mapped, job.outdir, mapped.path.stem)
-    except GridmapError as exc:
-        return Outcome(job, False, str(exc))
     except Exception as exc:  # one broken recording must not stop the batch
-        return Outcome(job, False, f"{job.path}: cannot be mapped ({type(exc).__name__}: {str(exc)[:200]})")
+        return failed_outcome(job, exc)
     return Outcome(job, True, "", files=files, warnings=tuple(mapped.extraction.warnings), mapped=mapped)
 
 
@@ -160,18 +158,7 @@ def _write_back(outcome: Outcome, replaced: list[Path]) -> Outcome:
     from .compute import Written
 
     mapped = outcome.mapped
-    manifest = _manifest_of(files)
-    written = Written(mapped, mapped.path.stem, list(files), manifest)
-    r = mapped.result
-    return Outcome(
-        outcome.job,
-        True,
-        f"{summary_line(written)} -> {outcome.job.outdir / written.stem}.*",
-        r.readings_used,
-        r.cells_touched,
-        mapped.seconds_read + r.seconds,
-        outcome.warnings,
-    )
+    return written_outcome(outcome.job, Written(mapped, mapped.path.stem, list(files), _manifest_of(files)))
 
 
 def _manifest_of(files: dict[Path, bytes]) -> dict[str, Any]:
@@ -211,17 +198,8 @@ def _split_job(client: Any, job: Job, options: ComputeOptions, n: int) -> Outcom
         mapped: Mapped = merge_slices(job.path, options, slices)
         written = write_maps(mapped, job.outdir, replaced=replaced)
     except GridmapError as exc:
-        return Outcome(job, False, str(exc))
-    r = mapped.result
-    return Outcome(
-        job,
-        True,
-        f"{summary_line(written)} -> {job.outdir / written.stem}.* ({n} slices)",
-        r.readings_used,
-        r.cells_touched,
-        mapped.seconds_read + r.seconds,
-        tuple(mapped.extraction.warnings),
-    )
+        return failed_outcome(job, exc)
+    return written_outcome(job, written, f" ({n} slices)")
 
 
 def sweep_on_cluster(

@@ -61,3 +61,30 @@ class ReadBack:
         from gridmap.recording import rosmsg
 
         return [rosmsg.typestore().deserialize_cdr(data, self.types[topic]) for _, data in self.raw.get(topic, [])]
+
+
+def rewrite_recording(source, path, *, info=None, attachments=(), payload=None, **writer_options):
+    """``source``'s messages written again, in time order, by mcap's own writer: with other metadata
+    (``info``), ``attachments`` (name, bytes), payloads (``payload(k, typename, data)``) or writer settings."""
+    from mcap.writer import Writer
+
+    from gridmap.recording import rosmsg
+
+    recording = ReadBack(source)
+    with open(path, "wb") as f:
+        w = Writer(f, **writer_options)
+        w.start(profile="ros2")
+        channels = {}
+        for topic, typename in recording.types.items():
+            sid = w.register_schema(typename, "ros2msg", rosmsg.msgdef(typename).encode())
+            channels[topic] = w.register_channel(topic, "cdr", sid)
+        w.add_metadata("gridmap", recording.info if info is None else info)
+        for name, data in attachments:
+            w.add_attachment(0, 0, name, "application/yaml", data)
+        messages = sorted((ns, t, d) for t, held in recording.raw.items() for ns, d in held)
+        for k, (ns, topic, data) in enumerate(messages):
+            if payload is not None:
+                data = payload(k, recording.types[topic], data)
+            w.add_message(channels[topic], ns, data, ns)
+        w.finish()
+    return path

@@ -20,7 +20,7 @@ from gridmap.cli import main
 from gridmap.constants import TYPE_ODOMETRY, TYPE_RANGE
 from gridmap.recording import rosmsg
 from tests.bagtools import write_mcap
-from tests.helpers import ReadBack
+from tests.helpers import ReadBack, rewrite_recording
 from tests.test_extract import straight_line_messages
 
 BOMB = """a: &a ["lol","lol","lol","lol","lol","lol","lol","lol","lol"]
@@ -132,25 +132,9 @@ def peak_memory_mb() -> float:
 
 
 def bad_metadata(tmp: Path, small: Path, key: str, value: str, *, bad_world: bool = False) -> Path:
-    from mcap.writer import Writer
-
-    recording = ReadBack(small)
     path = tmp / f"meta-{key}-{len(list(tmp.glob('meta-*')))}.mcap"  # one file per case
-    with open(path, "wb") as f:
-        w = Writer(f)
-        w.start(profile="ros2")
-        channels = {}
-        for topic, typename in recording.types.items():
-            sid = w.register_schema(typename, "ros2msg", rosmsg.msgdef(typename).encode())
-            channels[topic] = w.register_channel(topic, "cdr", sid)
-        w.add_metadata("gridmap", {**recording.info, key: value})
-        if bad_world:
-            w.add_attachment(0, 0, "world.yaml", "application/yaml", b"\xff\xfe\x00not utf-8")
-        for topic, held in recording.raw.items():
-            for ns, data in held:
-                w.add_message(channels[topic], ns, data, ns)
-        w.finish()
-    return path
+    world = [("world.yaml", b"\xff\xfe\x00not utf-8")] if bad_world else []
+    return rewrite_recording(small, path, info={**ReadBack(small).info, key: value}, attachments=world)
 
 
 def sparse_zeros(tmp: Path) -> Path:

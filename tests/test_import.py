@@ -190,24 +190,9 @@ def test_import_a_bag_with_a_laser_and_one_without_sensors(tmp_path):
     from tests.bagtools import write_mcap
     from tests.test_interop import TYPE_LASER_SCAN, TYPE_RANGE, _sonar_messages
 
-    types = rosmsg.typestore().types
     msgs = [m for m in _sonar_messages(5) if m[1] != TYPE_RANGE]
     for k in range(1, 4):
-        header = types["std_msgs/msg/Header"](
-            stamp=types["builtin_interfaces/msg/Time"](sec=k, nanosec=0), frame_id="/sonar_00"
-        )
-        scan = types[TYPE_LASER_SCAN](
-            header=header,
-            angle_min=-0.2,
-            angle_max=0.2,
-            angle_increment=0.1,
-            time_increment=0.0,
-            scan_time=0.1,
-            range_min=0.05,
-            range_max=4.0,
-            ranges=np.array([1.0, np.inf, 1.5, 2.0, 2.5], dtype=np.float32),
-            intensities=np.zeros(0, np.float32),
-        )
+        scan = rosmsg.laser_scan_msg(float(k), "/sonar_00", -0.2, 0.1, 0.05, 4.0, [1.0, np.inf, 1.5, 2.0, 2.5])
         msgs.append(("/scan", TYPE_LASER_SCAN, float(k), scan))
     laser = write_mcap(tmp_path / "laser.mcap", sorted(msgs, key=lambda m: m[2]))
     result = run("import", laser, "-o", tmp_path / "imported.mcap")

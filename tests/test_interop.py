@@ -169,24 +169,8 @@ def test_pose_stamped_and_amcl_pose(tmp_path):
 
 
 def test_laser_scan_beams_become_readings(tmp_path):
-    types = rosmsg.typestore().types
     msgs = [m for m in _sonar_messages(5) if m[1] != TYPE_RANGE]
-    header = types["std_msgs/msg/Header"](
-        stamp=types["builtin_interfaces/msg/Time"](sec=1, nanosec=0), frame_id="sonar_00"
-    )
-    ranges = np.array([1.0, np.inf, np.nan, 0.01, 2.0], dtype=np.float32)
-    scan = types[TYPE_LASER_SCAN](
-        header=header,
-        angle_min=-0.2,
-        angle_max=0.2,
-        angle_increment=0.1,
-        time_increment=0.0,
-        scan_time=0.1,
-        range_min=0.05,
-        range_max=4.0,
-        ranges=ranges,
-        intensities=np.zeros(0, np.float32),
-    )
+    scan = rosmsg.laser_scan_msg(1.0, "sonar_00", -0.2, 0.1, 0.05, 4.0, [1.0, np.inf, np.nan, 0.01, 2.0])
     msgs.append(("/scan", TYPE_LASER_SCAN, 1.0, scan))
     path = write_mcap(tmp_path / "scan.mcap", sorted(msgs, key=lambda m: m[2]))
     r = extract_readings(path, pose=None).readings
@@ -203,23 +187,8 @@ def test_laser_scan_beams_become_readings(tmp_path):
 def test_info_on_a_laser_log_and_on_damaged_worlds(small_recording, tmp_path):
     from tests.test_hardening import bad_metadata
 
-    types = rosmsg.typestore().types
     msgs = [m for m in _sonar_messages(3) if m[1] != TYPE_RANGE]
-    header = types["std_msgs/msg/Header"](
-        stamp=types["builtin_interfaces/msg/Time"](sec=1, nanosec=0), frame_id="lidar"
-    )
-    scan = types[TYPE_LASER_SCAN](
-        header=header,
-        angle_min=-0.1,
-        angle_max=0.1,
-        angle_increment=0.1,
-        time_increment=0.0,
-        scan_time=0.1,
-        range_min=0.05,
-        range_max=4.0,
-        ranges=np.array([1.0, 2.0, 3.0], dtype=np.float32),
-        intensities=np.zeros(0, np.float32),
-    )
+    scan = rosmsg.laser_scan_msg(1.0, "lidar", -0.1, 0.1, 0.05, 4.0, [1.0, 2.0, 3.0])
     msgs.append(("/scan", TYPE_LASER_SCAN, 1.0, scan))
     laser = write_mcap(tmp_path / "laser.mcap", sorted(msgs, key=lambda m: m[2]))
     info = CliRunner().invoke(main, ["info", str(laser)])

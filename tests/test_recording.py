@@ -23,7 +23,7 @@ from gridmap.sim.motion import Script
 from gridmap.sim.simulator import Simulator
 from gridmap.world import load_world
 from tests.conftest import simulate
-from tests.helpers import ReadBack
+from tests.helpers import ReadBack, rewrite_recording
 
 
 def test_record_cli_writes_ros2_mcap_that_rosbags_reads(tmp_path):
@@ -296,28 +296,6 @@ def test_a_recording_that_appears_meanwhile_is_not_replaced(tmp_path):
     assert not writer.part.exists() and out.read_bytes().startswith(b"\x89MCAP0\r\n")
 
 
-def _rewrite(small, path, info=None, **writer_options):
-    """The recording's messages written again by mcap's own writer with other settings."""
-    from mcap.writer import Writer
-
-    from gridmap.recording import rosmsg
-    from tests.helpers import ReadBack
-
-    recording = ReadBack(small)
-    with open(path, "wb") as f:
-        w = Writer(f, **writer_options)
-        w.start(profile="ros2")
-        channels = {}
-        for topic, typename in recording.types.items():
-            sid = w.register_schema(typename, "ros2msg", rosmsg.msgdef(typename).encode())
-            channels[topic] = w.register_channel(topic, "cdr", sid)
-        w.add_metadata("gridmap", recording.info if info is None else info)
-        for ns, topic, data in sorted((ns, t, d) for t, held in recording.raw.items() for ns, d in held):
-            w.add_message(channels[topic], ns, data, ns)
-        w.finish()
-    return path
-
-
 @pytest.mark.parametrize(
     "options",
     [
@@ -334,7 +312,7 @@ def test_mcap_files_written_every_way_read_the_same(small_recording, tmp_path, o
 
     if "compression" in options:
         options = {**options, "compression": CompressionType[options["compression"].upper()]}
-    other = _rewrite(small_recording, tmp_path / "other.mcap", **options)
+    other = rewrite_recording(small_recording, tmp_path / "other.mcap", **options)
     want = extract_readings(small_recording).readings
     got = extract_readings(other).readings
     assert len(got) == len(want)
@@ -356,31 +334,18 @@ def test_missing_and_unreadable_recordings_are_one_line(tmp_path):
 
 def test_big_endian_cdr_and_empty_frame_names_decode_like_little_endian(small_recording, tmp_path):
     """CDR lets a writer pick its byte order per message; some (old DDS vendors) write big-endian."""
-    from mcap.writer import Writer
 
     from gridmap.inputs.extract import extract_readings
     from gridmap.recording import rosmsg
-    from tests.helpers import ReadBack
 
     store = rosmsg.typestore()
-    recording = ReadBack(small_recording)
-    path = tmp_path / "big.mcap"
-    with open(path, "wb") as f:
-        w = Writer(f)
-        w.start(profile="ros2")
-        channels = {}
-        for topic, typename in recording.types.items():
-            sid = w.register_schema(typename, "ros2msg", rosmsg.msgdef(typename).encode())
-            channels[topic] = w.register_channel(topic, "cdr", sid)
-        w.add_metadata("gridmap", recording.info)
-        for k, (ns, topic, data) in enumerate(
-            sorted((ns, t, d) for t, held in recording.raw.items() for ns, d in held)
-        ):
-            typename = recording.types[topic]
-            if k % 2 and typename != "tf2_msgs/msg/TFMessage":  # every other message big-endian
-                data = store.serialize_cdr(store.deserialize_cdr(data, typename), typename, little_endian=False)
-            w.add_message(channels[topic], ns, data, ns)
-        w.finish()
+
+    def every_other_big_endian(k, typename, data):
+        if k % 2 and typename != "tf2_msgs/msg/TFMessage":
+            return store.serialize_cdr(store.deserialize_cdr(data, typename), typename, little_endian=False)
+        return data
+
+    path = rewrite_recording(small_recording, tmp_path / "big.mcap", payload=every_other_big_endian)
     want = extract_readings(small_recording).readings
     got = extract_readings(path).readings
     assert len(got) == len(want)
@@ -394,7 +359,7 @@ def test_encoders_start_at_the_first_true_pose_when_the_metadata_does_not_say(sm
     from tests.helpers import ReadBack
 
     info = {k: v for k, v in ReadBack(small_recording).info.items() if k != "start_pose"}
-    without = _rewrite(small_recording, tmp_path / "no-start.mcap", info=info)
+    without = rewrite_recording(small_recording, tmp_path / "no-start.mcap", info=info)
     want = extract_readings(small_recording, pose="encoders").readings  # recorded start: the first true pose
     got = extract_readings(without, pose="encoders").readings
     np.testing.assert_allclose(got.x, want.x, atol=1e-6)

@@ -769,6 +769,31 @@ static PyObject *label8(PyObject *self, PyObject *args)
 
 /* ---- MCAP records ---------------------------------------------------------------- */
 
+static inline uint64_t u64_le(const uint8_t *p)
+{
+    uint64_t v = 0;
+    for (int k = 7; k >= 0; k--) v = (v << 8) | p[k];
+    return v;
+}
+
+/* One record's entry in the index: opcode, body start and length; for a message, also its
+ * channel id and log time. */
+static inline void index_record(const uint8_t *data, int64_t pos, uint64_t len, int64_t at, uint8_t *ops,
+                                int64_t *body, int64_t *length, int64_t *channel, int64_t *log_time)
+{
+    uint8_t op = data[pos];
+    ops[at] = op;
+    body[at] = pos + 9;
+    length[at] = (int64_t)len;
+    channel[at] = -1;
+    log_time[at] = 0;
+    if (op == 5 && len >= 22) {
+        const uint8_t *m = data + pos + 9;
+        channel[at] = (int64_t)m[0] | ((int64_t)m[1] << 8);
+        log_time[at] = (int64_t)u64_le(m + 6);
+    }
+}
+
 /* The records of an MCAP byte range, one after another: opcode, start of the
  * body, body length. Stops at the end of the range, at a record that would
  * run past it (status 1: cut or damaged) or at opcode 0, which no writer
@@ -805,10 +830,8 @@ static PyObject *record_index(PyObject *self, PyObject *args)
             status = 1;
             break;
         }
-        uint8_t op = data[pos];
-        uint64_t len = 0;
-        for (int k = 7; k >= 0; k--) len = (len << 8) | data[pos + 1 + k];
-        if (op == 0) {
+        uint64_t len = u64_le(data + pos + 1);
+        if (data[pos] == 0) {
             status = 2;
             break;
         }
@@ -816,18 +839,7 @@ static PyObject *record_index(PyObject *self, PyObject *args)
             status = 1;
             break;
         }
-        ops[count] = op;
-        body[count] = pos + 9;
-        length[count] = (int64_t)len;
-        channel[count] = -1;
-        log_time[count] = 0;
-        if (op == 5 && len >= 22) { /* a message: channel id and log time */
-            const uint8_t *m = data + pos + 9;
-            channel[count] = (int64_t)m[0] | ((int64_t)m[1] << 8);
-            uint64_t t = 0;
-            for (int k = 7; k >= 0; k--) t = (t << 8) | m[6 + k];
-            log_time[count] = (int64_t)t;
-        }
+        index_record(data, pos, len, count, ops, body, length, channel, log_time);
         count++;
         pos += 9 + (int64_t)len;
     }
@@ -874,27 +886,14 @@ static PyObject *segment_index(PyObject *self, PyObject *args)
         int64_t end = ends[s], first = count;
         status[s] = 0;
         while (pos < end) {
-            uint64_t len = 0;
             if (end - pos < 9 || data[pos] == 0) break;
-            for (int k = 7; k >= 0; k--) len = (len << 8) | data[pos + 1 + k];
+            uint64_t len = u64_le(data + pos + 1);
             if (len > (uint64_t)(end - pos - 9)) break;
             if (count == cap) {
                 full = 1;
                 break;
             }
-            uint8_t op = data[pos];
-            ops[count] = op;
-            body[count] = pos + 9;
-            length[count] = (int64_t)len;
-            channel[count] = -1;
-            log_time[count] = 0;
-            if (op == 5 && len >= 22) {
-                const uint8_t *m = data + pos + 9;
-                channel[count] = (int64_t)m[0] | ((int64_t)m[1] << 8);
-                uint64_t t = 0;
-                for (int k = 7; k >= 0; k--) t = (t << 8) | m[6 + k];
-                log_time[count] = (int64_t)t;
-            }
+            index_record(data, pos, len, count, ops, body, length, channel, log_time);
             count++;
             pos += 9 + (int64_t)len;
         }

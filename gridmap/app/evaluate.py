@@ -50,7 +50,7 @@ def find_maps(paths: tuple[Path, ...]) -> list[Path]:
 
 
 def _world_of(loaded: LoadedMap, path: Path) -> str | None:
-    from ..recording import open_recording
+    from ..recording import attached_world
 
     source_name = loaded.manifest.get("input") if loaded.manifest else None
     if not isinstance(source_name, str):
@@ -60,13 +60,7 @@ def _world_of(loaded: LoadedMap, path: Path) -> str | None:
         source = (path.parent / source).resolve()
     if not source.exists():
         return None
-    recording = open_recording(source)
-    try:
-        for _ in recording.batches(lambda _c: False):  # attachments are read on the way
-            pass
-        return recording.world_text
-    finally:
-        recording.close()
+    return attached_world(source)
 
 
 def evaluate_maps(

@@ -232,7 +232,9 @@ def sweep_state(path: Path, combos: list[Combination], base: ComputeOptions, out
         )
         for pose in dict.fromkeys(c.pose for c in combos)
     }
-    world_text = _world_text(path)
+    from ..recording import attached_world
+
+    world_text = attached_world(path)
     if not any(len(e.readings) for e in extractions.values() if e.readings is not None):
         raise ParameterError(f"{path}: no sonar readings inside the pose track")
     grid = shared_grid(extractions, combos, base)
@@ -280,19 +282,6 @@ def run_sweep(
 
 def _init_with(state: dict[str, Any]) -> None:
     _init(**state)
-
-
-def _world_text(path: Path) -> str | None:
-    from ..recording import open_recording
-
-    source = open_recording(path)
-    try:
-        if not source.attachments and hasattr(source, "batches"):
-            for _ in source.batches(lambda _c: False):
-                pass
-        return source.world_text
-    finally:
-        source.close()
 
 
 def finish_sweep(

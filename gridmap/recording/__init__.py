@@ -30,6 +30,18 @@ def open_recording(path: str | Path) -> McapSource | BagSource:
     return McapSource(path)
 
 
+def attached_world(path: str | Path) -> str | None:
+    """The world file attached to a recording, if any (read from the summary, else on a pass)."""
+    source = open_recording(path)
+    try:
+        if not source.attachments:
+            for _ in source.batches(lambda _c: False):
+                pass
+        return source.world_text
+    finally:
+        source.close()
+
+
 __all__ = [
     "RECORDING_SUFFIXES",
     "Batch",
@@ -37,6 +49,7 @@ __all__ = [
     "Channel",
     "McapSource",
     "Source",
+    "attached_world",
     "is_rosbag2",
     "open_recording",
 ]

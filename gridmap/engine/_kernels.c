@@ -6,7 +6,7 @@
  *
  *   cone_cells     cells of each reading's cone, split into free region and echo band
  *   ray_cells      cells each reading's axis passes through (Amanatides-Woo), and its end cell
- *   fold_*         fold encoded supports into a layer: sum or minimum, per cell or constant
+ *   fold2          fold encoded supports into a layer in reading order: sum or minimum
  *   mark           set the observed flag of cells
  *   scan_winners   one update per cell per scan, echo band before free region
  *   edt            exact Euclidean distance transform of a mask (Felzenszwalb-Huttenlocher)
@@ -409,53 +409,6 @@ static PyObject *ray_cells(PyObject *self, PyObject *args)
 
 /* ---- folds --------------------------------------------------------------------- */
 
-static PyObject *fold(PyObject *args, int use_min, int constant)
-{
-    PyObject *acc_o, *cells_o, *terms_o = NULL;
-    double value = 0;
-    if (constant) {
-        if (!PyArg_ParseTuple(args, "OOd", &acc_o, &cells_o, &value)) return NULL;
-    } else {
-        if (!PyArg_ParseTuple(args, "OOO", &acc_o, &cells_o, &terms_o)) return NULL;
-    }
-    Buf b[3];
-    memset(b, 0, sizeof b);
-    if (get_buf(acc_o, &b[0], 'd', 1, "acc") < 0 || get_buf(cells_o, &b[1], 'i', 0, "cells") < 0 ||
-        (!constant && get_buf(terms_o, &b[2], 'd', 0, "terms") < 0)) {
-        release(b, 3);
-        return NULL;
-    }
-    double *acc = PTR(b[0], double);
-    const int32_t *cells = PTR(b[1], int32_t);
-    int64_t size = LEN(b[0], double), n = LEN(b[1], int32_t);
-    if (!constant && LEN(b[2], double) != n) {
-        release(b, 3);
-        PyErr_SetString(PyExc_ValueError, "cells and terms differ in length");
-        return NULL;
-    }
-    for (int64_t k = 0; k < n; k++) {
-        if (cells[k] < 0 || cells[k] >= size) {
-            release(b, 3);
-            PyErr_SetString(PyExc_IndexError, "cell index outside the layer");
-            return NULL;
-        }
-    }
-    const double *terms = constant ? NULL : PTR(b[2], double);
-    Py_BEGIN_ALLOW_THREADS
-    if (use_min) {
-        for (int64_t k = 0; k < n; k++) {
-            double t = constant ? value : terms[k];
-            double *a = &acc[cells[k]];
-            if (t < *a) *a = t;
-        }
-    } else {
-        for (int64_t k = 0; k < n; k++) acc[cells[k]] += constant ? value : terms[k];
-    }
-    Py_END_ALLOW_THREADS
-    release(b, 3);
-    Py_RETURN_NONE;
-}
-
 /* Fold a chunk's free and band updates into one layer in reading order, so
  * that every cell sees its updates in the same order however the readings
  * were cut into chunks or the rows shared between threads (sums then round
@@ -532,10 +485,6 @@ bad:
     return NULL;
 }
 
-static PyObject *fold_add(PyObject *self, PyObject *args) { return fold(args, 0, 0); }
-static PyObject *fold_add_const(PyObject *self, PyObject *args) { return fold(args, 0, 1); }
-static PyObject *fold_min(PyObject *self, PyObject *args) { return fold(args, 1, 0); }
-static PyObject *fold_min_const(PyObject *self, PyObject *args) { return fold(args, 1, 1); }
 
 static PyObject *mark(PyObject *self, PyObject *args)
 {
@@ -1212,10 +1161,6 @@ static PyMethodDef methods[] = {
     {"cone_cells", cone_cells, METH_VARARGS, "Cells of each reading's cone: free region and echo band."},
     {"ray_cells", ray_cells, METH_VARARGS, "Cells along each reading's axis, and its end cell."},
     {"fold2", fold2, METH_VARARGS, "Fold free and band updates into a layer in reading order."},
-    {"fold_add", fold_add, METH_VARARGS, "acc[cells] += terms, one cell at a time."},
-    {"fold_add_const", fold_add_const, METH_VARARGS, "acc[cells] += value."},
-    {"fold_min", fold_min, METH_VARARGS, "acc[cells] = min(acc[cells], terms)."},
-    {"fold_min_const", fold_min_const, METH_VARARGS, "acc[cells] = min(acc[cells], value)."},
     {"mark", mark, METH_VARARGS, "flags[cells] = 1."},
     {"scan_winners", scan_winners, METH_VARARGS, "One update per cell per scan, echo band first."},
     {"record_index", record_index, METH_VARARGS, "Opcodes, body offsets and lengths of MCAP records."},

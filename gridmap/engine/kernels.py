@@ -90,14 +90,6 @@ def ray_cells(
     return _kernels.ray_cells(x, y, theta, r, hit, start, grid, out.cell, out.reading)
 
 
-def fold(acc: np.ndarray, cells: np.ndarray, terms: np.ndarray | float, *, minimum: bool) -> None:
-    """``acc[cells] += terms`` (or the minimum), one cell at a time so repeated cells all count."""
-    if np.ndim(terms) == 0:
-        (_kernels.fold_min_const if minimum else _kernels.fold_add_const)(acc, cells, float(terms))
-    else:
-        (_kernels.fold_min if minimum else _kernels.fold_add)(acc, cells, np.ascontiguousarray(terms, dtype=f8))
-
-
 def mark(flags: np.ndarray, cells: np.ndarray) -> None:
     _kernels.mark(flags, cells)
 

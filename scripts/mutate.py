@@ -12,6 +12,9 @@ directory lists the survivors, ``mutmut show NAME`` shows one.
 
 from __future__ import annotations
 
+import concurrent.futures
+import json
+import queue
 import shutil
 import subprocess
 import sys
@@ -245,6 +248,136 @@ def mutmut(workdir: Path, paths: tuple[str, ...], children: int, survivors: bool
         (workdir / "mutants" / "mutmut-stats.json").unlink(missing_ok=True)
     subprocess.run([tool, "run", "--max-children", str(children), *names], cwd=workdir, check=False)
     subprocess.run([tool, "results"], cwd=workdir, check=False)
+
+
+# What each part of the code is checked by, for mutants applied to the file (``confirm``), on top
+# of the tests mutmut traced into the mutated function.
+TESTS_OF = {
+    "gridmap/models": (
+        "tests/test_models.py",
+        "tests/test_theories.py",
+        "tests/test_meaning.py",
+        "tests/test_forward.py",
+    ),
+    "gridmap/engine": (
+        "tests/test_engine.py",
+        "tests/test_meaning.py",
+        "tests/test_theories.py",
+        "tests/test_forward.py",
+    ),
+    "gridmap/io": (
+        "tests/test_io.py",
+        "tests/test_reading_maps.py",
+        "tests/test_toolchain.py",
+        "tests/test_meaning.py",
+    ),
+    "gridmap/evaluate": ("tests/test_evaluate.py", "tests/test_meaning.py", "tests/test_theories.py"),
+}
+EXPLAINED = Path(__file__).with_name("equivalent_mutants.txt")
+
+
+def explanations() -> list[tuple[str, str, str]]:
+    """(function, mutated line, why the mutant cannot change what a user sees) from EXPLAINED."""
+    rows = []
+    for line in EXPLAINED.read_text().splitlines():
+        if line.strip() and not line.startswith("#"):
+            function, mutated, why = (part.strip() for part in line.split(" | ", 2))
+            rows.append((function, mutated, why))
+    return rows
+
+
+def function_of(mutant: str) -> str:
+    """``gridmap.io.png.x_encode_png__mutmut_3`` -> ``gridmap.io.png.encode_png`` (methods: ``Class.method``)."""
+    module, _, mangled = mutant.partition("__mutmut_")[0].rpartition(".")
+    return f"{module}.{mangled.removeprefix('x').removeprefix('_').replace('ǁ', '.').strip('.')}"
+
+
+def mutated_lines(diff: str) -> list[str]:
+    return [line[1:].strip() for line in diff.splitlines() if line.startswith("+") and not line.startswith("+++")]
+
+
+def why_equivalent(mutant: str, diff: str, rows: list[tuple[str, str, str]]) -> str | None:
+    function, lines = function_of(mutant), mutated_lines(diff)
+    for explained_function, mutated, why in rows:
+        if explained_function == function and (mutated == "*" or mutated in lines):
+            return why
+    return None
+
+
+@main.command()
+@click.option("--workdir", type=click.Path(path_type=Path), default=Path("/tmp/gridmap-mutmut"))
+@click.option("--children", type=int, default=2, show_default=True, help="Mutants tested at once.")
+def confirm(workdir: Path, children: int) -> None:
+    """Apply each mutant mutmut left alive to a plain copy of the source and run its tests there.
+
+    mutmut switches mutants inside functions at call time, so it cannot switch code that runs at
+    import (the registry's entries), and it credits a test only with the calls the test makes
+    itself, not those of the module-scoped fixtures it uses. Written into the file, a mutant meets
+    every test that could see it. What still survives must be in equivalent_mutants.txt.
+    """
+    tool = str(Path(sys.executable).parent / "mutmut")
+    listed = subprocess.run([tool, "results"], cwd=workdir, capture_output=True, text=True).stdout
+    names = [line.split(":")[0].strip() for line in listed.splitlines() if line.strip().endswith("survived")]
+    traced = json.loads((workdir / "mutants" / "mutmut-stats.json").read_text())["tests_by_mangled_function_name"]
+    rows = explanations()
+    jobs = []
+    for name in names:
+        diff = subprocess.run([tool, "show", name], cwd=workdir, capture_output=True, text=True).stdout
+        path = next(line[4:].strip() for line in diff.splitlines() if line.startswith("+++ ")).removeprefix("b/")
+        original = (workdir / path).read_text()
+        subprocess.run([tool, "apply", name], cwd=workdir, check=True, capture_output=True)
+        mutated = (workdir / path).read_text()
+        (workdir / path).write_text(original)
+        files = next(tests for part, tests in TESTS_OF.items() if path.startswith(part))
+        ids = sorted(traced.get(name.partition("__mutmut_")[0], ()))
+        tests = [*files, *(t for t in ids if t.split("::")[0] not in files and t.split("::")[0] not in NOT_FOR_MUTANTS)]
+        jobs.append((name, diff, path, mutated, tests))
+    trees = [workdir.with_name(f"{workdir.name}-confirm-{k}") for k in range(children)]
+    for tree in trees:
+        shutil.rmtree(tree, ignore_errors=True)
+        scratch_copy(tree)
+    survivors: list[tuple[str, str]] = []
+    unexplained = 0
+
+    def check(job: tuple[str, str, str, str, list[str]], tree: Path) -> bool:
+        name, _, path, mutated, tests = job
+        target = tree / path
+        original = target.read_text()
+        target.write_text(mutated)
+        try:
+            return pytest_in(tree, tests).returncode != 0
+        finally:
+            target.write_text(original)
+
+    with concurrent.futures.ThreadPoolExecutor(children) as pool:
+        free: queue.Queue[Path] = queue.Queue()
+        for tree in trees:
+            free.put(tree)
+
+        def run(job: tuple[str, str, str, str, list[str]]) -> bool:
+            tree = free.get()
+            try:
+                return check(job, tree)
+            finally:
+                free.put(tree)
+
+        for job, killed in zip(jobs, pool.map(run, jobs), strict=True):
+            if killed:
+                click.echo(f"{job[0]}: killed once applied")
+                continue
+            why = why_equivalent(job[0], job[1], rows)
+            unexplained += why is None
+            survivors.append((job[0], why or "NOT EXPLAINED"))
+            click.echo(f"{job[0]}: survives; {why or 'NOT EXPLAINED'}")
+            if why is None:
+                click.echo("\n".join(f"    {line}" for line in job[1].splitlines() if line[:1] in "+-"))
+    for tree in trees:
+        shutil.rmtree(tree, ignore_errors=True)
+    click.echo(
+        f"{len(names)} left alive by mutmut: {len(names) - len(survivors)} killed once applied, "
+        f"{len(survivors) - unexplained} equivalent (explained), {unexplained} not explained"
+    )
+    sys.exit(1 if unexplained else 0)
 
 
 if __name__ == "__main__":

@@ -237,3 +237,35 @@ def test_a_sweep_on_a_fixed_grid_with_rays_and_cones(bundled, tmp_path):
     assert grids == {80}
     rows = list(csv.DictReader((tmp_path / "s" / "sweep.csv").open()))
     assert {r["model"] for r in rows} == {"ray", "p1"} and all(float(r["f1"]) > 0.8 for r in rows)
+
+
+@pytest.mark.parametrize(
+    "model, fusion, grid",
+    [
+        ("p1", "bayes", None),
+        ("fuzzy", "min", None),
+        ("ds", "dempster", None),
+        ("fuzzy", "product", ((-3.0, -3.0), (60, 70))),
+    ],
+)
+def test_time_slices_merged_are_the_one_pass_map(small_recording, model, fusion, grid):
+    import math
+
+    import numpy as np
+
+    from gridmap.app.cluster import time_slices
+    from gridmap.app.compute import map_recording, map_slice, merge_slices
+    from gridmap.app.options import GridOptions
+
+    grid_options = GridOptions(origin=grid[0], size=grid[1]) if grid else GridOptions()
+    options = ComputeOptions(model=model, fuse=fusion, grid=grid_options)
+    whole = map_recording(small_recording, options).result
+    windows = time_slices(small_recording, 3)
+    windows.insert(0, (-math.inf, -1.0))  # a slice before the recording starts holds no reading
+    merged = merge_slices(small_recording, options, [map_slice(small_recording, options, w) for w in windows]).result
+    assert merged.grid == whole.grid and merged.extent == pytest.approx(whole.extent)
+    np.testing.assert_array_equal(merged.observed, whole.observed)
+    for name, layer in whole.layers.items():
+        np.testing.assert_allclose(merged.layers[name], layer, rtol=0, atol=1e-9, err_msg=name)
+    assert vars(merged.counts) == vars(whole.counts) and merged.counts.used > 100
+    assert merged.cell_updates == whole.cell_updates and merged.seconds > 0

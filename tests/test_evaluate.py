@@ -1,5 +1,6 @@
 import json
 import math
+import warnings
 
 import numpy as np
 import pytest
@@ -153,6 +154,74 @@ def test_within_sight_marks_only_the_walls_a_cone_reached():
     assert limited.surface().sum() < truth.surface().sum() and (limited.surface() <= seen).all()
 
 
+def _cells(mask: np.ndarray) -> set[tuple[int, int]]:
+    return {(int(r), int(c)) for r, c in zip(*np.nonzero(mask), strict=True)}
+
+
+def test_truth_from_a_map_takes_its_thresholds_strictly_and_its_negate_either_way(tmp_path):
+    occ = np.array([[0.65, 0.66, 0.2, 0.19], [0.9, 0.5, 0.1, 1.0], [0.0, 0.7, 0.3, 0.05]])  # row 0 at the bottom
+    (tmp_path / "n1.pgm").write_bytes(encode_pgm(occ))  # brightness = P(occ): negate 1
+    (tmp_path / "n0.pgm").write_bytes(encode_pgm(1.0 - occ))  # brightness = P(free): negate 0
+    map_grid = GridSpec(0.0, 0.0, 0.1, 3, 4)
+    (tmp_path / "n1.yaml").write_bytes(map_yaml("n1.pgm", map_grid, occupied_thresh=0.65, free_thresh=0.2))
+    (tmp_path / "n0.yaml").write_bytes(map_yaml("n0.pgm", map_grid, negate=0, occupied_thresh=0.6, free_thresh=0.25))
+    wider = GridSpec(-0.1, -0.1, 0.1, 5, 6)  # one cell more than the map on every side: neither there
+    occupied = np.zeros(wider.shape, dtype=bool)
+    free = np.zeros(wider.shape, dtype=bool)
+    occupied[1:4, 1:5] = occ > 0.65
+    free[1:4, 1:5] = occ < 0.2
+    exact = truth_from_map(tmp_path / "n1.yaml", wider)
+    np.testing.assert_array_equal(exact.occupied, occupied)  # 0.65 itself is not occupied, 0.66 is
+    np.testing.assert_array_equal(exact.free, free)  # 0.2 itself is not free, 0.19 is
+    occupied[1:4, 1:5], free[1:4, 1:5] = occ > 0.6, occ < 0.25
+    negated = truth_from_map(tmp_path / "n0.yaml", wider)
+    np.testing.assert_array_equal(negated.occupied, occupied)
+    np.testing.assert_array_equal(negated.free, free)
+
+
+def test_within_sight_casts_each_cone_as_rays_spread_evenly_across_it():
+    from gridmap.evaluate import within_sight
+
+    room = parse_world(ROOM)
+    one = lambda v: np.array([v])  # noqa: E731
+    for x, y, facing, half, face in [(1.5, 1.0, 0.0, 30.0, "right"), (1.0, 0.5, 60.0, 10.0, "top")]:
+        seen = within_sight(room, GRID, one(x), one(y), one(math.radians(facing)), one(math.radians(half)), one(5.0))
+        want = set()
+        for a in np.radians(facing + half * np.linspace(-1, 1, 17)):  # 17 rays, edge to edge
+            # Where the ray meets the inside face (x = 2.9 or y = 1.9), then 1 mm on.
+            reach = (2.9 - x) / math.cos(a) if face == "right" else (1.9 - y) / math.sin(a)
+            px, py = x + (reach + 1e-3) * math.cos(a), y + (reach + 1e-3) * math.sin(a)
+            want.add((math.floor((py + 0.5) / 0.1), math.floor((px + 0.5) / 0.1)))
+        assert _cells(seen) == want and len(want) >= 7
+
+
+def test_within_sight_keeps_hits_on_the_grids_edge_cells_and_drops_those_past_them():
+    from gridmap.evaluate import within_sight
+
+    room = parse_world(ROOM)
+    four = lambda v: np.full(4, v)  # noqa: E731
+    facing = np.radians([0.0, 90.0, 180.0, 270.0])  # one ray each to the four inside faces
+    cast = lambda grid: within_sight(room, grid, four(1.55), four(1.05), facing, four(0.0), four(5.0))  # noqa: E731
+    # Faces at x = 0.1, 2.9 and y = 0.1, 1.9: on a grid from 0 to 3 x 2 m they fall in its edge cells...
+    assert _cells(cast(GridSpec(0.0, 0.0, 0.1, 20, 30))) == {(10, 29), (19, 15), (10, 0), (0, 15)}
+    # ... and on one from 0.1 to 2.9 x 1.9 m just past them, on every side.
+    assert not cast(GridSpec(0.1, 0.1, 0.1, 18, 28)).any()
+
+
+def test_within_sight_reaches_exactly_the_max_range_and_reads_every_reading():
+    from gridmap.evaluate import within_sight
+
+    room = parse_world(ROOM)
+    grid = GridSpec(0.0, 0.0, 0.1, 20, 30)
+    two = lambda a, b: np.array([a, b])  # noqa: E731
+    distance = float(room.raycast(np.array([0.9, 1.0]), np.array([[1.0, 0.0]]))[0][0])  # to the right face
+    # The first reading sees nothing (too short); the second reaches the face at exactly its max range.
+    seen = within_sight(room, grid, two(1.5, 0.9), two(1.0, 1.0), two(0.0, 0.0), two(0.0, 0.0), two(1.0, distance))
+    assert _cells(seen) == {(10, 29)}
+    short = within_sight(room, grid, two(0.9, 0.9), two(1.0, 1.0), two(0.0, 0.0), two(0.0, 0.0), two(1.0, 1.0) * 1.99)
+    assert not short.any()
+
+
 def test_the_summary_line_of_metrics_reads_as_documented():
     from gridmap.evaluate.metrics import format_metrics
 
@@ -214,6 +283,13 @@ def test_runs_are_three_cells_with_one_cell_gaps_bridged(pattern, kept):
     from gridmap.evaluate.metrics import runs
 
     np.testing.assert_array_equal(runs(_row(pattern)), _row(kept))
+
+
+@pytest.mark.parametrize("pattern, kept", [("#.#.#..", "#.#.#.."), ("#..#..#", ".......")])
+def test_runs_bridge_one_cell_gaps_down_a_column_as_along_a_row(pattern, kept):
+    from gridmap.evaluate.metrics import runs
+
+    np.testing.assert_array_equal(runs(_row(pattern).T), _row(kept).T)
 
 
 def test_diagonal_runs_count_and_runs_never_add_cells():
@@ -287,6 +363,33 @@ def test_wall_distances_are_those_of_the_called_cells(truth):
     assert distances.max() >= 4 and len(set(distances.tolist())) >= 4 and m["precision"] < 1.0
 
 
+def test_the_95th_percentile_of_wall_distance_interpolates_between_called_cells(truth):
+    score = np.zeros(GRID.shape)
+    score[6:15, 15] = 1.0  # up from the lower wall's face: 1, 2, ... 9 cells from it
+    m = metrics(score, np.ones(GRID.shape, dtype=bool), truth)
+    assert m["wall_distance_mean"] == pytest.approx(5.0)
+    assert m["wall_distance_p95"] == pytest.approx(1 + 0.95 * 8)  # linear between the 8th and 9th of 9
+
+
+def test_a_truth_without_walls_or_free_cells_leaves_those_metrics_undefined_quietly():
+    shape = (6, 6)
+    score = np.full(shape, 0.2)
+    score[2, 2:4] = 0.9
+    seen = np.ones(shape, dtype=bool)
+    none = np.zeros(shape, dtype=bool)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")  # a user would see each numpy warning on stderr
+        open_floor = metrics(score, seen, Truth(occupied=none, free=seen))
+        unlabelled = metrics(score, seen, Truth(occupied=none, free=none))
+    for name in ("recall", "f1", "f1_strict", "continuity", "wall_distance_mean", "wall_distance_p95"):
+        assert math.isnan(open_floor[name]), name
+    assert open_floor["precision"] == 0.0 and open_floor["free_accuracy"] == pytest.approx(34 / 36)
+    assert open_floor["speckle"] == pytest.approx(1 / (36 * 0.1**2))
+    for name in ("auc", "free_accuracy", "coverage", "brier", "map_score_per_cell", "speckle"):
+        assert math.isnan(unlabelled[name]), name
+    assert unlabelled["map_score"] == 0.0
+
+
 def test_the_map_score_is_martin_and_moravecs_match(truth):
     score = np.full(GRID.shape, 0.8)
     m = metrics(score, np.ones(GRID.shape, dtype=bool), truth)
@@ -296,8 +399,10 @@ def test_the_map_score_is_martin_and_moravecs_match(truth):
 
 
 def test_auc_needs_both_kinds_of_cell():
-    assert math.isnan(roc_auc(np.array([0.2, 0.9]), np.array([True, True])))
-    assert math.isnan(roc_auc(np.array([0.2, 0.9]), np.array([False, False])))
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")  # undefined, and said so without a division by zero
+        assert math.isnan(roc_auc(np.array([0.2, 0.9]), np.array([True, True])))
+        assert math.isnan(roc_auc(np.array([0.2, 0.9]), np.array([False, False])))
 
 
 @pytest.mark.parametrize(

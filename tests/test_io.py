@@ -144,13 +144,18 @@ def test_a_signal_during_a_held_block_acts_when_the_block_ends():
 
     from gridmap.io.atomic import signals_held
 
+    # Python's own handler, whatever the runner (a mutation tester, say) installed before.
+    outer = signal.signal(signal.SIGINT, signal.default_int_handler)
     reached_the_end = False
-    with pytest.raises(KeyboardInterrupt):
-        with signals_held():
-            os.kill(os.getpid(), signal.SIGINT)
-            reached_the_end = True  # held: the block runs to its end first
-    assert reached_the_end
-    assert signal.getsignal(signal.SIGINT) is signal.default_int_handler  # the usual handler is back
+    try:
+        with pytest.raises(KeyboardInterrupt):
+            with signals_held():
+                os.kill(os.getpid(), signal.SIGINT)
+                reached_the_end = True  # held: the block runs to its end first
+        assert reached_the_end
+        assert signal.getsignal(signal.SIGINT) is signal.default_int_handler  # the usual handler is back
+    finally:
+        signal.signal(signal.SIGINT, outer)
 
 
 def test_temporaries_of_dead_writers_are_cleared_and_live_ones_kept(tmp_path):

@@ -154,6 +154,39 @@ def test_within_sight_marks_only_the_walls_a_cone_reached():
     assert limited.surface().sum() < truth.surface().sum() and (limited.surface() <= seen).all()
 
 
+def test_the_difference_picture_colours_each_cell_by_what_the_map_made_of_it():
+    from gridmap.evaluate.difference import (
+        FALSE_RGB,
+        FOUND_RGB,
+        FREE_RGB,
+        MISSED_RGB,
+        OUTSIDE_RGB,
+        TRUE_WALL_RGB,
+        difference_rgb,
+    )
+
+    # Rows bottom up: outside, a wall of 7 cells, free floor, free floor, free floor.
+    occupied = np.zeros((5, 7), dtype=bool)
+    occupied[1] = True
+    free = np.zeros((5, 7), dtype=bool)
+    free[2:] = True
+    truth = Truth(occupied, free)
+    score = np.full((5, 7), 0.2)
+    observed = np.ones((5, 7), dtype=bool)
+    score[1, :2] = 0.9  # the wall found at its left end...
+    score[1, 2] = 0.6  # ... not called at the margin itself (found anyway: beside a called cell)
+    score[2, 3] = 0.61  # just above the margin, a cell off the wall: found within the tolerance
+    score[4, 6] = 0.95  # a wall invented in open floor
+    observed[4, 0], score[4, 0] = False, 0.99  # never observed: not called whatever its score
+    want = np.empty((5, 7, 3), dtype=np.uint8)
+    want[0], want[1], want[2:] = OUTSIDE_RGB, MISSED_RGB, FREE_RGB
+    want[1, :5] = TRUE_WALL_RGB  # walls within a cell of a called cell are not missed
+    want[1, :2] = want[2, 3] = FOUND_RGB
+    want[4, 6] = FALSE_RGB
+    np.testing.assert_array_equal(difference_rgb(score, observed, truth), want[::-1])  # top row first
+    assert (difference_rgb(score, observed, truth, margin=0.35)[::-1][2, 3] == FREE_RGB).all()
+
+
 def _cells(mask: np.ndarray) -> set[tuple[int, int]]:
     return {(int(r), int(c)) for r, c in zip(*np.nonzero(mask), strict=True)}
 

@@ -195,3 +195,36 @@ def test_run_refuses_the_forward_model(tmp_path):
     assert result.exit_code != 0
     assert "gridmap compute --model forward" in result.output
     assert "Traceback" not in result.output
+
+
+def test_em_recovers_the_sensor_model_that_made_the_readings():
+    """Readings drawn from the forward model itself, the map held at the truth: EM settles on the
+    share of random echoes, the range noise and the q of the incidence bin that made them."""
+    from gridmap.models.forward import Search
+
+    rng = np.random.default_rng(7)
+    grid = GridSpec(0.0, 0.0, 0.1, 5, 30)
+    n, max_range = 12000, 3.0
+    x, y, theta, half = np.full(n, 0.05), np.full(n, 0.25), np.zeros(n), np.full(n, math.radians(4))
+    lists = cone_lists(x, y, theta, half, np.full(n, max_range), grid)
+    occ = np.zeros(grid.shape, dtype=np.uint8)
+    occ[:, 20] = 1  # a wall 2 m ahead, across the cone
+    z, is_max = np.zeros(n), np.zeros(n, dtype=np.uint8)
+    band = build_model("forward").options.surface
+    search = Search(lists, z, is_max, np.full(n, 1 / max_range), occ.ravel(), Mixture((0.5,) * 3, 0.3, 0.4),
+                    np.full(grid.size, 0.5), grid.shape, band)  # fmt: skip
+    assert (search.k1 > 0).all()
+    d = lists.r_rho[search.f1]
+    b = int(lists.r_bin[search.f1[0]])
+    w_short, sigma, q = 0.2, 0.25, 0.35
+    short = rng.random(n) < w_short
+    echo = rng.random(n) < 1 - (1 - q) ** search.k1
+    z[:] = np.where(short, rng.uniform(0, max_range, n), np.where(echo, d + sigma * rng.standard_normal(n), max_range))
+    is_max[:] = ~short & ~echo
+    for _ in range(30):
+        search.learn(floor_sigma=0.01)
+    learnt = search.mixture
+    assert learnt.w_short == pytest.approx(w_short, abs=0.01)
+    assert learnt.sigma == pytest.approx(sigma, rel=0.03)
+    assert learnt.q[b] == pytest.approx(q, abs=0.015)
+    assert [learnt.q[k] for k in range(3) if k != b] == [0.5, 0.5]  # bins no reading fell in keep their q

@@ -7,6 +7,7 @@ from gridmap.engine import ReadingPolicy
 from gridmap.errors import ParameterError
 from gridmap.grid import GridSpec
 from gridmap.models import build_model
+from gridmap.models.base import Param
 from gridmap.models.report import report_defaults
 from gridmap.readings import Readings
 
@@ -189,3 +190,17 @@ def test_eps_at_or_over_a_half_warns_under_bayes():
         "eps 0.5 makes every support 0.5 under bayes: the map stays blank"
     ]
     assert build_model("p1", "bayes", eps=0.1).options.warnings() == []
+
+
+@pytest.mark.parametrize(
+    "param, shown",
+    [
+        (Param("mode", "", choices=("a", "b", "c")), "a | b | c"),
+        (Param("x", "", hi=1.0, hi_open=False), "(-inf, 1]"),
+        (Param("x", "", lo=0.0), "(0, inf)"),
+        (Param("x", "", lo=0.0, hi=0.5, lo_open=False), "[0, 0.5)"),
+        (Param("x", "", lo=-2.5, hi=1e6, lo_open=False, hi_open=False), "[-2.5, 1e+06]"),
+    ],
+)
+def test_bounds_read_as_intervals_or_choices(param, shown):
+    assert param.bounds() == shown

@@ -92,7 +92,12 @@ GOOD = "image: m.pgm\nresolution: 0.1\norigin: [1.0, 2.0, 0.0]\n"
         ("image: m.pgm\nresolution: 0\norigin: [0, 0]\n", "resolution must be positive"),
         (GOOD + "occupied_thresh: 1.5\n", "must lie in \\[0, 1\\]"),
         (GOOD + "free_thresh: -0.1\n", "must lie in \\[0, 1\\]"),
+        (GOOD + "free_thresh: 1.01\n", "must lie in \\[0, 1\\]"),
+        (GOOD + "occupied_thresh: -0.01\n", "must lie in \\[0, 1\\]"),
+        (GOOD + "occupied_thresh: .nan\n", "occupied_thresh must be a finite number"),
+        (GOOD + "free_thresh: low\n", "free_thresh must be a finite number"),
         (GOOD + "negate: 2\n", "negate must be 0 or 1"),
+        (GOOD + "negate: 0.5\n", "negate must be 0 or 1"),
     ],
 )
 def test_bad_map_yamls_are_refused_by_name(tmp_path, text, message):
@@ -120,6 +125,31 @@ def test_a_good_map_yaml_gets_its_defaults(tmp_path, monkeypatch):
     monkeypatch.setattr(mapyaml, "MAX_YAML_BYTES", 8)
     with pytest.raises(InputError, match="over 1 MB"):
         read_map_yaml(tmp_path / "m.yaml")
+
+
+@pytest.mark.parametrize("free, occupied", [(0, 1), (1, 0), (0.0, 0.0), (1.0, 1.0)])
+def test_thresholds_may_sit_on_either_end_of_their_range(tmp_path, free, occupied):
+    doc = read_map_yaml(_yaml(tmp_path, GOOD + f"free_thresh: {free}\noccupied_thresh: {occupied}\nnegate: 1\n"))
+    assert (doc["free_thresh"], doc["occupied_thresh"], doc["negate"]) == (free, occupied, 1)
+
+
+def test_size_limits_let_a_file_of_exactly_the_limit_through(tmp_path, monkeypatch):
+    path = _yaml(tmp_path, GOOD)
+    monkeypatch.setattr(mapyaml, "MAX_YAML_BYTES", path.stat().st_size)
+    assert read_map_yaml(path)["image"] == "m.pgm"
+    image = tmp_path / "m.pgm"
+    image.write_bytes(encode_pgm(np.zeros((2, 2))))
+    monkeypatch.setattr(pgm, "MAX_PGM_BYTES", image.stat().st_size)
+    assert read_pgm(image)[0].shape == (2, 2)
+
+
+def test_an_image_that_leads_out_of_the_folder_is_refused_naming_the_yaml(tmp_path):
+    from gridmap.io.mapyaml import map_image_path
+
+    path = _yaml(tmp_path, "image: ../m.pgm\nresolution: 0.1\norigin: [0, 0]\n")
+    with pytest.raises(InputError) as caught:
+        map_image_path(path, read_map_yaml(path))
+    assert str(caught.value).startswith(f"{path}: image must be a file in {tmp_path}")
 
 
 def test_an_image_name_may_not_lead_out_of_its_folder(tmp_path):

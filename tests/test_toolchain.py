@@ -102,6 +102,32 @@ def test_map_saver_files_load_to_the_same_cells(small_recording, tmp_path, fmt):
         assert ((theirs == -1) <= (ours == -1)).all()
 
 
+def test_every_occupancy_value_reaches_map_server_as_gridmaps_own_map_gives_it(tmp_path):
+    from gridmap.grid import GridSpec
+    from gridmap.io.mapsaver import saver_files
+    from gridmap.io.mapyaml import map_yaml
+    from gridmap.io.pgm import encode_pgm
+
+    values = np.arange(-1, 101)  # every OccupancyGrid value, one cell each
+    score = np.clip(values, 0, 100)[None, :] / 100.0
+    observed = values[None, :] >= 0
+    grid = GridSpec(0.0, 0.0, 0.1, 1, values.size)
+    (tmp_path / "own.pgm").write_bytes(encode_pgm(np.where(observed, score, 0.5)))
+    (tmp_path / "own.yaml").write_bytes(map_yaml("own.pgm", grid))
+    for mode in ("trinary", "scale"):
+        for path, data in saver_files(score, observed, grid, tmp_path, mode, mode=mode).items():
+            path.write_bytes(data)
+    own, trinary = map_io_load(tmp_path / "own.yaml")[0], map_io_load(tmp_path / "trinary.yaml")[0]
+    want = np.where(values > 65, 100, np.where((values >= 0) & (values < 19.6), 0, -1))  # 65 and 20 stay unknown
+    np.testing.assert_array_equal(trinary, want)
+    np.testing.assert_array_equal(own, want)
+    assert (tmp_path / "trinary.pgm").read_bytes().startswith(b"P5\n")  # binary, as map_saver writes
+    rgba = np.asarray(Image.open(tmp_path / "scale.png8.png"))[0]
+    np.testing.assert_array_equal(rgba[0], [255, 255, 255, 0])  # never observed: transparent white
+    np.testing.assert_array_equal(rgba[1:, 0], np.rint(255 * (100 - values[1:]) / 100))  # grey (100 - v) / 100
+    assert (rgba[1:, 3] == 255).all() and (rgba[:, 0] == rgba[:, 1]).all() and (rgba[:, 1] == rgba[:, 2]).all()
+
+
 @settings(max_examples=20, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
 @given(fraction=st.floats(0.05, 0.97))
 def test_a_cut_recording_repaired_opens_everywhere(small_recording, tmp_path, fraction):

@@ -45,7 +45,7 @@ def scale_rgba(values: np.ndarray) -> np.ndarray:
 
 
 def saver_files(
-    score: np.ndarray, observed: np.ndarray, grid: GridSpec, outdir: Path, stem: str, *, mode: str = "trinary"
+    score: np.ndarray, observed: np.ndarray, grid: GridSpec, outdir: Path, stem: str, *, mode: str
 ) -> dict[Path, bytes]:
     values = occupancy_values(score, observed)
     if mode == "scale":

@@ -76,7 +76,7 @@ def read_map_yaml(path: str | Path) -> dict[str, Any]:
     if not (0 <= free <= 1 and 0 <= occupied <= 1):
         raise InputError(f"{path}: occupied_thresh and free_thresh must lie in [0, 1]")
     negate = doc.get("negate", 0)
-    if negate not in (0, 1, True, False):
+    if negate not in (0, 1):  # True and False are 1 and 0
         raise InputError(f"{path}: negate must be 0 or 1")
     return {
         "image": doc["image"],

@@ -289,7 +289,8 @@ def explanations() -> list[tuple[str, str, str]]:
 def function_of(mutant: str) -> str:
     """``gridmap.io.png.x_encode_png__mutmut_3`` -> ``gridmap.io.png.encode_png`` (methods: ``Class.method``)."""
     module, _, mangled = mutant.partition("__mutmut_")[0].rpartition(".")
-    return f"{module}.{mangled.removeprefix('x').removeprefix('_').replace('ǁ', '.').strip('.')}"
+    name = mangled[2:].replace("ǁ", ".") if mangled.startswith("xǁ") else mangled.removeprefix("x_")
+    return f"{module}.{name}"
 
 
 def mutated_lines(diff: str) -> list[str]:

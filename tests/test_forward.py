@@ -228,3 +228,20 @@ def test_em_recovers_the_sensor_model_that_made_the_readings():
     assert learnt.sigma == pytest.approx(sigma, rel=0.03)
     assert learnt.q[b] == pytest.approx(q, abs=0.015)
     assert [learnt.q[k] for k in range(3) if k != b] == [0.5, 0.5]  # bins no reading fell in keep their q
+
+
+@pytest.mark.parametrize(
+    "pattern, count",
+    [
+        (["####"], 2),  # along a row: two threes in four
+        (["#", "#", "#"], 1),  # down a column
+        (["#..", ".#.", "..#"], 1),  # a diagonal
+        (["..#", ".#.", "#.."], 1),  # the other diagonal
+        (["###", "###", "###"], 3 + 3 + 1 + 1),  # rows, columns, both diagonals
+        (["##.", "..#"], 0),
+    ],
+)
+def test_lines_counts_threes_in_a_row_every_way(pattern, count):
+    from gridmap.models.forward import lines
+
+    assert lines(np.array([[c == "#" for c in row] for row in pattern])) == count

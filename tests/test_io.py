@@ -8,7 +8,7 @@ import yaml
 from hypothesis import given
 from hypothesis import strategies as st
 from hypothesis.extra.numpy import arrays
-from PIL import Image
+from PIL import Image, ImageFont
 
 from gridmap.app.compute import map_recording, write_maps
 from gridmap.app.options import ComputeOptions
@@ -132,8 +132,12 @@ def test_panels_sit_side_by_side_each_under_its_label():
         label = sheet[:LABEL_HEIGHT, x : x + w]
         dark = label.max(axis=2) < 80
         assert dark.sum() > 20  # the label drawn dark on white
-        assert 1 <= np.flatnonzero(dark.any(axis=0))[0] <= 5  # starting just inside its panel
-        assert 2 <= np.flatnonzero(dark.any(axis=1))[0] <= 8  # below the top edge
+        ink = label.min(axis=2) < 255
+        rows, cols = np.flatnonzero(ink.any(axis=1)), np.flatnonzero(ink.any(axis=0))
+        left, top, right, bottom = ImageFont.load_default(size=14).getbbox(f"layer {k}")
+        # 14 px text set 2 px in from its panel's edge and 3 px down from the top.
+        assert (cols[0], rows[0], rows[-1] + 1) == (2 + left, 3 + top, 3 + bottom)
+        assert 0 <= 2 + right - (cols[-1] + 1) <= 1  # the last glyph's advance may end past its ink
         if k:
             assert (sheet[:, x - PANEL_GAP : x] == 255).all()  # a white gap between panels
     assert (sheet[:2, :, :] == 255).all()  # the label strip is white above the text

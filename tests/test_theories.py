@@ -256,6 +256,18 @@ def test_models_lists_every_theory_with_parameters_and_sources():
         for fuse in spec.fusions:
             assert f"--fuse {fuse}" in result.output
     assert "hit = 0.7  in (0.5, 1)" in result.output and "hit_occ = 0.825" in result.output
+    # The report's first model as a reader sees it, line by line.
+    assert result.output.startswith(
+        "p1: probability P1: uniform supports in the free region and the echo band\n"
+        "  equations: free eps, echo 1 - eps (fuzzy: g = 1 - eps)\n"
+        "  source: the AI & Robotics occupancy-grid lab report (DESIGN section 6)\n"
+        "  --fuse bayes (default): Bayes' rule on P(occ), from 0.5: sums of log-odds, order-free\n"
+        "      eps = 0.1  in (0, 1): support uncertainty\n"
+        "      delta = 0.05 m  in [0, inf): half thickness of the echo band\n"
+        "      layers: occ, ept; map layer occ\n"
+        "  --fuse min: minimum t-norm of memberships, from 1: order-free\n"
+        "      eps = 0.02  in [0, 1]: support uncertainty\n"
+    )
 
 
 @pytest.mark.parametrize(

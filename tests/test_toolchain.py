@@ -121,7 +121,7 @@ def test_every_occupancy_value_reaches_map_server_as_gridmaps_own_map_gives_it(t
     want = np.where(values > 65, 100, np.where((values >= 0) & (values < 19.6), 0, -1))  # 65 and 20 stay unknown
     np.testing.assert_array_equal(trinary, want)
     np.testing.assert_array_equal(own, want)
-    assert (tmp_path / "trinary.pgm").read_bytes().startswith(b"P5\n")  # binary, as map_saver writes
+    assert (tmp_path / "trinary.pgm").read_bytes().startswith(b"P5\n# gridmap map_saver trinary\n")  # binary
     rgba = np.asarray(Image.open(tmp_path / "scale.png8.png"))[0]
     np.testing.assert_array_equal(rgba[0], [255, 255, 255, 0])  # never observed: transparent white
     np.testing.assert_array_equal(rgba[1:, 0], np.rint(255 * (100 - values[1:]) / 100))  # grey (100 - v) / 100

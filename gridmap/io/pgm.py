@@ -20,7 +20,7 @@ def to_levels(values: np.ndarray, maxval: int = MAXVAL) -> np.ndarray:
     return levels[::-1]
 
 
-def encode_levels(levels: np.ndarray, *, maxval: int, ascii: bool = False, comment: str = "gridmap") -> bytes:
+def encode_levels(levels: np.ndarray, *, maxval: int, ascii: bool = False, comment: str) -> bytes:
     """PGM bytes of uint8 levels stored top row first."""
     rows, cols = levels.shape
     header = f"{'P2' if ascii else 'P5'}\n# {comment}\n{cols} {rows}\n{maxval}\n".encode()

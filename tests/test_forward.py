@@ -245,3 +245,17 @@ def test_lines_counts_threes_in_a_row_every_way(pattern, count):
     from gridmap.models.forward import lines
 
     assert lines(np.array([[c == "#" for c in row] for row in pattern])) == count
+
+
+def test_best_q_is_the_closed_form_where_there_is_one_and_keeps_q_where_nothing_tells():
+    from gridmap.models.forward import _best_q
+
+    one = np.ones(3, dtype=np.int64)
+    # One cell per cone: maximise W log q + S log(1 - q), so q = W / (W + S).
+    assert _best_q(np.full(3, 1.0), one, np.ones(7, dtype=np.int64), 0.5) == pytest.approx(0.3, abs=1e-12)
+    assert _best_q(np.array([0.5, 0.25]), one[:2], one[:1], 0.5) == pytest.approx(0.75 / 1.75, abs=1e-12)
+    # Echoes and no silence: as sure as q may be; a little weight is still evidence.
+    assert _best_q(np.array([0.5]), one[:1], one[:0], 0.5) == pytest.approx(1 - 1e-9)
+    # No echo with weight (none, or none the search believes): q stays where it was.
+    assert _best_q(np.zeros(0), one[:0], one, 0.4) == 0.4
+    assert _best_q(np.zeros(2), one[:2], one, 0.4) == 0.4

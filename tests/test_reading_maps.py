@@ -206,6 +206,7 @@ def _edit_manifest(folder: Path, change) -> Path:
         (lambda m: m["files"].pop("occ"), "the layers written do not include 'occ'"),
         (lambda m: m["grid"].update(rows=m["grid"]["rows"] + 1), "the occ layer is"),
         (lambda m: m["files"].update(occ="../../etc/passwd"), "must be a file in"),
+        (lambda m: m["files"].update(occ=3), "the manifest lists no occ layer"),
     ],
 )
 def test_a_damaged_manifest_is_refused_by_name(written, change, message):
@@ -213,6 +214,27 @@ def test_a_damaged_manifest_is_refused_by_name(written, change, message):
     with pytest.raises(InputError, match=message) as caught:
         load_map(path)
     assert str(caught.value).startswith(str(path))
+
+
+def test_a_layer_of_another_size_says_both_sizes(written):
+    path = _edit_manifest(written, lambda m: m["grid"].update(rows=m["grid"]["rows"] + 1))
+    manifest = json.loads(path.read_text())
+    rows, cols = manifest["grid"]["rows"], manifest["grid"]["cols"]
+    assert rows - 1 != cols  # a square map would hide a swapped side
+    with pytest.raises(InputError) as caught:
+        load_map(path)
+    assert str(caught.value) == f"{path}: the occ layer is {cols} x {rows - 1}, the grid {cols} x {rows}"
+
+
+def test_a_map_read_back_keeps_the_options_it_was_made_with(small_recording, tmp_path):
+    from click.testing import CliRunner
+
+    from gridmap.cli import main
+
+    args = ["compute", str(small_recording), "-o", str(tmp_path), "--eps", "0.3", "--delta", "0.1"]
+    assert CliRunner().invoke(main, args).exit_code == 0
+    loaded = load_map(tmp_path / "small.json")
+    assert loaded.label == "p1/bayes eps 0.3 delta 0.1 max-range skip"
 
 
 def test_manifests_that_are_not_json_or_too_big(written, monkeypatch):

@@ -74,8 +74,7 @@ def _grid(manifest: dict[str, Any], source: Path) -> GridSpec:
         raise InputError(f"{source}: the manifest's grid: {exc}") from None
 
 
-def _layer(folder: Path, manifest: dict[str, Any], name: str, grid: GridSpec, source: Path) -> np.ndarray:
-    file = manifest.get("files", {}).get(name) if isinstance(manifest.get("files"), dict) else None
+def _layer(folder: Path, file: Any, name: str, grid: GridSpec, source: Path) -> np.ndarray:
     if not isinstance(file, str):
         raise InputError(f"{source}: the manifest lists no {name} layer")
     levels, maxval = read_pgm(inside(folder, file, f"{source}: the {name} layer"))
@@ -99,7 +98,7 @@ def load_map(path: str | Path, *, model: str | None = None, fuse: str | None = N
         layers = {}
         for name in names:
             if isinstance(manifest.get("files"), dict) and name in manifest["files"]:
-                layers[name] = _layer(folder, manifest, name, grid, manifest_path)
+                layers[name] = _layer(folder, manifest["files"][name], name, grid, manifest_path)
         try:
             score = np.asarray(theory.score(layers), dtype=np.float64)
         except KeyError as exc:

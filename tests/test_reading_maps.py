@@ -152,6 +152,28 @@ def test_an_image_that_leads_out_of_the_folder_is_refused_naming_the_yaml(tmp_pa
     assert str(caught.value).startswith(f"{path}: image must be a file in {tmp_path}")
 
 
+def test_an_image_name_may_not_climb_or_be_absolute_even_inside_its_folder(tmp_path):
+    maps_folder = tmp_path / "maps"
+    (maps_folder / "sub").mkdir(parents=True)
+    (maps_folder / "m.pgm").write_bytes(b"P2 1 1 1\n0")
+    for name in ("sub/../m.pgm", str(maps_folder / "m.pgm")):
+        with pytest.raises(InputError, match="must be a file in"):
+            inside(maps_folder, name, "image")
+    long = "x" * 100 + ".pgm"
+    os.symlink(long, maps_folder / long)  # a link to itself
+    with pytest.raises(InputError) as caught:
+        inside(maps_folder, long, "image")
+    assert str(caught.value) == f"image: cannot resolve {long[:80]!r}"  # long names cut at 80 characters
+    with pytest.raises(InputError) as caught:
+        inside(maps_folder, "../" + long, "image")
+    assert str(caught.value) == f"image must be a file in {maps_folder}, not {('../' + long)[:80]!r}"
+    away = "y" * 100 + ".pgm"
+    os.symlink(tmp_path, maps_folder / away)  # a link out of the folder
+    with pytest.raises(InputError) as caught:
+        inside(maps_folder, away, "image")
+    assert str(caught.value) == f"image must be a file in {maps_folder}, not {away[:80]!r}"
+
+
 def test_an_image_name_may_not_lead_out_of_its_folder(tmp_path):
     (tmp_path / "maps").mkdir()
     (tmp_path / "secret.pgm").write_bytes(b"P2 1 1 1\n0")
@@ -171,6 +193,8 @@ def test_an_image_name_may_not_lead_out_of_its_folder(tmp_path):
         ("run.occ.pgm", "run"),
         ("run.pgm", "run"),
         ("run.v2.saver.yaml", "run.v2"),
+        ("run.v2.score.pgm", "run.v2"),  # a layer image: its last two suffixes go
+        ("run.v2.txt", "run.v2"),  # anything else: only its last
     ],
 )
 def test_any_file_of_a_set_names_its_stem(name, stem):
@@ -237,6 +261,37 @@ def test_a_map_read_back_keeps_the_options_it_was_made_with(small_recording, tmp
     assert loaded.label == "p1/bayes eps 0.3 delta 0.1 max-range skip"
 
 
+@pytest.mark.parametrize("negate", [0, 1])
+@pytest.mark.parametrize("given", ["site.saver.yaml", "site.pgm"])
+def test_a_bare_map_server_map_reads_by_either_file(tmp_path, negate, given):
+    from gridmap.grid import GridSpec
+    from gridmap.io.mapyaml import map_yaml
+
+    occ = np.array([[0.0, 0.49, 0.5], [0.51, 1.0, 0.2]])  # row 0 at the bottom
+    (tmp_path / "site.pgm").write_bytes(encode_pgm(occ if negate else 1 - occ))
+    yaml_text = map_yaml("site.pgm", GridSpec(1.5, -2.5, 0.05, 2, 3), negate=negate).decode()
+    (tmp_path / "site.saver.yaml").write_text(yaml_text.replace("- 0.0\n", "- 0.7\n"))  # a yaw, ignored
+    if given == "site.pgm":
+        (tmp_path / "site.yaml").write_text((tmp_path / "site.saver.yaml").read_text())
+    loaded = load_map(tmp_path / given, model="p1")
+    assert loaded.label == "p1" and loaded.manifest is None
+    assert (loaded.grid.origin_x, loaded.grid.origin_y, loaded.grid.resolution) == (1.5, -2.5, 0.05)
+    np.testing.assert_allclose(loaded.score, occ, atol=1e-12)
+    np.testing.assert_array_equal(loaded.observed, occ != 0.5)  # one level off 0.5 is a reading
+
+
+def test_an_old_manifest_without_its_layer_list_reads_the_occ_and_ept_layers(small_recording, tmp_path):
+    from click.testing import CliRunner
+
+    from gridmap.cli import main
+
+    args = ["compute", str(small_recording), "-o", str(tmp_path), "--model", "fuzzy", "--fuse", "min"]
+    assert CliRunner().invoke(main, args).exit_code == 0
+    whole = load_map(tmp_path / "small.json")
+    path = _edit_manifest(tmp_path, lambda m: m.pop("layers"))
+    np.testing.assert_array_equal(load_map(path).score, whole.score)  # the fuzzy score needs both
+
+
 def test_manifests_that_are_not_json_or_too_big(written, monkeypatch):
     path = written / "small.json"
     path.write_text("{not json")
@@ -247,6 +302,9 @@ def test_manifests_that_are_not_json_or_too_big(written, monkeypatch):
         load_map(path)
     monkeypatch.setattr(maps, "MAX_MANIFEST_BYTES", 2)
     with pytest.raises(InputError, match="over 4 MB"):
+        load_map(path)
+    monkeypatch.setattr(maps, "MAX_MANIFEST_BYTES", path.stat().st_size)  # exactly at the limit: read
+    with pytest.raises(InputError, match="not a gridmap manifest$"):
         load_map(path)
 
 

@@ -1,6 +1,8 @@
 """At home in the tool chain: maps in MCAP, Nav2 map_saver files, repair of cut files, no silent overwrites."""
 
+import io
 import json
+import math
 import os
 
 import numpy as np
@@ -244,3 +246,53 @@ def test_multi_layer_png_shows_the_layers_side_by_side(small_recording, tmp_path
     single = Image.open(tmp_path / "p1" / "small.png")
     panels = Image.open(tmp_path / "fz" / "small.png")
     assert panels.width > 2.5 * single.width  # score, mu(ept) and mu(occ)
+
+
+@pytest.mark.parametrize(
+    "path_times, snapshot_times, end",
+    [
+        ([0.25, 0.5, 2.75], [-0.5, 1.5], 2.75),  # the final map at the path's last pose; a negative stamp at 0
+        ([0.25, 0.5], [3.5], 3.5),  # ... or at the last snapshot if that came later
+        (None, [], 0.0),  # no path asked for: an empty one, the map at 0
+    ],
+)
+def test_map_mcap_stamps_frames_and_poses_message_by_message(path_times, snapshot_times, end):
+    from types import SimpleNamespace
+
+    from gridmap import __version__
+    from gridmap.grid import GridSpec
+    from gridmap.io.map_mcap import map_mcap
+    from gridmap.io.mapsaver import occupancy_values
+    from gridmap.models import build_model
+
+    grid = GridSpec(1.5, -2.0, 0.1, 3, 4)
+    score = np.linspace(0.0, 1.0, 12).reshape(3, 4)
+    observed = score != score[1, 1]
+    result = SimpleNamespace(grid=grid, layers={"occ": score, "ept": 1 - score}, observed=observed)
+    path = None if path_times is None else np.array([[t, 0.5 * t, -t, 0.1 * t] for t in path_times])
+    mapped = SimpleNamespace(
+        theory=build_model("p1"),
+        result=result,
+        snapshots=[(t, result) for t in snapshot_times],
+        extraction=SimpleNamespace(robot_path=path),
+    )
+    reader = make_reader(io.BytesIO(map_mcap(mapped)), decoder_factories=[DecoderFactory()])
+    assert reader.get_header().library == f"gridmap {__version__}" and reader.get_header().profile == "ros2"
+    assert {c.compression for c in reader.get_summary().chunk_indexes} == {"zstd"}
+    messages = [(c.topic, m.log_time, d) for _, c, m, d in reader.iter_decoded_messages()]
+    stamps = [max(t, 0.0) for t in snapshot_times] + [end]
+    assert [(topic, t) for topic, t, _ in messages] == [("/map", round(t * 1e9)) for t in stamps] + [
+        ("/path", round(end * 1e9))
+    ]
+    final = messages[-2][2]
+    assert final.header.frame_id == "map" and final.header.stamp.sec + final.header.stamp.nanosec * 1e-9 == end
+    origin = final.info.origin
+    assert (origin.position.x, origin.position.y, origin.position.z) == (1.5, -2.0, 0.0)
+    assert (origin.orientation.z, origin.orientation.w) == (0.0, 1.0)
+    np.testing.assert_array_equal(np.asarray(final.data), occupancy_values(score, observed).ravel())
+    poses = messages[-1][2]
+    assert poses.header.frame_id == "map" and len(poses.poses) == len(path_times or [])
+    for pose, t in zip(poses.poses, path_times or [], strict=True):
+        assert pose.header.frame_id == "map" and pose.header.stamp.sec + pose.header.stamp.nanosec * 1e-9 == t
+        assert (pose.pose.position.x, pose.pose.position.y) == (0.5 * t, -t)
+        assert pose.pose.orientation.z == pytest.approx(math.sin(0.05 * t))

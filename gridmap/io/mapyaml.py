@@ -102,7 +102,7 @@ def inside(folder: Path, name: str, what: str) -> Path:
     full = folder / candidate
     try:
         resolved, base = full.resolve(), folder.resolve()
-    except OSError:
+    except (OSError, RuntimeError):  # RuntimeError: a symlink loop
         raise InputError(f"{what}: cannot resolve {name[:80]!r}") from None
     if base not in resolved.parents:
         raise InputError(f"{what} must be a file in {folder}, not {name[:80]!r}")

@@ -259,3 +259,74 @@ def test_best_q_is_the_closed_form_where_there_is_one_and_keeps_q_where_nothing_
     # No echo with weight (none, or none the search believes): q stays where it was.
     assert _best_q(np.zeros(0), one[:0], one, 0.4) == 0.4
     assert _best_q(np.zeros(2), one[:2], one, 0.4) == 0.4
+
+
+def _scattered_readings(n=7):
+    rng = np.random.default_rng(3)
+    x, y = rng.uniform(-0.5, 2.5, n), rng.uniform(-0.5, 1.5, n)  # some sensors off the grid
+    theta, half = rng.uniform(-math.pi, math.pi, n), rng.uniform(0.05, 0.6, n)
+    x[0], y[0], theta[0] = 1.0, 0.05, 0.0  # the first cone along the grid's bottom row
+    return x, y, theta, half, rng.uniform(0.8, 2.0, n)
+
+
+def test_cone_lists_hold_each_cones_cells_by_distance_and_each_cells_readings():
+    from gridmap.models.forward import BINS, LIST_BUFFER
+
+    grid = GridSpec(0.0, 0.0, 0.1, 12, 22)
+    x, y, theta, half, reach = _scattered_readings()
+    lists = cone_lists(x, y, theta, half, reach, grid)
+    cx, cy = grid.cell_centres()
+    for i in range(len(x)):
+        dx, dy = cx.ravel() - x[i], cy.ravel() - y[i]
+        rho = np.hypot(dx, dy)
+        phi = np.abs((np.arctan2(dy, dx) - theta[i] + np.pi) % (2 * np.pi) - np.pi)
+        inside = np.flatnonzero((phi <= half[i]) & (rho <= reach[i]))  # the reference's cone
+        want = inside[np.lexsort((inside, rho[inside]))]
+        got = slice(lists.r_ptr[i], lists.r_ptr[i + 1])
+        np.testing.assert_array_equal(lists.r_cell[got], want)
+        np.testing.assert_allclose(lists.r_rho[got], rho[want], rtol=0, atol=1e-12)
+        np.testing.assert_array_equal(lists.r_bin[got], np.searchsorted(BINS, phi[want] / half[i], side="right"))
+    assert lists.r_ptr[-1] > 100 and LIST_BUFFER > lists.r_ptr[-1]
+    for c in range(grid.size):
+        where = lists.c_pos[lists.c_ptr[c] : lists.c_ptr[c + 1]]
+        assert (lists.r_cell[where] == c).all()
+        assert (
+            np.searchsorted(lists.r_ptr, where, side="right") - 1 == lists.c_read[lists.c_ptr[c] : lists.c_ptr[c + 1]]
+        ).all()
+    np.testing.assert_array_equal(lists.observed, np.bincount(lists.r_cell, minlength=grid.size) > 0)
+
+
+def test_cone_lists_built_over_many_kernel_calls_are_the_same_and_bounded(monkeypatch):
+    import gridmap.models.forward as forward
+    from gridmap.errors import ParameterError
+
+    grid = GridSpec(0.0, 0.0, 0.1, 12, 22)
+    cones = _scattered_readings()
+    whole = cone_lists(*cones, grid)
+    pairs = int(whole.r_ptr[-1])
+    monkeypatch.setattr(forward, "LIST_BUFFER", 16)  # many calls, each a part of a cone
+    monkeypatch.setattr(forward, "MAX_PAIRS", pairs)  # exactly at the bound: allowed
+    parts = cone_lists(*cones, grid)
+    for name in ("r_ptr", "r_cell", "r_rho", "r_bin", "c_ptr", "c_read", "c_pos"):
+        np.testing.assert_array_equal(getattr(parts, name), getattr(whole, name), err_msg=name)
+    monkeypatch.setattr(forward, "MAX_PAIRS", pairs - 1)
+    with pytest.raises(ParameterError) as caught:
+        cone_lists(*cones, grid)
+    assert str(caught.value) == (
+        f"the forward model would hold over {pairs - 1} (reading, cell) pairs; "
+        "use a coarser --resolution or fewer readings"
+    )
+
+
+def test_the_search_settles_when_no_part_of_the_sensor_model_moves_by_1e6():
+    from gridmap.models.forward import _settled
+
+    base = Mixture((0.5, 0.6, 0.7), 0.1, 0.05)
+    assert _settled(base, Mixture((0.5, 0.6, 0.7), 0.1, 0.05))
+    assert _settled(base, Mixture((0.5, 0.6, 0.7 + 9e-7), 0.1 - 9e-7, 0.05 + 9e-7))
+    for moved in (
+        Mixture((0.5, 0.6 + 2e-6, 0.7), 0.1, 0.05),
+        Mixture(base.q, 0.1 + 2e-6, 0.05),
+        Mixture(base.q, 0.1, 0.04),
+    ):
+        assert not _settled(base, moved)

@@ -52,6 +52,7 @@ from .base import Cells, Fusion, Options, Param, Value, logit, sigmoid
 from .spec import TheorySpec
 
 MAX_PAIRS = 60_000_000  # (reading, cell) pairs held in memory: about 1.5 GB
+LIST_BUFFER = 1 << 20  # (reading, cell) pairs per kernel call while the lists are built
 LLR_CLIP = 50.0
 
 
@@ -113,7 +114,7 @@ class Mixture:
     sigma: float
 
     def packed(self, band: float) -> tuple[Any, ...]:
-        log_miss = tuple(math.log1p(-q) if q < 1 else -745.0 for q in self.q)
+        log_miss = tuple(math.log1p(-q) for q in self.q)  # q < 1: its bound, and _best_q's
         return (log_miss, self.w_short, 1.0 / (self.sigma * math.sqrt(2 * math.pi)), self.sigma, band)
 
 
@@ -147,7 +148,7 @@ def cone_lists(x, y, theta, half, reach, grid: GridSpec) -> Lists:
     r = reach + 1.0  # every cell inside the reach is in the "free region": one list, no echo band
     d = np.zeros(n)
     no_band = np.zeros(n, dtype=np.uint8)
-    out = K.Buffers(1 << 20, geometry=True)
+    out = K.Buffers(LIST_BUFFER, geometry=True)
     gridt = K.grid_tuple(grid)
     cells, readings, rhos, offs = [], [], [], []
     start = (0, -1, -1)

@@ -206,6 +206,7 @@ def test_em_recovers_the_sensor_model_that_made_the_readings():
     grid = GridSpec(0.0, 0.0, 0.1, 5, 30)
     n, max_range = 12000, 3.0
     x, y, theta, half = np.full(n, 0.05), np.full(n, 0.25), np.zeros(n), np.full(n, math.radians(4))
+    theta[-1] = math.pi  # the last reading faces away: no occupied cell in its cone
     lists = cone_lists(x, y, theta, half, np.full(n, max_range), grid)
     occ = np.zeros(grid.shape, dtype=np.uint8)
     occ[:, 20] = 1  # a wall 2 m ahead, across the cone
@@ -213,11 +214,12 @@ def test_em_recovers_the_sensor_model_that_made_the_readings():
     band = build_model("forward").options.surface
     search = Search(lists, z, is_max, np.full(n, 1 / max_range), occ.ravel(), Mixture((0.5,) * 3, 0.3, 0.4),
                     np.full(grid.size, 0.5), grid.shape, band)  # fmt: skip
-    assert (search.k1 > 0).all()
-    d = lists.r_rho[search.f1]
+    assert (search.k1[:-1] > 0).all() and search.k1[-1] == 0
+    d = lists.r_rho[np.minimum(search.f1, len(lists.r_rho) - 1)]
     b = int(lists.r_bin[search.f1[0]])
     w_short, sigma, q = 0.2, 0.25, 0.35
     short = rng.random(n) < w_short
+    short[-1] = False
     echo = rng.random(n) < 1 - (1 - q) ** search.k1
     z[:] = np.where(short, rng.uniform(0, max_range, n), np.where(echo, d + sigma * rng.standard_normal(n), max_range))
     is_max[:] = ~short & ~echo

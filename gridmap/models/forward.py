@@ -244,9 +244,9 @@ class Search:
         m = self.mixture
         L = self.lists
         hit = self.k1 > 0
-        first = np.minimum(self.f1, max(len(L.r_rho) - 1, 0))
-        d = np.where(hit, L.r_rho[first], 0.0)
-        bins = np.where(hit, L.r_bin[first], 0)
+        first = self.f1[hit]  # readings with no occupied cell have none (f1 is past their list)
+        d, bins = np.zeros(len(hit)), np.zeros(len(hit), dtype=np.int64)
+        d[hit], bins[hit] = L.r_rho[first], L.r_bin[first]
         echo = ~self.is_max.astype(bool)
         q = np.asarray(m.q)[bins]
         reflect = np.where(hit, 1.0 - (1.0 - q) ** self.k1, 0.0)

@@ -58,6 +58,10 @@ def test_layers_option_limits_the_images(small_recording, tmp_path):
         "small.ept.pgm",
         "small.score.pgm",
     ]  # score feeds the YAML
+    for name in ("ept", "score"):  # each image says what it holds, asked for or not
+        assert (
+            f"\n# gridmap fuzzy/product layer {name}\n".encode() in (tmp_path / f"small.{name}.pgm").read_bytes()[:80]
+        )
     assert set(json.loads((tmp_path / "small.json").read_text())["files"]) == {
         "ept",
         "score",

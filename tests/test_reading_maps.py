@@ -369,3 +369,10 @@ def test_a_bad_pgm_file_is_named_in_its_error(tmp_path):
         InputError, match=re.escape(f"cannot read map image {tmp_path / 'file' / 'm.pgm'}: Not a directory")
     ):
         read_pgm(tmp_path / "file" / "m.pgm")
+
+
+def test_the_pgm_functions_defaults_are_a_binary_image_and_a_plain_source_name():
+    assert encode_pgm(np.zeros((1, 2))) == b"P5\n# gridmap\n2 1\n100\n\x00\x00"
+    with pytest.raises(InputError) as caught:
+        decode_pgm(b"junk")
+    assert str(caught.value) == "PGM: not a PGM image"

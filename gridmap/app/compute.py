@@ -414,7 +414,8 @@ def map_files(mapped: Mapped, outdir: Path, stem: str) -> tuple[dict[Path, bytes
     # map_server needs one image of P(occ)-like values: the theory's map layer.
     image = outdir / f"{stem}.{theory.map_layer}.pgm"
     if image not in files:
-        files[image] = encode_pgm(layers[theory.map_layer], ascii=options.ascii)
+        comment = f"gridmap {mapped.label} layer {theory.map_layer}"
+        files[image] = encode_pgm(layers[theory.map_layer], ascii=options.ascii, comment=comment)
         names[theory.map_layer] = image.name
     if options.format.startswith("map-saver"):
         # Nav2 map_saver's pair instead of the 100-level YAML: map_server loads either to the same cells.

@@ -1,13 +1,17 @@
 """Mutation testing: do the tests notice when the code that draws the maps is wrong?
 
-Two runs, both in a scratch copy of the working tree (the tree itself is never touched):
+Three steps, each in a scratch copy of the working tree (the tree itself is never touched):
 
     python scripts/mutate.py named          # the bugs listed below, one at a time, each must fail a test
     python scripts/mutate.py mutmut         # every mutant mutmut makes in models, engine, io and evaluate
+    python scripts/mutate.py confirm        # what mutmut left alive, written into the source and tested again
 
 The mutmut run takes hours on two cores; it resumes where it stopped when run again with the
 same --workdir, and ``--paths`` narrows it to some files. ``mutmut results`` in the work
-directory lists the survivors, ``mutmut show NAME`` shows one.
+directory lists the survivors, ``mutmut show NAME`` shows one. ``confirm`` then applies each
+survivor to a plain copy of the source (mutmut's trampolines miss code run at import and calls
+made by module-scoped fixtures) and fails unless every mutant still alive is explained in
+equivalent_mutants.txt.
 """
 
 from __future__ import annotations
@@ -176,10 +180,12 @@ def scratch_copy(workdir: Path) -> None:
         shutil.copy2(ROOT / name, workdir / name)
 
 
-def pytest_in(workdir: Path, tests: tuple[str, ...] | list[str]) -> subprocess.CompletedProcess[str]:
+def pytest_in(
+    workdir: Path, tests: tuple[str, ...] | list[str], timeout: float | None = None
+) -> subprocess.CompletedProcess[str]:
     env = {"PYTHONPATH": str(workdir), "PATH": "/usr/bin:/bin"}
     command = [sys.executable, "-m", "pytest", "-q", "-x", "-p", "no:cacheprovider", *tests]
-    return subprocess.run(command, cwd=workdir, env=env, capture_output=True, text=True)
+    return subprocess.run(command, cwd=workdir, env=env, capture_output=True, text=True, timeout=timeout)
 
 
 def first_failure(output: str) -> str:
@@ -274,6 +280,7 @@ TESTS_OF = {
     "gridmap/evaluate": ("tests/test_evaluate.py", "tests/test_meaning.py", "tests/test_theories.py"),
 }
 EXPLAINED = Path(__file__).with_name("equivalent_mutants.txt")
+TIMEOUT = 900  # seconds for one mutant's tests; the slowest set takes about three minutes
 
 
 def explanations() -> list[tuple[str, str, str]]:
@@ -346,7 +353,9 @@ def confirm(workdir: Path, children: int) -> None:
         original = target.read_text()
         target.write_text(mutated)
         try:
-            return pytest_in(tree, tests).returncode != 0
+            return pytest_in(tree, tests, timeout=TIMEOUT).returncode != 0
+        except subprocess.TimeoutExpired:  # the mutant hangs a test: caught
+            return True
         finally:
             target.write_text(original)
 

@@ -179,6 +179,55 @@ def test_temporaries_of_dead_writers_are_cleared_and_live_ones_kept(tmp_path):
     assert not stale.exists() and live.exists() and odd.exists()
 
 
+def test_a_set_replaces_files_follows_the_umask_and_removes_only_what_it_does_not_write(tmp_path):
+    from gridmap.io.atomic import _UMASK, write_set
+
+    for name in ("old.png", "kept.json", "a.pgm"):
+        (tmp_path / name).write_bytes(b"old")
+    write_set(
+        {tmp_path / "sub" / "a.pgm": b"A", tmp_path / "a.pgm": b"B", tmp_path / "kept.json": b"C"},
+        remove=[tmp_path / "old.png", tmp_path / "kept.json", tmp_path / "never.there"],
+    )
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["a.pgm", "kept.json", "sub"]  # no temporary left
+    assert [(tmp_path / n).read_bytes() for n in ("sub/a.pgm", "a.pgm", "kept.json")] == [b"A", b"B", b"C"]
+    assert (tmp_path / "a.pgm").stat().st_mode & 0o777 == 0o666 & ~_UMASK
+
+
+def test_stale_temporaries_are_matched_by_the_exact_file_name(tmp_path):
+    import subprocess
+
+    from gridmap.io.atomic import glob_escape, write_atomic
+
+    assert glob_escape("m[1]*?.pgm") == "m[[]1][*][?].pgm"
+    dead = subprocess.Popen(["true"])
+    dead.wait()
+    mine = tmp_path / f".m[1].pgm.{dead.pid}.abc.tmp"
+    other = tmp_path / f".m1.pgm.{dead.pid}.abc.tmp"  # another file's: "[1]" is not a pattern here
+    for p in (mine, other):
+        p.write_bytes(b"half")
+    write_atomic(tmp_path / "m[1].pgm", b"whole")
+    assert not mine.exists() and other.exists()
+
+
+@pytest.mark.parametrize("handler", ["callable", "ignored"])
+def test_a_held_signal_goes_to_the_handler_that_was_there_before(handler):
+    import signal
+
+    from gridmap.io.atomic import signals_held
+
+    called = []
+    before = (lambda signum, frame: called.append(signum)) if handler == "callable" else signal.SIG_IGN
+    outer = signal.signal(signal.SIGHUP, before)
+    try:
+        with signals_held():
+            os.kill(os.getpid(), signal.SIGHUP)
+            os.kill(os.getpid(), signal.SIGHUP)
+            assert called == []  # held
+        assert called == ([signal.SIGHUP] if handler == "callable" else [])  # once, after the block
+    finally:
+        signal.signal(signal.SIGHUP, outer)
+
+
 def test_previews_are_scaled_to_about_600_pixels_and_pgms_carry_their_comment():
     from gridmap.io.png import scale_for
 

@@ -148,23 +148,39 @@ def test_p2_product_is_the_fuzzy_model():
 @pytest.mark.parametrize(
     "kwargs, message",
     [
-        ({"model": "fuzzy", "fuse": "bayes"}, "cannot use --fuse bayes"),
-        ({"model": "p1", "fuse": "bayes", "eps": 0.0}, r"eps must be in \(0, 1\)"),
-        ({"model": "p2", "fuse": "bayes", "eps": 1.0}, r"eps must be in \(0, 1\)"),
-        ({"model": "fuzzy", "fuse": "min", "eps": 1.5}, r"eps must be in \[0, 1\]"),
-        ({"model": "p1", "delta": -0.1}, r"delta must be in \[0, inf\)"),
-        ({"model": "p1", "eps": float("nan")}, "must be a finite number"),
-        ({"model": "p7"}, "unknown model"),
-        ({"model": "p1", "fuse": "sum"}, "unknown fusion"),
-        ({"model": "p1", "values": {"hit": 0.7}}, "has no parameter 'hit'"),
+        ({"model": "fuzzy", "fuse": "bayes"}, "--model fuzzy cannot use --fuse bayes; it takes product, min"),
+        ({"model": "p1", "fuse": "bayes", "eps": 0.0}, "p1/bayes: eps must be in (0, 1); got 0"),
+        ({"model": "p2", "fuse": "bayes", "eps": 1.0}, "p2/bayes: eps must be in (0, 1); got 1"),
+        ({"model": "fuzzy", "fuse": "min", "eps": 1.5}, "fuzzy/min: eps must be in [0, 1]; got 1.5"),
+        ({"model": "p1", "delta": -0.1}, "p1/bayes: delta must be in [0, inf); got -0.1"),
+        ({"model": "p1", "eps": float("nan")}, "p1/bayes: eps must be a finite number; got nan"),
+        (
+            {"model": "p7"},
+            "unknown model 'p7'; choose one of p1, p2, p2-literal, fuzzy, ds, rsl, logodds, ray, forward",
+        ),
+        (
+            {"model": "p1", "fuse": "sum"},
+            "unknown fusion 'sum'; choose one of bayes, min, product, dempster, yager, clamped, map",
+        ),
+        (
+            {"model": "p1", "values": {"hit": 0.7}},
+            "--model p1/bayes has no parameter 'hit'; its parameters are eps, delta",
+        ),
+        ({"model": "p1", "eps": 0.2, "values": {"eps": 0.3}}, "--eps and --set eps= disagree"),
     ],
 )
 def test_parameter_checks_name_the_bound(kwargs, message):
     kwargs = dict(kwargs)  # the parameters are shared by every run of the test
     model = kwargs.pop("model")
     fuse = kwargs.pop("fuse", None)
-    with pytest.raises(ParameterError, match=message):
+    with pytest.raises(ParameterError) as caught:
         build_model(model, fuse, **kwargs)
+    assert str(caught.value) == message
+
+
+def test_a_value_given_as_none_keeps_the_default_and_agreeing_values_pass():
+    assert build_model("p1", values={"eps": None}).options.eps == 0.1
+    assert build_model("p1", eps=0.2, values={"eps": 0.2}).options.eps == 0.2
 
 
 @pytest.mark.parametrize(
@@ -204,3 +220,28 @@ def test_eps_at_or_over_a_half_warns_under_bayes():
 )
 def test_bounds_read_as_intervals_or_choices(param, shown):
     assert param.bounds() == shown
+
+
+def test_a_parameter_checks_its_value_against_its_bounds_and_says_how_it_failed():
+    open_unit = Param("x", "", lo=0.0, hi=1.0)
+    closed_unit = Param("x", "", lo=0.0, hi=1.0, lo_open=False, hi_open=False)
+    assert closed_unit.check(0) == 0.0 and closed_unit.check("1") == 1.0 and open_unit.check(1e-12) == 1e-12
+    for value in (0.0, 1.0, -0.5, 1.5):
+        with pytest.raises(ParameterError) as caught:
+            open_unit.check(value)
+        assert str(caught.value) == f"x must be in (0, 1); got {value:g}"
+    with pytest.raises(ParameterError, match=r"^x must be in \[0, 1\]; got 1.5$"):
+        closed_unit.check(1.5)
+    assert Param("x", "", hi=0.0).check(-1e9) == -1e9  # no lower bound
+    assert open_unit.check(True) is True  # switches pass as they are
+    assert Param("x", "", optional=True).check(None) is None
+    with pytest.raises(ParameterError, match="^x needs a value$"):
+        open_unit.check(None)
+    with pytest.raises(ParameterError, match="^x must be a number; got '" + "9" * 39 + "a'$"):
+        open_unit.check("9" * 39 + "a" * 10)  # long values cut at 40 characters
+    with pytest.raises(ParameterError, match="^x must be a finite number; got inf$"):
+        open_unit.check("inf")
+    word = Param("mode", "", choices=("near", "far"))
+    assert word.check("far") == "far"
+    with pytest.raises(ParameterError, match="^mode must be one of near, far; got 'close'$"):
+        word.check("close")

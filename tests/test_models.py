@@ -4,6 +4,7 @@ import numpy as np
 import pytest
 
 from gridmap.engine import ReadingPolicy
+from gridmap.engine.policy import Counts
 from gridmap.errors import ParameterError
 from gridmap.grid import GridSpec
 from gridmap.models import build_model
@@ -245,3 +246,101 @@ def test_a_parameter_checks_its_value_against_its_bounds_and_says_how_it_failed(
     assert word.check("far") == "far"
     with pytest.raises(ParameterError, match="^mode must be one of near, far; got 'close'$"):
         word.check("close")
+
+
+# One reading per row: what it is, then (range, x, theta, fov, max_range, scan).
+POLICY_TABLE = [
+    ("echo", 1.0, 0.0, 0.0, 0.4, 3.0, 0),
+    ("at max", 3.0, 0.0, 0.0, 0.4, 3.0, 0),
+    ("past max", 3.5, 0.0, 0.0, 0.4, 3.0, 0),
+    ("past the cap", 2.5, 0.0, 0.0, 0.4, 3.0, 2),
+    ("zero range", 0.0, 0.0, 0.0, 0.4, 3.0, 1),
+    ("negative range", -1.0, 0.0, 0.0, 0.4, 3.0, 1),
+    ("nan range", math.nan, 0.0, 0.0, 0.4, 3.0, 1),
+    ("inf x", 1.0, math.inf, 0.0, 0.4, 3.0, 1),
+    ("nan theta", 1.0, 0.0, math.nan, 0.4, 3.0, 1),
+    ("zero fov", 1.0, 0.0, 0.0, 0.0, 3.0, 1),
+    ("nan fov", 1.0, 0.0, 0.0, math.nan, 3.0, 1),
+    ("zero max", 1.0, 0.0, 0.0, 0.4, 0.0, 1),
+    ("inf max", 1.0, 0.0, 0.0, 0.4, math.inf, 1),
+    ("late echo", 0.5, 0.0, 0.0, 0.6, 3.0, 1),  # scan 1 after scan 2: sorted back into place
+]
+
+
+@pytest.mark.parametrize(
+    "policy, kept, ranges, misses",
+    [
+        (ReadingPolicy("use"), ["echo", "at max", "past max", "late echo", "past the cap"], [1, 3, 3, 0.5, 2.5], 0),
+        (ReadingPolicy("skip"), ["echo", "late echo", "past the cap"], [1, 0.5, 2.5], 0),
+        (
+            ReadingPolicy("skip-occupied"),
+            ["echo", "at max", "past max", "late echo", "past the cap"],
+            [1, 3, 3, 0.5, 2.5],
+            2,
+        ),
+        (
+            ReadingPolicy("clear", 1.5),
+            ["echo", "at max", "past max", "late echo", "past the cap"],
+            [1, 1.5, 1.5, 0.5, 2.5],
+            2,
+        ),
+        (
+            ReadingPolicy("clear", 1.5, range_cap=2.0),
+            ["echo", "at max", "past max", "late echo", "past the cap"],
+            [1, 1.5, 1.5, 0.5, 1.5],
+            3,
+        ),
+        (ReadingPolicy("skip", range_cap=2.0), ["echo", "late echo"], [1, 0.5], 0),
+    ],
+)
+def test_prepare_sorts_each_reading_into_echo_miss_or_skipped(policy, kept, ranges, misses):
+    from gridmap.engine import prepare
+
+    names = [row[0] for row in POLICY_TABLE]
+    columns = list(zip(*(row[1:] for row in POLICY_TABLE), strict=True))
+    table = Readings(
+        t=np.arange(len(names), dtype=float),
+        x=np.array(columns[1]),
+        y=np.zeros(len(names)),
+        theta=np.array(columns[2]),
+        range=np.array(columns[0]),
+        fov=np.array(columns[3]),
+        max_range=np.array(columns[4]),
+        scan=np.array(columns[5]),
+    )
+    prepared, counts = prepare(table, policy)
+    assert [names[int(t)] for t in prepared.t] == kept  # in scan order, stable within a scan
+    np.testing.assert_array_equal(prepared.r, ranges)
+    cap = policy.range_cap or math.inf
+    np.testing.assert_array_equal(prepared.max_range, np.minimum(3.0, cap))
+    np.testing.assert_array_equal(prepared.half, [0.6 / 2 if n == "late echo" else 0.4 / 2 for n in kept])
+    assert prepared.miss.sum() == misses and not prepared.miss[[names[int(t)] == "echo" for t in prepared.t]].any()
+    np.testing.assert_array_equal(prepared.scan, np.sort(prepared.scan))
+    assert vars(counts) == {
+        "used": len(kept),
+        "misses": misses,
+        "skipped_invalid": 9,
+        "skipped_max_range": 5 - len(kept),
+        "capped": 1 + 1 + 1 if policy.range_cap else 0,  # past max, at max and past the cap all lie beyond 2 m
+    }
+    assert counts.skipped == 9 + 5 - len(kept)
+
+
+def test_a_policy_describes_itself_and_refuses_what_it_cannot_do():
+    assert ReadingPolicy().describe() == "max-range skip"
+    assert ReadingPolicy("clear", 1.5, range_cap=8.0).describe() == "max-range clear to 1.5 m, range cap 8 m"
+    for kwargs, message in [
+        ({"max_range": "drop"}, "unknown --max-range 'drop'; choose one of skip, use, skip-occupied, clear"),
+        (
+            {"max_range": "skip", "clear_range": 2.0},
+            "--clear-range applies to --max-range clear only (now --max-range skip)",
+        ),
+        ({"max_range": "clear", "clear_range": -1.0}, "--clear-range must be a positive number of metres, got -1.0"),
+        ({"range_cap": math.inf}, "--range-cap must be a positive number of metres, got inf"),
+    ]:
+        with pytest.raises(ParameterError) as caught:
+            ReadingPolicy(**kwargs)
+        assert str(caught.value) == message
+    a = Counts(1, 2, 3, 4, 5)
+    a += Counts(10, 20, 30, 40, 50)
+    assert vars(a) == {"used": 11, "misses": 22, "skipped_invalid": 33, "skipped_max_range": 44, "capped": 55}

@@ -228,3 +228,42 @@ def test_readings_longer_than_the_buffer_map_as_the_reference_does(model, fuse):
     assert got.cell_updates > 4 * 250
     for name in want:
         np.testing.assert_allclose(got.layers[name], want[name], rtol=0, atol=1e-9)
+
+
+@pytest.mark.parametrize("model", ["p1", "ray"])
+def test_row_bands_cover_the_grid_and_share_the_work_about_evenly(model):
+    from gridmap.engine.accumulate import MapAccumulator, reach_of
+    from gridmap.engine.parallel import expected_updates, row_bands
+
+    from .helpers import readings
+
+    rng = np.random.default_rng(5)
+    n = 600
+    grid = GridSpec(0.0, 0.0, 0.1, 120, 80)
+    rd = readings(
+        x=rng.uniform(0.5, 7.5, n),
+        y=rng.uniform(0.5, 11.5, n) ** 1.3 / 11.5**0.3,  # denser at the bottom: bands of unequal height
+        theta=rng.uniform(-np.pi, np.pi, n),
+        range=rng.uniform(0.3, 2.5, n),
+        fov=np.full(n, 0.4),
+        max_range=np.full(n, 3.0),
+        scan=np.arange(n),
+    )
+    prepared, counts = prepare(rd, ReadingPolicy("use"))
+    theory = build_model(model)
+    bands = row_bands(prepared, grid, theory, 4)
+    assert len(bands) == 4 and bands[0][0] == 0 and bands[-1][1] == grid.rows
+    assert all(a[1] == b[0] for a, b in zip(bands, bands[1:], strict=False))
+    accumulator = MapAccumulator(theory, grid)
+    d, reach = reach_of(theory, prepared, grid.resolution)
+    work = []
+    for band in bands:
+        worker = accumulator.sharing(band)
+        worker.fold(prepared, d, reach)
+        work.append(worker.cell_updates)
+    assert max(work) < 1.3 * min(work), work
+    whole = engine(rd, grid, theory)
+    assert sum(work) == whole.cell_updates
+    assert whole.cell_updates <= expected_updates(prepared, theory, grid.resolution) <= 2.5 * whole.cell_updates
+    banded = map_in_rows(prepared, grid, theory, counts=counts, jobs=3, min_updates=0)
+    assert banded.cell_updates == whole.cell_updates

@@ -4,7 +4,7 @@ import math
 
 import numpy as np
 import pytest
-from hypothesis import given
+from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from gridmap.engine import ReadingPolicy, build_map, prepare
@@ -267,3 +267,39 @@ def test_row_bands_cover_the_grid_and_share_the_work_about_evenly(model):
     assert whole.cell_updates <= expected_updates(prepared, theory, grid.resolution) <= 2.5 * whole.cell_updates
     banded = map_in_rows(prepared, grid, theory, counts=counts, jobs=3, min_updates=0)
     assert banded.cell_updates == whole.cell_updates
+
+
+@settings(max_examples=40, deadline=None)
+@given(rows=st.integers(1, 9), cols=st.integers(1, 9), density=st.floats(0.0, 0.7), seed=st.integers(0, 2**16))
+def test_distances_and_components_are_those_of_a_brute_force(rows, cols, density, seed):
+    from gridmap.engine.kernels import components, distance_to
+
+    mask = np.random.default_rng(seed).random((rows, cols)) < density
+    on = np.argwhere(mask)
+    grid = np.indices((rows, cols)).transpose(1, 2, 0)
+    if len(on):
+        want = np.sqrt(((grid[:, :, None, :] - on[None, None]) ** 2).sum(axis=3)).min(axis=2)
+    else:
+        want = np.full((rows, cols), np.inf)
+    np.testing.assert_allclose(distance_to(mask), want, rtol=0, atol=1e-12)
+    labels, count = components(mask)
+    assert (labels[~mask] == -1).all() and set(np.unique(labels[mask])) == set(range(count))
+    for a in map(tuple, on):  # 8-neighbours share a label; a label is one connected piece
+        for b in map(tuple, on):
+            if max(abs(a[0] - b[0]), abs(a[1] - b[1])) == 1:
+                assert labels[a] == labels[b]
+    seen: dict[int, int] = {}
+    for start in map(tuple, on):
+        if labels[start] in seen:
+            continue
+        stack, piece = [start], {start}
+        while stack:
+            r, c = stack.pop()
+            for nb in ((r + i, c + j) for i in (-1, 0, 1) for j in (-1, 0, 1)):
+                if nb in piece or not (0 <= nb[0] < rows and 0 <= nb[1] < cols) or not mask[nb]:
+                    continue
+                piece.add(nb)
+                stack.append(nb)
+        seen[labels[start]] = len(piece)
+        assert (labels == labels[start]).sum() == len(piece)
+    assert len(seen) == count

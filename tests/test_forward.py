@@ -77,9 +77,12 @@ def tiny_scene():
     return grid, rd
 
 
-def test_the_search_finds_the_best_map_of_a_tiny_grid():
+@pytest.mark.parametrize("line", [0.0, 0.4])
+def test_the_search_finds_the_best_map_of_a_tiny_grid(line):
+    from gridmap.models.forward import lines
+
     grid, rd = tiny_scene()
-    values = {"learn": 0, "inverse": 0.0, "iterations": 50}
+    values = {"learn": 0, "inverse": 0.0, "iterations": 50, "line": line}
     result = forward_map(rd, grid, **values)
     prepared, _ = prepare(rd, ReadingPolicy("use"))
     options = build_model("forward", values=values).options
@@ -90,9 +93,10 @@ def test_the_search_finds_the_best_map_of_a_tiny_grid():
     prior = np.full(grid.size, options.prior)
 
     def score(occupied):
-        return log_posterior(
+        plain = log_posterior(
             occupied, lists, prepared.r, is_max, 1 / prepared.max_range, prior, mixture, options.surface
         )
+        return plain + line * lines(occupied.reshape(grid.shape))  # each three in a row gains `line`
 
     observed = np.flatnonzero(lists.observed)
     best, best_map = -math.inf, None
@@ -332,3 +336,44 @@ def test_the_search_settles_when_no_part_of_the_sensor_model_moves_by_1e6():
         Mixture(base.q, 0.1, 0.04),
     ):
         assert not _settled(base, moved)
+
+
+def test_misses_tell_of_their_clear_range_only():
+    rd = readings(
+        x=[0.55, 0.55, 2.05],
+        y=[0.55, 0.55, 0.55],
+        theta=[0.0, math.pi / 2, math.pi],
+        range=[3.0, 3.0, 3.0],  # no echo at all
+        fov=[0.3] * 3,
+        max_range=[3.0] * 3,
+        scan=[0, 1, 2],
+    )
+    grid = GridSpec(0.0, 0.0, 0.1, 40, 40)
+    prepared, counts = prepare(rd, ReadingPolicy("clear", 1.0))
+    result = build_model("forward").map(prepared, grid, counts=counts)
+    cx, cy = grid.cell_centres()
+    near = np.zeros(grid.shape, dtype=bool)
+    for x, y in zip(rd.x, rd.y, strict=True):
+        near |= np.hypot(cx - x, cy - y) <= 1.0 + 1e-9
+    assert result.observed.any() and not (result.observed & ~near).any()
+    assert (result.layers["occ"][result.observed] < 0.5).all()  # seen empty
+
+
+def test_a_forward_map_counts_what_it_was_given_and_sweeps_as_often_as_asked():
+    grid, rd = tiny_scene()
+    prepared, counts = prepare(rd, ReadingPolicy("use"))
+    model = build_model("forward", values={"iterations": 1, "learn": 0})
+    seen = []
+    result = model.map(prepared, grid, counts=counts, on_iteration=lambda k, lp: seen.append(k))
+    assert result.counts is counts and seen == [1]
+    assert result.details["iterations"] == 1 and len(result.details["log_posterior"]) == 2
+    assert result.details["mixture"]["q"] == [0.5, 0.5, 0.5]  # one q per incidence bin
+    assert vars(model.map(prepared, grid).counts) == vars(type(counts)(used=len(prepared)))
+
+
+def test_a_capped_inverse_prior_of_zero_is_no_inverse_prior():
+    grid, rd = tiny_scene()
+    off = forward_map(rd, grid, inverse=0.0)
+    capped = forward_map(rd, grid, inverse_cap=0.0)
+    np.testing.assert_array_equal(off.layers["llr"], capped.layers["llr"])
+    assert not np.array_equal(forward_map(rd, grid).layers["llr"], off.layers["llr"])  # the prior does count

@@ -360,7 +360,9 @@ class ForwardModel:
         o = self.options
         counts = counts if counts is not None else Counts(used=len(prepared))
         is_max = (prepared.r >= prepared.max_range * (1 - 1e-12)) | prepared.miss
-        reach = np.where(is_max, prepared.max_range, np.minimum(prepared.r + o.window, prepared.max_range))
+        # A miss tells of its range only (under --max-range clear, the clear range); an echo's cone
+        # reaches a window beyond its range, for the cells that may have returned it.
+        reach = np.where(is_max, prepared.r, np.minimum(prepared.r + o.window, prepared.max_range))
         lists = cone_lists(
             prepared.x,
             prepared.y,

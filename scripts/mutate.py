@@ -312,6 +312,24 @@ def why_equivalent(mutant: str, diff: str, rows: list[tuple[str, str, str]]) -> 
     return None
 
 
+def applied(source: Path, diff: str, function: str) -> str | None:
+    """The source of ``source`` as it is now with mutmut's change in ``diff`` made to it, or None
+    where the code it changed is no longer there (changed since mutmut ran: run mutmut again)."""
+    lines = diff.splitlines()
+    hunk = [line or " " for line in lines[next(k for k, line in enumerate(lines) if line.startswith("@@")) + 1 :]]
+    text = source.read_text()
+    start = text.find(f"def {function}(")
+    if start < 0:
+        return None
+    for indent in ("", "    ", "        "):  # mutmut shows a method's body as if it were a function's
+        old = "\n".join(indent + line[1:] if line[1:] else "" for line in hunk if line[0] in " -")
+        new = "\n".join(indent + line[1:] if line[1:] else "" for line in hunk if line[0] in " +")
+        at = text.find(old, start)
+        if at >= 0:
+            return text[:at] + new + text[at + len(old) :]
+    return None
+
+
 @main.command()
 @click.option("--workdir", type=click.Path(path_type=Path), default=Path("/tmp/gridmap-mutmut"))
 @click.option("--children", type=int, default=2, show_default=True, help="Mutants tested at once.")
@@ -329,13 +347,14 @@ def confirm(workdir: Path, children: int) -> None:
     traced = json.loads((workdir / "mutants" / "mutmut-stats.json").read_text())["tests_by_mangled_function_name"]
     rows = explanations()
     jobs = []
+    stale: list[str] = []
     for name in names:
         diff = subprocess.run([tool, "show", name], cwd=workdir, capture_output=True, text=True).stdout
         path = next(line[4:].strip() for line in diff.splitlines() if line.startswith("+++ ")).removeprefix("b/")
-        original = (workdir / path).read_text()
-        subprocess.run([tool, "apply", name], cwd=workdir, check=True, capture_output=True)
-        mutated = (workdir / path).read_text()
-        (workdir / path).write_text(original)
+        mutated = applied(ROOT / path, diff, function_of(name).rpartition(".")[2])
+        if mutated is None:
+            stale.append(name)
+            continue
         files = next(tests for part, tests in TESTS_OF.items() if path.startswith(part))
         ids = sorted(traced.get(name.partition("__mutmut_")[0], ()))
         tests = [*files, *(t for t in ids if t.split("::")[0] not in files and t.split("::")[0] not in NOT_FOR_MUTANTS)]
@@ -383,9 +402,12 @@ def confirm(workdir: Path, children: int) -> None:
                 click.echo("\n".join(f"    {line}" for line in job[1].splitlines() if line[:1] in "+-"))
     for tree in trees:
         shutil.rmtree(tree, ignore_errors=True)
+    for name in stale:
+        click.echo(f"{name}: the code it changed is no longer there; run mutmut again on it")
     click.echo(
-        f"{len(names)} left alive by mutmut: {len(names) - len(survivors)} killed once applied, "
-        f"{len(survivors) - unexplained} equivalent (explained), {unexplained} not explained"
+        f"{len(names)} left alive by mutmut: {len(jobs) - len(survivors)} killed once applied to the source, "
+        f"{len(survivors) - unexplained} equivalent (explained), {unexplained} not explained, "
+        f"{len(stale)} of code changed since"
     )
     sys.exit(1 if unexplained else 0)
 

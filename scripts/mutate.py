@@ -288,8 +288,9 @@ def explanations() -> list[tuple[str, str, str]]:
     rows = []
     for line in EXPLAINED.read_text().splitlines():
         if line.strip() and not line.startswith("#"):
-            function, mutated, why = (part.strip() for part in line.split(" | ", 2))
-            rows.append((function, mutated, why))
+            function, rest = line.split(" | ", 1)
+            mutated, why = rest.rsplit(" | ", 1)  # the code itself may hold " | "
+            rows.append((function.strip(), mutated.strip(), why.strip()))
     return rows
 
 

@@ -258,19 +258,10 @@ def mutmut(workdir: Path, paths: tuple[str, ...], children: int, survivors: bool
 
 # What each part of the code is checked by, for mutants applied to the file (``confirm``), on top
 # of the tests mutmut traced into the mutated function.
-TESTS_OF = {
-    "gridmap/models": (
-        "tests/test_models.py",
-        "tests/test_theories.py",
-        "tests/test_meaning.py",
-        "tests/test_forward.py",
-    ),
-    "gridmap/engine": (
-        "tests/test_engine.py",
-        "tests/test_meaning.py",
-        "tests/test_theories.py",
-        "tests/test_forward.py",
-    ),
+TESTS_OF = {  # the longest matching prefix counts
+    "gridmap/models/forward.py": ("tests/test_forward.py", "tests/test_meaning.py"),
+    "gridmap/models": ("tests/test_models.py", "tests/test_theories.py", "tests/test_meaning.py"),
+    "gridmap/engine": ("tests/test_engine.py", "tests/test_meaning.py", "tests/test_theories.py"),
     "gridmap/io": (
         "tests/test_io.py",
         "tests/test_reading_maps.py",
@@ -356,7 +347,7 @@ def confirm(workdir: Path, children: int) -> None:
         if mutated is None:
             stale.append(name)
             continue
-        files = next(tests for part, tests in TESTS_OF.items() if path.startswith(part))
+        files = TESTS_OF[max((part for part in TESTS_OF if path.startswith(part)), key=len)]
         ids = sorted(traced.get(name.partition("__mutmut_")[0], ()))
         tests = [*files, *(t for t in ids if t.split("::")[0] not in files and t.split("::")[0] not in NOT_FOR_MUTANTS)]
         jobs.append((name, diff, path, mutated, tests))

@@ -364,8 +364,8 @@ def test_a_forward_map_counts_what_it_was_given_and_sweeps_as_often_as_asked():
     prepared, counts = prepare(rd, ReadingPolicy("use"))
     model = build_model("forward", values={"iterations": 1, "learn": 0})
     seen = []
-    result = model.map(prepared, grid, counts=counts, on_iteration=lambda k, lp: seen.append(k))
-    assert result.counts is counts and seen == [1]
+    result = model.map(prepared, grid, counts=counts, on_iteration=lambda k, lp: seen.append((k, round(lp, 3))))
+    assert result.counts is counts and seen == [(1, result.details["log_posterior"][-1])]
     assert result.details["iterations"] == 1 and len(result.details["log_posterior"]) == 2
     assert result.details["mixture"]["q"] == [0.5, 0.5, 0.5]  # one q per incidence bin
     assert vars(model.map(prepared, grid).counts) == vars(type(counts)(used=len(prepared)))
@@ -377,3 +377,21 @@ def test_a_capped_inverse_prior_of_zero_is_no_inverse_prior():
     capped = forward_map(rd, grid, inverse_cap=0.0)
     np.testing.assert_array_equal(off.layers["llr"], capped.layers["llr"])
     assert not np.array_equal(forward_map(rd, grid).layers["llr"], off.layers["llr"])  # the prior does count
+
+
+def test_the_search_stops_when_settled_and_reports_what_it_learnt():
+    from gridmap.models.forward import LLR_CLIP
+
+    grid, rd = tiny_scene()
+    result = forward_map(rd, grid)
+    details = result.details
+    assert 2 <= details["iterations"] < 40  # settled: no flip, the sensor model still
+    assert all(round(v, 3) == v for v in details["log_posterior"])  # the manifest's three decimals
+    assert details["mixture"]["sigma"] == grid.resolution / 4  # noise learnt down to its floor
+    llr = result.layers["llr"]
+    assert (result.layers["occ"][~result.observed] == 0.5).all() and (llr[~result.observed] == 0).all()
+    assert (~result.observed).any()
+    columns = ("x", "y", "theta", "range", "fov", "max_range")
+    fourfold = readings(**{c: np.tile(getattr(rd, c), 4) for c in columns}, scan=np.arange(4 * len(rd.x)))
+    llr = forward_map(fourfold, grid).layers["llr"]
+    assert llr.max() == LLR_CLIP and llr.min() == -LLR_CLIP  # sure cells at the clip, both ways

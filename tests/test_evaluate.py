@@ -453,3 +453,17 @@ def test_specks_are_small_blobs_away_from_walls(truth, cells, speckle):
         score[r, c] = 1.0
     m = metrics(score, np.ones(GRID.shape, dtype=bool), truth)
     assert m["speckle"] * truth.free.sum() * 0.1**2 == pytest.approx(speckle)
+
+
+def test_grow_dilates_by_whole_cells_without_wrapping_round():
+    from gridmap.evaluate.truth import grow
+
+    mask = np.zeros((5, 7), dtype=bool)
+    mask[0, 0] = mask[4, 6] = True  # corners: nothing may wrap to the far side
+    rows, cols = np.indices(mask.shape)
+    chebyshev = np.minimum(np.maximum(rows, cols), np.maximum(4 - rows, 6 - cols))
+    manhattan = np.minimum(rows + cols, (4 - rows) + (6 - cols))
+    for cells in (0, 1, 2):
+        np.testing.assert_array_equal(grow(mask, cells), chebyshev <= cells)
+        np.testing.assert_array_equal(grow(mask, cells, diagonal=False), manhattan <= cells)
+    assert grow(mask, 2) is not mask and mask.sum() == 2  # the mask itself is left as it was

@@ -52,6 +52,33 @@ def test_dempster_two_hits_by_hand():
     assert layers["unk"][AXIS, 30] == 1.0 and layers["score"][AXIS, 30] == 0.5  # unseen: all unknown
 
 
+def test_yager_hit_then_free_by_hand():
+    rd = readings(x=np.zeros(2), y=np.zeros(2), theta=np.zeros(2), range=np.array([2.0, 2.6]), scan=np.arange(2))
+    layers = engine(rd, GRID, build_model("ds", "yager"), "use").layers
+    hit, free = (0.825, 0.025, 0.15), (0.025, 0.825, 0.15)  # (occ, ept, unk)
+    conflict = hit[0] * free[1] + hit[1] * free[0]
+    want = {
+        "occ": hit[0] * free[0] + hit[0] * free[2] + hit[2] * free[0],
+        "ept": hit[1] * free[1] + hit[1] * free[2] + hit[2] * free[1],
+        "unk": hit[2] * free[2] + conflict,  # Yager: the conflict goes to unknown, nothing is normalised
+        "conflict": conflict,
+    }
+    want["score"] = want["occ"] + want["unk"] / 2
+    for name, value in want.items():
+        assert layers[name][AXIS, 20] == pytest.approx(value, abs=1e-12), name
+
+
+def test_ds_masses_shaped_by_the_reports_confidence():
+    from gridmap.models.base import confidence
+
+    layers = engine(one(), GRID, build_model("ds", "dempster", values={"shape": "f"}), "use").layers
+    for col, (occ, ept) in ((20, (0.825, 0.025)), (10, (0.025, 0.825))):  # echo band, free region
+        f = float(confidence(0.1 * col, 0.0, 2.0, 0.2))  # on the axis: rho 0.1 col, phi 0, the default fov 0.4
+        assert 0 < f < 1
+        cell = layers["occ"][AXIS, col], layers["ept"][AXIS, col], layers["unk"][AXIS, col]
+        assert cell == pytest.approx((f * occ, f * ept, 1 - f * (occ + ept)), abs=1e-12)
+
+
 def test_one_reading_matches_p1_by_pignistic_probability():
     ds = engine(one(), GRID, build_model("ds", "dempster"), "use").layers["score"][AXIS]
     p1 = engine(one(), GRID, build_model("p1", "bayes"), "use").layers["occ"][AXIS]

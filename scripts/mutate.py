@@ -261,7 +261,12 @@ def mutmut(workdir: Path, paths: tuple[str, ...], children: int, survivors: bool
 TESTS_OF = {  # the longest matching prefix counts
     "gridmap/models/forward.py": ("tests/test_forward.py", "tests/test_meaning.py"),
     "gridmap/models": ("tests/test_models.py", "tests/test_theories.py", "tests/test_meaning.py"),
-    "gridmap/engine": ("tests/test_engine.py", "tests/test_meaning.py", "tests/test_theories.py"),
+    "gridmap/engine": (
+        "tests/test_batch.py::test_time_slices_merged_are_the_one_pass_map",
+        "tests/test_engine.py",
+        "tests/test_meaning.py",
+        "tests/test_theories.py",
+    ),
     "gridmap/io": (
         "tests/test_io.py",
         "tests/test_reading_maps.py",
@@ -325,7 +330,8 @@ def applied(source: Path, diff: str, function: str) -> str | None:
 @main.command()
 @click.option("--workdir", type=click.Path(path_type=Path), default=Path("/tmp/gridmap-mutmut"))
 @click.option("--children", type=int, default=2, show_default=True, help="Mutants tested at once.")
-def confirm(workdir: Path, children: int) -> None:
+@click.option("--every", is_flag=True, help="Test the mutants explained as equivalent again too.")
+def confirm(workdir: Path, children: int, every: bool) -> None:
     """Apply each mutant mutmut left alive to a plain copy of the source and run its tests there.
 
     mutmut switches mutants inside functions at call time, so it cannot switch code that runs at
@@ -340,12 +346,17 @@ def confirm(workdir: Path, children: int) -> None:
     rows = explanations()
     jobs = []
     stale: list[str] = []
+    explained: list[tuple[str, str]] = []  # listed in equivalent_mutants.txt: not run again unless --every
     for name in names:
         diff = subprocess.run([tool, "show", name], cwd=workdir, capture_output=True, text=True).stdout
         path = next(line[4:].strip() for line in diff.splitlines() if line.startswith("+++ ")).removeprefix("b/")
         mutated = applied(ROOT / path, diff, function_of(name).rpartition(".")[2])
         if mutated is None:
             stale.append(name)
+            continue
+        why = why_equivalent(name, diff, rows)
+        if why is not None and not every:
+            explained.append((name, why))
             continue
         files = TESTS_OF[max((part for part in TESTS_OF if path.startswith(part)), key=len)]
         ids = sorted(traced.get(name.partition("__mutmut_")[0], ()))
@@ -394,11 +405,13 @@ def confirm(workdir: Path, children: int) -> None:
                 click.echo("\n".join(f"    {line}" for line in job[1].splitlines() if line[:1] in "+-"))
     for tree in trees:
         shutil.rmtree(tree, ignore_errors=True)
+    for name, why in explained:
+        click.echo(f"{name}: equivalent, not run again; {why}")
     for name in stale:
         click.echo(f"{name}: the code it changed is no longer there; run mutmut again on it")
     click.echo(
         f"{len(names)} left alive by mutmut: {len(jobs) - len(survivors)} killed once applied to the source, "
-        f"{len(survivors) - unexplained} equivalent (explained), {unexplained} not explained, "
+        f"{len(survivors) - unexplained + len(explained)} equivalent (explained), {unexplained} not explained, "
         f"{len(stale)} of code changed since"
     )
     sys.exit(1 if unexplained else 0)

@@ -485,7 +485,11 @@ def test_sigterm_is_honoured_within_a_step(tmp_path):
         stdout=subprocess.PIPE,
         stderr=subprocess.DEVNULL,
     )
-    time.sleep(1.5)
+    part = out.with_name(out.name + ".part")
+    deadline = time.monotonic() + 60
+    while not part.exists() and time.monotonic() < deadline:  # started (a loaded machine takes a while)
+        time.sleep(0.1)
+    time.sleep(1.0)  # inside the long step
     started = time.monotonic()
     proc.send_signal(signal.SIGTERM)
     proc.communicate(timeout=30)

@@ -188,7 +188,10 @@ def test_teleop_drives_in_a_terminal_and_q_ends_the_recording(tmp_path):
         stderr=subprocess.PIPE,
     )
     try:
-        time.sleep(2.0)  # start-up
+        part, deadline = out.with_name(out.name + ".part"), time.monotonic() + 60
+        while not part.exists() and time.monotonic() < deadline:  # started (a loaded machine takes a while)
+            time.sleep(0.1)
+        time.sleep(0.5)
         os.write(controller, b"\x1b[A\x1b[A\x1b[A\x1b[A")  # four presses of the up arrow: 0.2 m/s
         time.sleep(1.5)
         os.write(controller, b" ")  # stop

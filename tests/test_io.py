@@ -233,3 +233,41 @@ def test_previews_are_scaled_to_about_600_pixels_and_pgms_carry_their_comment():
 
     assert scale_for((100, 300, 3)) == 2 and scale_for((700, 10, 3)) == 1 and scale_for((10, 10, 3)) == 8
     assert b"\n# gridmap p1/bayes layer occ\n" in encode_pgm(np.zeros((1, 1)), comment="gridmap p1/bayes layer occ")
+
+
+def test_previews_are_enlarged_by_whole_pixels_to_the_scale_asked_or_chosen():
+    from gridmap.io.png import encode_png
+
+    rgb = np.random.default_rng(1).integers(0, 256, (100, 300, 3), dtype=np.uint8)
+    for scale, size in ((None, (600, 200)), (3, (900, 300)), (1, (300, 100))):
+        image = Image.open(io.BytesIO(encode_png(rgb, scale=scale)))
+        assert image.size == size and image.mode == "RGB"
+        factor = size[0] // 300
+        np.testing.assert_array_equal(np.asarray(image), np.repeat(np.repeat(rgb, factor, axis=0), factor, axis=1))
+
+
+def test_brightness_is_exact_at_both_ends_and_the_score_preview_is_black_for_walls():
+    from gridmap.io.png import UNKNOWN_RGB, brightness_rgb, preview_rgb
+
+    values = np.array([[0.0, 1.0, 0.5, 0.3]])
+    observed = np.array([[True, True, True, False]])
+    np.testing.assert_array_equal(brightness_rgb(values, observed)[0], [[0] * 3, [255] * 3, [128] * 3, UNKNOWN_RGB])
+    np.testing.assert_array_equal(preview_rgb(values, observed)[0], [[255] * 3, [0] * 3, [128] * 3, UNKNOWN_RGB])
+
+
+def test_a_multi_layer_preview_labels_its_panels(monkeypatch):
+    import gridmap.io.png as png
+    from gridmap.models import build_model
+
+    labels = []
+    monkeypatch.setattr(png, "panels_png", lambda panels: labels.extend(label for label, _ in panels) or b"")
+    theory = build_model("ds", "dempster")
+    layers = theory.outputs({name: np.zeros((2, 2)) for name in theory.layers})
+    png.map_png(theory, layers, np.ones((2, 2), dtype=bool))
+    assert labels == [
+        "score (black = occupied)",
+        "occ (white = 1)",
+        "ept (white = 1)",
+        "unk (white = 1)",
+        "conflict (white = 1)",
+    ]

@@ -68,7 +68,7 @@ def panels_png(panels: Sequence[tuple[str, np.ndarray]], *, scale: int | None = 
 def map_png(theory: object, layers: Mapping[str, np.ndarray], observed: np.ndarray) -> bytes:
     """The preview `gridmap compute` writes: the score, and each preview layer of a multi-layer theory."""
     score = theory.score(layers)  # type: ignore[attr-defined]
-    preview: tuple[str, ...] = getattr(theory, "preview", ())
+    preview: tuple[str, ...] = theory.preview  # type: ignore[attr-defined]
     if not preview:
         return encode_png(preview_rgb(score, observed))
     panels = [("score (black = occupied)", preview_rgb(score, observed))]

@@ -226,6 +226,9 @@ def test_within_sight_casts_each_cone_as_rays_spread_evenly_across_it():
             px, py = x + (reach + 1e-3) * math.cos(a), y + (reach + 1e-3) * math.sin(a)
             want.add((math.floor((py + 0.5) / 0.1), math.floor((px + 0.5) / 0.1)))
         assert _cells(seen) == want and len(want) >= 7
+    # Rays that land more than a cell apart: one seen cell each, 17 to a cone.
+    far = within_sight(room, GRID, one(0.2), one(1.0), one(0.0), one(math.radians(18)), one(5.0))
+    assert far.sum() == 17
 
 
 def test_within_sight_keeps_hits_on_the_grids_edge_cells_and_drops_those_past_them():

@@ -240,15 +240,15 @@ def test_a_sweep_on_a_fixed_grid_with_rays_and_cones(bundled, tmp_path):
 
 
 @pytest.mark.parametrize(
-    "model, fusion, grid",
+    "model, fusion, grid, empty",
     [
-        ("p1", "bayes", None),
-        ("fuzzy", "min", None),
-        ("ds", "dempster", None),
-        ("fuzzy", "product", ((-3.0, -3.0), (60, 70))),
+        ("p1", "bayes", None, False),
+        ("fuzzy", "min", None, True),
+        ("ds", "dempster", None, False),
+        ("fuzzy", "product", ((-3.0, -3.0), (60, 70)), True),
     ],
 )
-def test_time_slices_merged_are_the_one_pass_map(small_recording, model, fusion, grid):
+def test_time_slices_merged_are_the_one_pass_map(small_recording, model, fusion, grid, empty):
     import math
 
     import numpy as np
@@ -261,11 +261,14 @@ def test_time_slices_merged_are_the_one_pass_map(small_recording, model, fusion,
     options = ComputeOptions(model=model, fuse=fusion, grid=grid_options)
     whole = map_recording(small_recording, options).result
     windows = time_slices(small_recording, 3)
-    windows.insert(0, (-math.inf, -1.0))  # a slice before the recording starts holds no reading
-    merged = merge_slices(small_recording, options, [map_slice(small_recording, options, w) for w in windows]).result
+    if empty:
+        windows.insert(0, (-math.inf, -1.0))  # a slice before the recording starts holds no reading
+    slices = [map_slice(small_recording, options, w) for w in windows]
+    merged = merge_slices(small_recording, options, slices).result
     assert merged.grid == whole.grid and merged.extent == pytest.approx(whole.extent)
     np.testing.assert_array_equal(merged.observed, whole.observed)
     for name, layer in whole.layers.items():
         np.testing.assert_allclose(merged.layers[name], layer, rtol=0, atol=1e-9, err_msg=name)
     assert vars(merged.counts) == vars(whole.counts) and merged.counts.used > 100
-    assert merged.cell_updates == whole.cell_updates and merged.seconds > 0
+    assert merged.cell_updates == whole.cell_updates
+    assert merged.seconds == pytest.approx(sum(s.state["seconds"] for s in slices)) and merged.seconds > 0

@@ -245,7 +245,7 @@ def test_a_sweep_on_a_fixed_grid_with_rays_and_cones(bundled, tmp_path):
         ("p1", "bayes", None, False),
         ("fuzzy", "min", None, True),
         ("ds", "dempster", None, False),
-        ("fuzzy", "product", ((-3.0, -3.0), (60, 70)), True),
+        ("fuzzy", "product", ((-12.0, -12.0), (260, 280)), True),  # wider than the readings reach
     ],
 )
 def test_time_slices_merged_are_the_one_pass_map(small_recording, model, fusion, grid, empty):

@@ -331,7 +331,12 @@ def applied(source: Path, diff: str, function: str) -> str | None:
 @click.option("--workdir", type=click.Path(path_type=Path), default=Path("/tmp/gridmap-mutmut"))
 @click.option("--children", type=int, default=2, show_default=True, help="Mutants tested at once.")
 @click.option("--every", is_flag=True, help="Test the mutants explained as equivalent again too.")
-def confirm(workdir: Path, children: int, every: bool) -> None:
+@click.option(
+    "--again",
+    type=click.Path(exists=True, path_type=Path),
+    help="Only the mutants an earlier confirm's output (this file) left not explained.",
+)
+def confirm(workdir: Path, children: int, every: bool, again: Path | None) -> None:
     """Apply each mutant mutmut left alive to a plain copy of the source and run its tests there.
 
     mutmut switches mutants inside functions at call time, so it cannot switch code that runs at
@@ -342,6 +347,9 @@ def confirm(workdir: Path, children: int, every: bool) -> None:
     tool = str(Path(sys.executable).parent / "mutmut")
     listed = subprocess.run([tool, "results"], cwd=workdir, capture_output=True, text=True).stdout
     names = [line.split(":")[0].strip() for line in listed.splitlines() if line.strip().endswith("survived")]
+    if again is not None:
+        left = {line.split(":")[0] for line in again.read_text().splitlines() if line.endswith("NOT EXPLAINED")}
+        names = [name for name in names if name in left]
     traced = json.loads((workdir / "mutants" / "mutmut-stats.json").read_text())["tests_by_mangled_function_name"]
     rows = explanations()
     jobs = []

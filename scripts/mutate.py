@@ -260,7 +260,12 @@ def mutmut(workdir: Path, paths: tuple[str, ...], children: int, survivors: bool
 # of the tests mutmut traced into the mutated function.
 TESTS_OF = {  # the longest matching prefix counts
     "gridmap/models/forward.py": ("tests/test_forward.py", "tests/test_meaning.py"),
-    "gridmap/models": ("tests/test_models.py", "tests/test_theories.py", "tests/test_meaning.py"),
+    "gridmap/models": (
+        "tests/test_models.py",
+        "tests/test_theories.py",
+        "tests/test_meaning.py",
+        "tests/test_engine.py",
+    ),
     "gridmap/engine": (
         "tests/test_batch.py::test_time_slices_merged_are_the_one_pass_map",
         "tests/test_engine.py",

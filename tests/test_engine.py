@@ -9,6 +9,7 @@ from hypothesis import strategies as st
 
 from gridmap.engine import ReadingPolicy, build_map, prepare
 from gridmap.engine.parallel import map_in_rows
+from gridmap.engine.policy import Prepared
 from gridmap.grid import GridSpec
 from gridmap.inputs.extract import extract_readings
 from gridmap.models import build_model
@@ -303,3 +304,22 @@ def test_distances_and_components_are_those_of_a_brute_force(rows, cols, density
         seen[labels[start]] = len(piece)
         assert (labels == labels[start]).sum() == len(piece)
     assert len(seen) == count
+
+
+def test_accumulators_far_from_the_origin_merge_into_the_map_of_all_their_readings():
+    from gridmap.engine.accumulate import MapAccumulator
+
+    from .helpers import readings
+
+    theory = build_model("p1", "bayes")
+    parts = [  # two patches of readings, well above and right of the origin (y beyond x)
+        readings(x=[0.5, 0.6], y=[5.5, 5.6], theta=[0.3, 1.2], range=[1.0, 1.4], scan=[0, 1]),
+        readings(x=[3.5, 3.4], y=[8.5, 8.7], theta=[-2.0, 2.5], range=[0.8, 1.9], scan=[2, 3]),
+    ]
+    prepared = [prepare(rd, ReadingPolicy("use"))[0] for rd in parts]
+    states = [MapAccumulator(theory, None, resolution=0.1).add(p).state() for p in prepared]
+    merged = MapAccumulator.merged(theory, 0.1, states).result()
+    whole = MapAccumulator(theory, None, resolution=0.1).add(Prepared.concatenate(prepared)).result()
+    assert merged.grid == whole.grid
+    np.testing.assert_allclose(merged.layers["occ"], whole.layers["occ"], rtol=0, atol=1e-12)
+    np.testing.assert_array_equal(merged.observed, whole.observed)

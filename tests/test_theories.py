@@ -10,6 +10,8 @@ from hypothesis import given
 from hypothesis import strategies as st
 
 from gridmap.cli import main
+from gridmap.engine.accumulate import build_map
+from gridmap.errors import ParameterError
 from gridmap.grid import GridSpec
 from gridmap.models import build_model
 from gridmap.models.registry import THEORIES
@@ -122,6 +124,33 @@ def test_yager_depends_on_the_order_and_dempster_does_not():
     a, b = ("hit", "hit", "miss"), ("hit", "miss", "hit")  # (H + H) + M against (H + M) + H
     assert fused(a, "dempster") == pytest.approx(fused(b, "dempster"), abs=1e-12)
     assert abs(fused(a, "yager") - fused(b, "yager")) > 1e-3
+
+
+@pytest.mark.parametrize(
+    "values, message",
+    [
+        ({"hit_occ": -0.1}, "ds/dempster: hit_occ must be in [0, 1); got -0.1"),
+        ({"hit_occ": 1.0}, "ds/dempster: hit_occ must be in [0, 1); got 1"),
+        ({"free_ept": 1.2}, "ds/dempster: free_ept must be in [0, 1); got 1.2"),
+    ],
+)
+def test_each_ds_mass_lies_in_zero_to_one(values, message):
+    with pytest.raises(ParameterError) as caught:
+        build_model("ds", values=values)
+    assert str(caught.value) == message
+    none = build_model("ds", values={"free_occ": 0.0, "hit_ept": 0.0}).options  # zero is a mass
+    assert (none.free_occ, none.hit_ept) == (0.0, 0.0)
+    listing = CliRunner().invoke(main, ["models"]).output
+    assert "      hit_occ = 0.825  in [0, 1): m(occ) an echo gives the cells of its echo band\n" in listing
+
+
+def test_the_engine_package_names_what_it_lacks():
+    import gridmap.engine
+
+    with pytest.raises(AttributeError) as caught:
+        gridmap.engine.nothing_of_that_name  # noqa: B018
+    assert str(caught.value) == "module 'gridmap.engine' has no attribute 'nothing_of_that_name'"
+    assert gridmap.engine.build_map is build_map
 
 
 def test_ds_mass_bounds_are_checked():

@@ -306,12 +306,16 @@ def test_distances_and_components_are_those_of_a_brute_force(rows, cols, density
     assert len(seen) == count
 
 
-def test_accumulators_far_from_the_origin_merge_into_the_map_of_all_their_readings():
+@pytest.mark.parametrize("prior", [0.5, 0.3])
+def test_accumulators_far_from_the_origin_merge_into_the_map_of_all_their_readings(prior):
+    from dataclasses import replace
+
     from gridmap.engine.accumulate import MapAccumulator
 
     from .helpers import readings
 
-    theory = build_model("p1", "bayes")
+    p1 = build_model("p1", "bayes")
+    theory = replace(p1, fusion=replace(p1.fusion, prior=prior))  # a prior whose encoding is not 0, too
     parts = [  # two patches of readings, well above and right of the origin (y beyond x)
         readings(x=[0.5, 0.6], y=[5.5, 5.6], theta=[0.3, 1.2], range=[1.0, 1.4], scan=[0, 1]),
         readings(x=[3.5, 3.4], y=[8.5, 8.7], theta=[-2.0, 2.5], range=[0.8, 1.9], scan=[2, 3]),

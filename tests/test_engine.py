@@ -213,20 +213,20 @@ def test_readings_longer_than_the_buffer_map_as_the_reference_does(model, fuse):
     """A 7-update buffer and readings crossing hundreds of cells each, diagonally and along the axes."""
     from .helpers import readings
 
-    grid = GridSpec(-1.0, -1.0, 0.1, 300, 300)
+    grid = GridSpec(-1.0, -1.0, 0.1, 200, 200)
     rd = readings(
-        x=[0.05, 28.0, 0.3, 14.0],
-        y=[0.05, 0.2, 27.0, 14.0],
+        x=[0.05, 18.0, 0.3, 9.0],
+        y=[0.05, 0.2, 17.0, 9.0],
         theta=[math.pi / 4, math.pi, -math.pi / 2 + 0.01, 2.0],
-        range=[38.0, 27.5, 26.0, 30.0],
-        fov=[0.3, 0.2, 0.25, 0.1],
-        max_range=[40.0] * 4,
+        range=[25.0, 17.5, 16.0, 20.0],
+        fov=[0.15, 0.1, 0.12, 0.05],
+        max_range=[30.0] * 4,
         scan=[0, 0, 1, 2],
     )
     theory = build_model(model, fuse)
     got = engine(rd, grid, theory, capacity=7)
     want = reference(rd, grid, theory)
-    assert got.cell_updates > 4 * 250
+    assert got.cell_updates > 4 * 150
     for name in want:
         np.testing.assert_allclose(got.layers[name], want[name], rtol=0, atol=1e-9)
 

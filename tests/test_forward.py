@@ -230,6 +230,10 @@ def test_em_recovers_the_sensor_model_that_made_the_readings():
     for _ in range(30):
         search.learn(floor_sigma=0.01)
     learnt = search.mixture
+    # Each step leaves the readings' likelihoods those of the new sensor model, as a fresh search has them.
+    fresh = Search(lists, z, is_max, np.full(n, 1 / max_range), occ.ravel(), learnt, np.full(grid.size, 0.5),
+                   grid.shape, band)  # fmt: skip
+    np.testing.assert_allclose(search.cur, fresh.cur, rtol=1e-12)
     assert learnt.w_short == pytest.approx(w_short, abs=0.01)
     assert learnt.sigma == pytest.approx(sigma, rel=0.03)
     assert learnt.q[b] == pytest.approx(q, abs=0.015)
@@ -282,6 +286,8 @@ def test_cone_lists_hold_each_cones_cells_by_distance_and_each_cells_readings():
     x, y, theta, half, reach = _scattered_readings()
     lists = cone_lists(x, y, theta, half, reach, grid)
     cx, cy = grid.cell_centres()
+    for c in range(grid.size):  # each cell's readings in reading order: the same sums on every machine
+        assert (np.diff(lists.c_read[lists.c_ptr[c] : lists.c_ptr[c + 1]]) > 0).all()
     for i in range(len(x)):
         dx, dy = cx.ravel() - x[i], cy.ravel() - y[i]
         rho = np.hypot(dx, dy)

@@ -401,3 +401,11 @@ def test_the_search_stops_when_settled_and_reports_what_it_learnt():
     fourfold = readings(**{c: np.tile(getattr(rd, c), 4) for c in columns}, scan=np.arange(4 * len(rd.x)))
     llr = forward_map(fourfold, grid).layers["llr"]
     assert llr.max() == LLR_CLIP and llr.min() == -LLR_CLIP  # sure cells at the clip, both ways
+
+
+def test_one_echo_is_enough_to_learn_from():
+    grid = GridSpec(0.0, 0.0, 0.1, 6, 10)
+    one = readings(x=[0.5], y=[-0.6], theta=[math.pi / 2], range=[1.15], fov=[0.3], max_range=[3.0], scan=[0])
+    learnt = forward_map(one, grid, iterations=1).details["mixture"]
+    assert learnt["w_short"] < 0.05  # from 0.1: the echo is explained by the wall it found
+    assert learnt["sigma"] == grid.resolution / 4  # from 0.05: down to the floor, the echo sits on its cell

@@ -409,3 +409,24 @@ def test_one_echo_is_enough_to_learn_from():
     learnt = forward_map(one, grid, iterations=1).details["mixture"]
     assert learnt["w_short"] < 0.05  # from 0.1: the echo is explained by the wall it found
     assert learnt["sigma"] == grid.resolution / 4  # from 0.05: down to the floor, the echo sits on its cell
+
+
+def test_the_manifest_tells_the_search_and_the_learnt_sensor_model_in_six_digits():
+    grid, rd = tiny_scene()
+    prepared, counts = prepare(rd, ReadingPolicy("use"))
+    seen = []
+    result = build_model("forward", values={"iterations": 3}).map(
+        prepared, grid, counts=counts, on_iteration=lambda k, lp: seen.append((k, round(lp, 3)))
+    )
+    details = result.details
+    assert seen == list(enumerate(details["log_posterior"][1:], start=1))  # each sweep's own figure
+    assert set(details) == {"iterations", "log_posterior", "mixture", "pairs"}
+    mixture = details["mixture"]
+    assert (
+        mixture["bins"]
+        == "inner, middle, edge of the cone: bearing off the axis below 0.5, 0.85, 1 of half the aperture"
+    )
+    values = [*mixture["q"], mixture["w_short"], mixture["sigma"]]
+    assert set(mixture) == {"q", "w_short", "sigma", "bins"} and len(values) == 5
+    assert all(isinstance(v, float) and round(v, 6) == v for v in values)
+    assert any(round(v, 5) != v for v in values)  # six digits, not fewer

@@ -323,6 +323,7 @@ def applied(source: Path, diff: str, function: str) -> str | None:
     start = text.find(f"def {function}(")
     if start < 0:
         return None
+    start = text.rfind("\n", 0, start) + 1  # the hunk may begin with the def line, indented
     for indent in ("", "    ", "        "):  # mutmut shows a method's body as if it were a function's
         old = "\n".join(indent + line[1:] if line[1:] else "" for line in hunk if line[0] in " -")
         new = "\n".join(indent + line[1:] if line[1:] else "" for line in hunk if line[0] in " +")

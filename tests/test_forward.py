@@ -421,12 +421,13 @@ def test_the_manifest_tells_the_search_and_the_learnt_sensor_model_in_six_digits
     details = result.details
     assert seen == list(enumerate(details["log_posterior"][1:], start=1))  # each sweep's own figure
     assert set(details) == {"iterations", "log_posterior", "mixture", "pairs"}
-    mixture = details["mixture"]
-    assert (
-        mixture["bins"]
-        == "inner, middle, edge of the cone: bearing off the axis below 0.5, 0.85, 1 of half the aperture"
-    )
-    values = [*mixture["q"], mixture["w_short"], mixture["sigma"]]
-    assert set(mixture) == {"q", "w_short", "sigma", "bins"} and len(values) == 5
-    assert all(isinstance(v, float) and round(v, 6) == v for v in values)
-    assert any(round(v, 5) != v for v in values)  # six digits, not fewer
+    from gridmap.models.forward import mixture_details
+
+    learnt = Mixture(tuple(details["mixture"]["q"]), details["mixture"]["w_short"], details["mixture"]["sigma"])
+    assert details["mixture"] == mixture_details(learnt)
+    assert mixture_details(Mixture((0.12345678, 0.5, 0.987654321), 0.0123456789, 0.0456789123)) == {
+        "q": [0.123457, 0.5, 0.987654],
+        "w_short": 0.012346,
+        "sigma": 0.045679,
+        "bins": "inner, middle, edge of the cone: bearing off the axis below 0.5, 0.85, 1 of half the aperture",
+    }

@@ -304,8 +304,9 @@ def test_manifests_that_are_not_json_or_too_big(written, monkeypatch):
     with pytest.raises(InputError, match="over 4 MB"):
         load_map(path)
     monkeypatch.setattr(maps, "MAX_MANIFEST_BYTES", path.stat().st_size)  # exactly at the limit: read
-    with pytest.raises(InputError, match="not a gridmap manifest$"):
+    with pytest.raises(InputError) as caught:
         load_map(path)
+    assert str(caught.value) == f"{path}: not a gridmap manifest"  # read, and found to be a list
 
 
 def test_an_older_manifest_with_eps_and_delta_reads(written):

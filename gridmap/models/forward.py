@@ -413,16 +413,10 @@ class ForwardModel:
         llr = np.clip(llr, -LLR_CLIP, LLR_CLIP).reshape(grid.shape)
         occ_layer = np.where(observed, sigmoid(llr), 0.5)
         llr = np.where(observed, llr, 0.0)
-        m = search.mixture
         details = {
             "iterations": iterations,
             "log_posterior": [round(v, 3) for v in history],
-            "mixture": {
-                "q": [round(q, 6) for q in m.q],
-                "w_short": round(m.w_short, 6),
-                "sigma": round(m.sigma, 6),
-                "bins": "inner, middle, edge of the cone: bearing off the axis below 0.5, 0.85, 1 of half the aperture",
-            },
+            "mixture": mixture_details(search.mixture),
             "pairs": int(len(lists.r_cell)),
         }
         return MapResult(
@@ -435,6 +429,16 @@ class ForwardModel:
             seconds=time.perf_counter() - started,
             details=details,
         )
+
+
+def mixture_details(m: Mixture) -> dict[str, Any]:
+    """The sensor model as the manifest tells it, to six digits."""
+    return {
+        "q": [round(q, 6) for q in m.q],
+        "w_short": round(m.w_short, 6),
+        "sigma": round(m.sigma, 6),
+        "bins": "inner, middle, edge of the cone: bearing off the axis below 0.5, 0.85, 1 of half the aperture",
+    }
 
 
 def _settled(a: Mixture, b: Mixture) -> bool:

@@ -377,3 +377,21 @@ def test_the_pgm_functions_defaults_are_a_binary_image_and_a_plain_source_name()
     with pytest.raises(InputError) as caught:
         decode_pgm(b"junk")
     assert str(caught.value) == "PGM: not a PGM image"
+
+
+@pytest.mark.parametrize(
+    "maxval, levels, observed",
+    [
+        (1, [0, 1], [True, True]),  # black and white: every cell is known
+        (255, [126, 127, 128, 129], [True, False, False, True]),  # the two levels nearest 0.5 are unknown
+        (100, [49, 50, 51], [True, False, True]),
+    ],
+)
+def test_a_bare_map_is_unobserved_only_at_the_levels_nearest_one_half(tmp_path, maxval, levels, observed):
+    from gridmap.grid import GridSpec
+    from gridmap.io.mapyaml import map_yaml
+
+    row = " ".join(map(str, levels))
+    (tmp_path / "m.pgm").write_bytes(f"P2 {len(levels)} 1 {maxval}\n{row}\n".encode())
+    (tmp_path / "m.yaml").write_bytes(map_yaml("m.pgm", GridSpec(0.0, 0.0, 0.1, 1, len(levels)), negate=1))
+    assert load_map(tmp_path / "m.yaml", model="p1").observed[0].tolist() == observed

@@ -135,5 +135,6 @@ def load_map(path: str | Path, *, model: str | None = None, fuse: str | None = N
     score = value if doc["negate"] else 1.0 - value
     rows, cols = score.shape
     grid = GridSpec(doc["origin"][0], doc["origin"][1], doc["resolution"], rows, cols)
-    observed = np.abs(score - 0.5) > 0.5 / maxval
+    # Unobserved: the level nearest 0.5 (the two nearest for an odd maxval); a bilevel image has none.
+    observed = np.abs(score - 0.5) > 0.5 / maxval if maxval > 1 else np.ones(score.shape, dtype=bool)
     return LoadedMap(stem, label, grid, score, observed, None)

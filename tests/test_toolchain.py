@@ -262,7 +262,6 @@ def test_map_mcap_stamps_frames_and_poses_message_by_message(path_times, snapsho
     from gridmap import __version__
     from gridmap.grid import GridSpec
     from gridmap.io.map_mcap import map_mcap
-    from gridmap.io.mapsaver import occupancy_values
     from gridmap.models import build_model
 
     grid = GridSpec(1.5, -2.0, 0.1, 3, 4)
@@ -289,7 +288,8 @@ def test_map_mcap_stamps_frames_and_poses_message_by_message(path_times, snapsho
     origin = final.info.origin
     assert (origin.position.x, origin.position.y, origin.position.z) == (1.5, -2.0, 0.0)
     assert (origin.orientation.z, origin.orientation.w) == (0.0, 1.0)
-    np.testing.assert_array_equal(np.asarray(final.data), occupancy_values(score, observed).ravel())
+    want = np.where(observed, np.rint(100 * score), -1)  # OccupancyGrid: 0..100, -1 never observed
+    np.testing.assert_array_equal(np.asarray(final.data), want.ravel())
     poses = messages[-1][2]
     assert poses.header.frame_id == "map" and len(poses.poses) == len(path_times or [])
     for pose, t in zip(poses.poses, path_times or [], strict=True):

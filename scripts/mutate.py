@@ -170,6 +170,15 @@ NAMED += [
 ]
 
 
+MUTMUT = str(Path(sys.executable).parent / "mutmut")
+
+
+def survived(workdir: Path) -> list[str]:
+    """The mutants mutmut's last run in ``workdir`` left alive."""
+    listed = subprocess.run([MUTMUT, "results"], cwd=workdir, capture_output=True, text=True).stdout
+    return [line.split(":")[0].strip() for line in listed.splitlines() if line.strip().endswith("survived")]
+
+
 def scratch_copy(workdir: Path) -> None:
     """The working tree (package with its built extension, tests, configuration) copied to ``workdir``."""
     workdir.mkdir(parents=True, exist_ok=True)
@@ -230,7 +239,7 @@ def named(workdir: Path) -> None:
 )
 def mutmut(workdir: Path, paths: tuple[str, ...], children: int, survivors: bool) -> None:
     """Run mutmut over the map-making code in a scratch copy, then list what survived."""
-    if shutil.which("mutmut") is None and not (Path(sys.executable).parent / "mutmut").exists():
+    if shutil.which("mutmut") is None and not Path(MUTMUT).exists():
         raise click.ClickException("mutmut is not installed: pip install mutmut")
     scratch_copy(workdir)
     patterns = [p if p.endswith(".py") else f"{p.rstrip('/')}/*" for p in (paths or MUTATED)]
@@ -245,15 +254,13 @@ def mutmut(workdir: Path, paths: tuple[str, ...], children: int, survivors: bool
     ).replace("'", '"')
     pyproject = workdir / "pyproject.toml"
     pyproject.write_text(pyproject.read_text() + config)
-    tool = str(Path(sys.executable).parent / "mutmut")
     names: list[str] = []
     if survivors:
-        listed = subprocess.run([tool, "results"], cwd=workdir, capture_output=True, text=True).stdout
-        names = [line.split(":")[0].strip() for line in listed.splitlines() if line.strip().endswith("survived")]
+        names = survived(workdir)
         # The tests changed: which test calls which function is traced again.
         (workdir / "mutants" / "mutmut-stats.json").unlink(missing_ok=True)
-    subprocess.run([tool, "run", "--max-children", str(children), *names], cwd=workdir, check=False)
-    subprocess.run([tool, "results"], cwd=workdir, check=False)
+    subprocess.run([MUTMUT, "run", "--max-children", str(children), *names], cwd=workdir, check=False)
+    subprocess.run([MUTMUT, "results"], cwd=workdir, check=False)
 
 
 # What each part of the code is checked by, for mutants applied to the file (``confirm``), on top
@@ -314,6 +321,18 @@ def why_equivalent(mutant: str, diff: str, rows: list[tuple[str, str, str]]) -> 
     return None
 
 
+@dataclass(frozen=True)
+class Applied:
+    """One mutant mutmut left alive, written into the source: what to test it with."""
+
+    name: str
+    diff: str
+    path: str
+    mutated: str  # the whole file with the mutant's change made
+    tests: list[str]
+    why: str | None  # its line in equivalent_mutants.txt, if any
+
+
 def applied(source: Path, diff: str, function: str) -> str | None:
     """The source of ``source`` as it is now with mutmut's change in ``diff`` made to it, or None
     where the code it changed is no longer there (changed since mutmut ran: run mutmut again)."""
@@ -350,19 +369,17 @@ def confirm(workdir: Path, children: int, every: bool, again: Path | None) -> No
     itself, not those of the module-scoped fixtures it uses. Written into the file, a mutant meets
     every test that could see it. What still survives must be in equivalent_mutants.txt.
     """
-    tool = str(Path(sys.executable).parent / "mutmut")
-    listed = subprocess.run([tool, "results"], cwd=workdir, capture_output=True, text=True).stdout
-    names = [line.split(":")[0].strip() for line in listed.splitlines() if line.strip().endswith("survived")]
+    names = survived(workdir)
     if again is not None:
         left = {line.split(":")[0] for line in again.read_text().splitlines() if line.endswith("NOT EXPLAINED")}
         names = [name for name in names if name in left]
     traced = json.loads((workdir / "mutants" / "mutmut-stats.json").read_text())["tests_by_mangled_function_name"]
     rows = explanations()
-    jobs = []
+    jobs: list[Applied] = []
     stale: list[str] = []
     explained: list[tuple[str, str]] = []  # listed in equivalent_mutants.txt: not run again unless --every
     for name in names:
-        diff = subprocess.run([tool, "show", name], cwd=workdir, capture_output=True, text=True).stdout
+        diff = subprocess.run([MUTMUT, "show", name], cwd=workdir, capture_output=True, text=True).stdout
         path = next(line[4:].strip() for line in diff.splitlines() if line.startswith("+++ ")).removeprefix("b/")
         mutated = applied(ROOT / path, diff, function_of(name).rpartition(".")[2])
         if mutated is None:
@@ -375,7 +392,7 @@ def confirm(workdir: Path, children: int, every: bool, again: Path | None) -> No
         files = TESTS_OF[max((part for part in TESTS_OF if path.startswith(part)), key=len)]
         ids = sorted(traced.get(name.partition("__mutmut_")[0], ()))
         tests = [*files, *(t for t in ids if t.split("::")[0] not in files and t.split("::")[0] not in NOT_FOR_MUTANTS)]
-        jobs.append((name, diff, path, mutated, tests))
+        jobs.append(Applied(name, diff, path, mutated, tests, why))
     trees = [workdir.with_name(f"{workdir.name}-confirm-{k}") for k in range(children)]
     for tree in trees:
         shutil.rmtree(tree, ignore_errors=True)
@@ -383,13 +400,12 @@ def confirm(workdir: Path, children: int, every: bool, again: Path | None) -> No
     survivors: list[tuple[str, str]] = []
     unexplained = 0
 
-    def check(job: tuple[str, str, str, str, list[str]], tree: Path) -> bool:
-        name, _, path, mutated, tests = job
-        target = tree / path
+    def check(job: Applied, tree: Path) -> bool:
+        target = tree / job.path
         original = target.read_text()
-        target.write_text(mutated)
+        target.write_text(job.mutated)
         try:
-            return pytest_in(tree, tests, timeout=TIMEOUT).returncode != 0
+            return pytest_in(tree, job.tests, timeout=TIMEOUT).returncode != 0
         except subprocess.TimeoutExpired:  # the mutant hangs a test: caught
             return True
         finally:
@@ -400,7 +416,7 @@ def confirm(workdir: Path, children: int, every: bool, again: Path | None) -> No
         for tree in trees:
             free.put(tree)
 
-        def run(job: tuple[str, str, str, str, list[str]]) -> bool:
+        def run(job: Applied) -> bool:
             tree = free.get()
             try:
                 return check(job, tree)
@@ -409,14 +425,13 @@ def confirm(workdir: Path, children: int, every: bool, again: Path | None) -> No
 
         for job, killed in zip(jobs, pool.map(run, jobs), strict=True):
             if killed:
-                click.echo(f"{job[0]}: killed once applied")
+                click.echo(f"{job.name}: killed once applied")
                 continue
-            why = why_equivalent(job[0], job[1], rows)
-            unexplained += why is None
-            survivors.append((job[0], why or "NOT EXPLAINED"))
-            click.echo(f"{job[0]}: survives; {why or 'NOT EXPLAINED'}")
-            if why is None:
-                click.echo("\n".join(f"    {line}" for line in job[1].splitlines() if line[:1] in "+-"))
+            unexplained += job.why is None
+            survivors.append((job.name, job.why or "NOT EXPLAINED"))
+            click.echo(f"{job.name}: survives; {job.why or 'NOT EXPLAINED'}")
+            if job.why is None:
+                click.echo("\n".join(f"    {line}" for line in job.diff.splitlines() if line[:1] in "+-"))
     for tree in trees:
         shutil.rmtree(tree, ignore_errors=True)
     for name, why in explained:

@@ -404,6 +404,10 @@ static PyObject *ray_cells(PyObject *self, PyObject *args)
     }
     Py_END_ALLOW_THREADS
     release(b, 7);
+    if (i == start && start < n) { /* not even one ray fits: the caller would ask again forever */
+        PyErr_SetString(PyExc_ValueError, "ray_cells: the buffer cannot hold one reading's cells");
+        return NULL;
+    }
     return Py_BuildValue("LLL", (long long)nm, (long long)nh, (long long)i);
 }
 
@@ -484,7 +488,6 @@ bad:
     PyErr_SetString(PyExc_IndexError, "cell index outside the layer");
     return NULL;
 }
-
 
 static PyObject *mark(PyObject *self, PyObject *args)
 {

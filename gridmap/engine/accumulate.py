@@ -296,10 +296,7 @@ class MapAccumulator:
             dd, rr, ok = (np.ascontiguousarray(c) for c in (d[batch], reach[batch], band_ok[batch]))
             start = (0, -1, -1)
             while start[0] < len(q):
-                nf, nb, resume = K.cone_cells(x, y, theta, half, r, dd, rr, ok, start, gridt, out)
-                if resume == start:
-                    raise RuntimeError("the kernel buffer cannot hold one reading's cells (cone_cell_bound)")
-                start = resume
+                nf, nb, start = K.cone_cells(x, y, theta, half, r, dd, rr, ok, start, gridt, out)
                 assert self.fusion.order_free or start[0] == len(q), "a scan was cut between kernel calls"
                 free = _Region(
                     out.cell[:nf],
@@ -328,10 +325,7 @@ class MapAccumulator:
             x, y, theta, r, h = (np.ascontiguousarray(c) for c in (q.x, q.y, q.theta, q.r, hit[batch]))
             start = 0
             while start < len(q):
-                nm, nh, resume = K.ray_cells(x, y, theta, r, h, start, gridt, out)
-                if resume == start:
-                    raise RuntimeError("the kernel buffer cannot hold one reading's cells (ray_cell_bound)")
-                start = resume
+                nm, nh, start = K.ray_cells(x, y, theta, r, h, start, gridt, out)
                 free = _Region(out.cell[:nm], out.reading[:nm], None, None)
                 band = _Region(out.cell[cap - nh : cap], out.reading[cap - nh : cap], None, None)
                 self._fold(q, np.zeros(len(q)), free, band)

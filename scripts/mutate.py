@@ -18,6 +18,7 @@ from __future__ import annotations
 
 import concurrent.futures
 import json
+import os
 import queue
 import shutil
 import subprocess
@@ -190,9 +191,12 @@ def scratch_copy(workdir: Path) -> None:
 
 
 def pytest_in(
-    workdir: Path, tests: tuple[str, ...] | list[str], timeout: float | None = None
+    workdir: Path, tests: tuple[str, ...] | list[str], timeout: float | None = None, profile: str | None = None
 ) -> subprocess.CompletedProcess[str]:
+    """pytest on ``tests`` in ``workdir``, under hypothesis ``profile`` (tests/conftest.py) if given."""
     env = {"PYTHONPATH": str(workdir), "PATH": "/usr/bin:/bin"}
+    if profile is not None:
+        env["GRIDMAP_HYPOTHESIS_PROFILE"] = profile
     command = [sys.executable, "-m", "pytest", "-q", "-x", "-p", "no:cacheprovider", *tests]
     return subprocess.run(command, cwd=workdir, env=env, capture_output=True, text=True, timeout=timeout)
 
@@ -259,7 +263,9 @@ def mutmut(workdir: Path, paths: tuple[str, ...], children: int, survivors: bool
         names = survived(workdir)
         # The tests changed: which test calls which function is traced again.
         (workdir / "mutants" / "mutmut-stats.json").unlink(missing_ok=True)
-    subprocess.run([MUTMUT, "run", "--max-children", str(children), *names], cwd=workdir, check=False)
+    # A few hypothesis draws per property test: confirm tests what survives with the full set.
+    quick = {**os.environ, "GRIDMAP_HYPOTHESIS_PROFILE": "mutants"}
+    subprocess.run([MUTMUT, "run", "--max-children", str(children), *names], cwd=workdir, env=quick, check=False)
     subprocess.run([MUTMUT, "results"], cwd=workdir, check=False)
 
 
@@ -405,7 +411,8 @@ def confirm(workdir: Path, children: int, every: bool, again: Path | None) -> No
         original = target.read_text()
         target.write_text(job.mutated)
         try:
-            return pytest_in(tree, job.tests, timeout=TIMEOUT).returncode != 0
+            # Most mutants fail on a few draws; only what passes them meets the full set.
+            return any(pytest_in(tree, job.tests, TIMEOUT, profile).returncode != 0 for profile in ("mutants", None))
         except subprocess.TimeoutExpired:  # the mutant hangs a test: caught
             return True
         finally:

@@ -21,7 +21,12 @@ settings.register_profile("dev", max_examples=40, deadline=None, suppress_health
 settings.register_profile(
     "ci", max_examples=40, deadline=None, derandomize=True, database=None, suppress_health_check=SLOW_IS_FINE
 )
-settings.load_profile("ci" if os.environ.get("CI") else "dev")
+# Mutation runs test thousands of mutants: a few fixed draws each sort the killed from the rest,
+# and what is left alive is tested again under the full profile (scripts/mutate.py confirm).
+settings.register_profile(
+    "mutants", max_examples=8, deadline=None, derandomize=True, database=None, suppress_health_check=SLOW_IS_FINE
+)
+settings.load_profile(os.environ.get("GRIDMAP_HYPOTHESIS_PROFILE") or ("ci" if os.environ.get("CI") else "dev"))
 
 
 def simulate(steps: int, path: Path, seed: int = 0) -> Path:

@@ -16,7 +16,9 @@ equivalent_mutants.txt.
 
 from __future__ import annotations
 
+import ast
 import concurrent.futures
+import hashlib
 import json
 import os
 import queue
@@ -308,6 +310,27 @@ def explanations() -> list[tuple[str, str, str]]:
     return rows
 
 
+# In the work directory: the digest of each mutant (its change, shown with the whole function it
+# is in) that a confirm run killed. A mutant whose function changed since has a new digest.
+KILLED_ONCE_APPLIED = "killed-once-applied.txt"
+
+
+def digest(diff: str, source: Path, function: str) -> str:
+    """What identifies a mutant: its change and the whole function it is in, as it is now."""
+    tree = ast.parse(text := source.read_text())
+    owner, _, name = function.rpartition(".")
+    scopes = (
+        [node for node in ast.walk(tree) if isinstance(node, ast.ClassDef) and node.name == owner] if owner else [tree]
+    )
+    bodies = [
+        ast.get_source_segment(text, node) or ""
+        for scope in scopes
+        for node in ast.iter_child_nodes(scope)
+        if isinstance(node, ast.FunctionDef | ast.AsyncFunctionDef) and node.name == name
+    ]
+    return hashlib.sha256("\n".join([diff, *bodies]).encode()).hexdigest()
+
+
 def function_of(mutant: str) -> str:
     """``gridmap.io.png.x_encode_png__mutmut_3`` -> ``gridmap.io.png.encode_png`` (methods: ``Class.method``)."""
     module, _, mangled = mutant.partition("__mutmut_")[0].rpartition(".")
@@ -337,6 +360,7 @@ class Applied:
     mutated: str  # the whole file with the mutant's change made
     tests: list[str]
     why: str | None  # its line in equivalent_mutants.txt, if any
+    key: str  # its digest, recorded once it is killed
 
 
 def applied(source: Path, diff: str, function: str) -> str | None:
@@ -376,12 +400,15 @@ def confirm(workdir: Path, children: int, every: bool, again: Path | None) -> No
     every test that could see it. What still survives must be in equivalent_mutants.txt.
     """
     names = survived(workdir)
+    killed_before = workdir / KILLED_ONCE_APPLIED
+    known = set(killed_before.read_text().split()) if killed_before.exists() else set()
     if again is not None:
         left = {line.split(":")[0] for line in again.read_text().splitlines() if line.endswith("NOT EXPLAINED")}
         names = [name for name in names if name in left]
     traced = json.loads((workdir / "mutants" / "mutmut-stats.json").read_text())["tests_by_mangled_function_name"]
     rows = explanations()
     jobs: list[Applied] = []
+    earlier = 0  # killed by an earlier confirm, with the function as it is now
     stale: list[str] = []
     explained: list[tuple[str, str]] = []  # listed in equivalent_mutants.txt: not run again unless --every
     for name in names:
@@ -391,6 +418,11 @@ def confirm(workdir: Path, children: int, every: bool, again: Path | None) -> No
         if mutated is None:
             stale.append(name)
             continue
+        module = name.partition("__mutmut_")[0].rpartition(".")[0]
+        key = digest(diff, ROOT / path, function_of(name).removeprefix(f"{module}."))
+        if key in known:
+            earlier += 1
+            continue
         why = why_equivalent(name, diff, rows)
         if why is not None and not every:
             explained.append((name, why))
@@ -398,7 +430,7 @@ def confirm(workdir: Path, children: int, every: bool, again: Path | None) -> No
         files = TESTS_OF[max((part for part in TESTS_OF if path.startswith(part)), key=len)]
         ids = sorted(traced.get(name.partition("__mutmut_")[0], ()))
         tests = [*files, *(t for t in ids if t.split("::")[0] not in files and t.split("::")[0] not in NOT_FOR_MUTANTS)]
-        jobs.append(Applied(name, diff, path, mutated, tests, why))
+        jobs.append(Applied(name, diff, path, mutated, tests, why, key))
     trees = [workdir.with_name(f"{workdir.name}-confirm-{k}") for k in range(children)]
     for tree in trees:
         shutil.rmtree(tree, ignore_errors=True)
@@ -433,6 +465,8 @@ def confirm(workdir: Path, children: int, every: bool, again: Path | None) -> No
         for job, killed in zip(jobs, pool.map(run, jobs), strict=True):
             if killed:
                 click.echo(f"{job.name}: killed once applied")
+                with killed_before.open("a") as record:
+                    record.write(f"{job.key}\n")
                 continue
             unexplained += job.why is None
             survivors.append((job.name, job.why or "NOT EXPLAINED"))
@@ -446,7 +480,8 @@ def confirm(workdir: Path, children: int, every: bool, again: Path | None) -> No
     for name in stale:
         click.echo(f"{name}: the code it changed is no longer there; run mutmut again on it")
     click.echo(
-        f"{len(names)} left alive by mutmut: {len(jobs) - len(survivors)} killed once applied to the source, "
+        f"{len(names)} left alive by mutmut: {len(jobs) - len(survivors)} killed once applied to the source "
+        f"(and {earlier} killed so by an earlier run), "
         f"{len(survivors) - unexplained + len(explained)} equivalent (explained), {unexplained} not explained, "
         f"{len(stale)} of code changed since"
     )

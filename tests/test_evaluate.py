@@ -470,3 +470,50 @@ def test_grow_dilates_by_whole_cells_without_wrapping_round():
         np.testing.assert_array_equal(grow(mask, cells), chebyshev <= cells)
         np.testing.assert_array_equal(grow(mask, cells, diagonal=False), manhattan <= cells)
     assert grow(mask, 2) is not mask and mask.sum() == 2  # the mask itself is left as it was
+
+
+# Thin walls (thinner than a cell) around a room away from the origin: the flood fill that tells
+# indoors from outdoors must not leak through a one-cell wall, nor round a diagonal one.
+THIN = 0.04
+SQUARE_ROOM = (  # its walls down the middle of a row or column of cells: each one cell wide
+    "walls: [{from: [-5.95, -3.95], to: [-2.05, -3.95]}, {from: [-2.05, -3.95], to: [-2.05, -1.05]}, "
+    "{from: [-2.05, -1.05], to: [-5.95, -1.05]}, {from: [-5.95, -1.05], to: [-5.95, -3.95]}]\n"
+    f"wall_thickness: {THIN}"
+)
+DIAMOND_ROOM = (
+    "walls: [{from: [-4, -5], to: [-2, -3]}, {from: [-2, -3], to: [-4, -1]}, "
+    "{from: [-4, -1], to: [-6, -3]}, {from: [-6, -3], to: [-4, -5]}]\n"
+    f"wall_thickness: {THIN}"
+)
+
+
+@pytest.mark.parametrize("room", [SQUARE_ROOM, DIAMOND_ROOM], ids=["square", "diamond"])
+def test_truth_holds_a_room_of_thin_walls_indoors_on_any_window_of_it(room):
+    world = parse_world(room)
+    whole = GridSpec(-7.0, -6.0, 0.1, 60, 60)
+    truth = truth_from_world(world, whole)
+    x, y = whole.cell_centres()
+    assert truth.free[(np.abs(x + 4) < 0.5) & (np.abs(y + 3) < 0.5)].all()
+    assert not truth.free[(x < -6.3) | (y > -0.7)].any()
+    # A window of the map, inside the room or across its walls, knows the same of each cell.
+    for rows, cols in [(np.s_[25:40], np.s_[25:40]), (np.s_[12:30], np.s_[8:22]), (np.s_[30:55], np.s_[35:52])]:
+        window = GridSpec(
+            whole.origin_x + cols.start * 0.1,
+            whole.origin_y + rows.start * 0.1,
+            0.1,
+            rows.stop - rows.start,
+            cols.stop - cols.start,
+        )
+        part = truth_from_world(world, window)
+        assert np.array_equal(part.free, truth.free[rows, cols])
+        assert np.array_equal(part.occupied, truth.occupied[rows, cols])
+
+
+def test_wall_surface_is_the_wall_cells_beside_free_ones_across_an_edge_not_a_corner():
+    free = np.zeros((5, 5), dtype=bool)
+    free[2, 2] = True
+    occupied = ~free
+    surface = Truth(occupied, free).surface()
+    expected = np.zeros((5, 5), dtype=bool)
+    expected[[1, 3, 2, 2], [2, 2, 1, 3]] = True
+    assert np.array_equal(surface, expected)

@@ -45,6 +45,8 @@ def test_map_yaml_is_a_map_server_map():
         "occupied_thresh": 0.65,
         "free_thresh": 0.196,
     }
+    # In map_saver's order, so that a map of ours reads like one it wrote.
+    assert list(doc) == ["image", "mode", "resolution", "origin", "negate", "occupied_thresh", "free_thresh"]
 
 
 def test_compute_outputs_show_the_walls(bundled, tmp_path):

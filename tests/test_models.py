@@ -1,4 +1,5 @@
 import math
+import warnings
 
 import numpy as np
 import pytest
@@ -8,6 +9,7 @@ from gridmap.engine.policy import Counts
 from gridmap.errors import ParameterError
 from gridmap.grid import GridSpec
 from gridmap.models import build_model
+from gridmap.models import base, ds
 from gridmap.models.base import Param
 from gridmap.models.report import report_defaults
 from gridmap.readings import Readings
@@ -344,3 +346,15 @@ def test_a_policy_describes_itself_and_refuses_what_it_cannot_do():
     a = Counts(1, 2, 3, 4, 5)
     a += Counts(10, 20, 30, 40, 50)
     assert vars(a) == {"used": 11, "misses": 22, "skipped_invalid": 33, "skipped_max_range": 44, "capped": 55}
+
+
+def test_certain_supports_fuse_to_infinite_logs_without_a_warning():
+    # A support of exactly 0 or 1 is allowed; numpy would print its warning on a user's stderr.
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        assert base.log(np.array([0.0]))[0] == -np.inf
+        assert list(base.logit(np.array([0.0, 1.0]))) == [-np.inf, np.inf]
+        assert base.sigmoid(np.array([-1e4]))[0] == 0.0
+        assert ds._log(np.float64(0.0)) == -np.inf
+        fused = ds._yager({"occ": 1.0, "ept": 0.0, "unk": 0.0, "log_keep": 0.0}, {"occ": 0.0, "ept": 1.0, "unk": 0.0})
+        assert fused["log_keep"] == -np.inf

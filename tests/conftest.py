@@ -4,7 +4,7 @@ import os
 from pathlib import Path
 
 import pytest
-from hypothesis import HealthCheck, settings
+from hypothesis import HealthCheck, Phase, settings
 
 from gridmap.app.compute import bundled_recording
 from gridmap.app.record import record
@@ -23,8 +23,15 @@ settings.register_profile(
 )
 # Mutation runs test thousands of mutants: a few fixed draws each sort the killed from the rest,
 # and what is left alive is tested again under the full profile (scripts/mutate.py confirm).
+# A failing draw is not shrunk: a mutant needs one failure, not the smallest.
 settings.register_profile(
-    "mutants", max_examples=8, deadline=None, derandomize=True, database=None, suppress_health_check=SLOW_IS_FINE
+    "mutants",
+    max_examples=8,
+    deadline=None,
+    derandomize=True,
+    database=None,
+    phases=[Phase.explicit, Phase.generate],
+    suppress_health_check=SLOW_IS_FINE,
 )
 settings.load_profile(os.environ.get("GRIDMAP_HYPOTHESIS_PROFILE") or ("ci" if os.environ.get("CI") else "dev"))
 

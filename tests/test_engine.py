@@ -8,6 +8,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from gridmap.engine import ReadingPolicy, build_map, prepare
+from gridmap.engine.accumulate import MapAccumulator
 from gridmap.engine.parallel import map_in_rows
 from gridmap.engine.policy import Prepared
 from gridmap.grid import GridSpec
@@ -15,7 +16,7 @@ from gridmap.inputs.extract import extract_readings
 from gridmap.models import build_model
 from gridmap.readings import Readings
 
-from .helpers import PAIRS, engine, reference
+from .helpers import PAIRS, engine, readings, reference
 
 MODES = ["use", "skip-occupied", "skip", "clear"]
 
@@ -327,3 +328,52 @@ def test_accumulators_far_from_the_origin_merge_into_the_map_of_all_their_readin
     assert merged.grid == whole.grid
     np.testing.assert_allclose(merged.layers["occ"], whole.layers["occ"], rtol=0, atol=1e-12)
     np.testing.assert_array_equal(merged.observed, whole.observed)
+
+
+@pytest.mark.parametrize("fov", [0.4, 1.2])
+@pytest.mark.parametrize("model, fuse", [("p1", "bayes"), ("ray", None)])
+def test_a_grid_grown_reading_by_reading_keeps_every_cell_the_readings_reached(model, fuse, fov):
+    # Outward along a spiral, looking outward: the readings creep past each side of the grid,
+    # by less than a cell as often as by more, and the grid grows again and again.
+    k = np.arange(600)
+    angle, radius = k * 0.31, 0.02 * k
+    log = readings(
+        x=radius * np.cos(angle),
+        y=radius * np.sin(angle),
+        theta=angle,
+        range=np.full(k.size, 2.0),
+        fov=np.full(k.size, fov),
+    )
+    theory = build_model(model, fuse)
+    grown = MapAccumulator(theory, None, resolution=0.1)
+    grids = set()
+    for i in range(len(log)):
+        grown.add(prepare(log[i : i + 1], ReadingPolicy("use"))[0])
+        grids.add(grown.grid)
+    assert len(grids) > 4
+    result = grown.result()
+    assert result.grid == engine(log, None, theory).grid
+    whole = engine(log, result.grid, theory)
+    for name in result.layers:
+        np.testing.assert_array_equal(result.layers[name], whole.layers[name])
+    assert_fitted_with_a_cell_to_spare(log, theory)
+    for heading in (0.8, 2.4, 3.9, 5.5):  # one cone between two axes: its box is its sensor and arc ends
+        one = readings(x=[0.33], y=[-0.17], theta=[heading], range=[2.0], fov=[fov])
+        assert_fitted_with_a_cell_to_spare(one, theory)
+
+
+def assert_fitted_with_a_cell_to_spare(log, theory):
+    """The fitted grid holds every cell the readings reach, with a cell to spare all round (up to
+    three on a side where the extent falls across a cell and the arc passes a cell's centre by)."""
+    fitted = engine(log, None, theory).grid
+    wide = GridSpec(-16.0, -16.0, 0.1, 320, 320)
+    rows, cols = np.nonzero(engine(log, wide, theory).observed)
+    offset = fitted.offset_in(wide)
+    assert offset is not None
+    spare = [
+        rows.min() - offset[0],
+        offset[0] + fitted.rows - 1 - rows.max(),
+        cols.min() - offset[1],
+        offset[1] + fitted.cols - 1 - cols.max(),
+    ]
+    assert all(1 <= side <= 3 for side in spare), spare

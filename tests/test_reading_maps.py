@@ -385,13 +385,18 @@ def test_the_pgm_functions_defaults_are_a_binary_image_and_a_plain_source_name()
         (1, [0, 1], [True, True]),  # black and white: every cell is known
         (255, [126, 127, 128, 129], [True, False, False, True]),  # the two levels nearest 0.5 are unknown
         (100, [49, 50, 51], [True, False, True]),
+        (2, [0, 1, 2], [True, False, True]),
+        (3, [0, 1, 2, 3], [True, False, False, True]),  # 1/3 and 2/3 lie a float's width off half a level
+        (7, [2, 3, 4, 5], [True, False, False, True]),
+        (65535, [32766, 32767, 32768, 32769], [True, False, False, True]),
     ],
 )
-def test_a_bare_map_is_unobserved_only_at_the_levels_nearest_one_half(tmp_path, maxval, levels, observed):
+@pytest.mark.parametrize("negate", [0, 1])
+def test_a_bare_map_is_unobserved_only_at_the_levels_nearest_one_half(tmp_path, maxval, levels, observed, negate):
     from gridmap.grid import GridSpec
     from gridmap.io.mapyaml import map_yaml
 
     row = " ".join(map(str, levels))
     (tmp_path / "m.pgm").write_bytes(f"P2 {len(levels)} 1 {maxval}\n{row}\n".encode())
-    (tmp_path / "m.yaml").write_bytes(map_yaml("m.pgm", GridSpec(0.0, 0.0, 0.1, 1, len(levels)), negate=1))
+    (tmp_path / "m.yaml").write_bytes(map_yaml("m.pgm", GridSpec(0.0, 0.0, 0.1, 1, len(levels)), negate=negate))
     assert load_map(tmp_path / "m.yaml", model="p1").observed[0].tolist() == observed

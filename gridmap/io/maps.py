@@ -136,5 +136,7 @@ def load_map(path: str | Path, *, model: str | None = None, fuse: str | None = N
     rows, cols = score.shape
     grid = GridSpec(doc["origin"][0], doc["origin"][1], doc["resolution"], rows, cols)
     # Unobserved: the level nearest 0.5 (the two nearest for an odd maxval); a bilevel image has none.
-    observed = np.abs(score - 0.5) > 0.5 / maxval if maxval > 1 else np.ones(score.shape, dtype=bool)
+    # Counted in whole levels: as fractions, 1/3 and 2/3 land a float's width either side of the line.
+    middle = np.abs(2 * levels[::-1] - maxval) <= 1
+    observed = ~middle if maxval > 1 else np.ones(score.shape, dtype=bool)
     return LoadedMap(stem, label, grid, score, observed, None)

@@ -8,8 +8,7 @@ from gridmap.engine import ReadingPolicy
 from gridmap.engine.policy import Counts
 from gridmap.errors import ParameterError
 from gridmap.grid import GridSpec
-from gridmap.models import build_model
-from gridmap.models import base, ds
+from gridmap.models import base, build_model, ds
 from gridmap.models.base import Param
 from gridmap.models.report import report_defaults
 from gridmap.readings import Readings

@@ -455,7 +455,11 @@ def confirm(workdir: Path, children: int, every: bool, again: Path | None) -> No
         for tree in trees:
             free.put(tree)
 
-        def run(job: Applied) -> bool:
+        def run(job: Applied) -> bool | None:
+            """Killed or not; None for a mutant explained in the file since the run began (a long
+            run need not be started again for that)."""
+            if not every and job.why is None and why_equivalent(job.name, job.diff, explanations()):
+                return None
             tree = free.get()
             try:
                 return check(job, tree)
@@ -463,6 +467,9 @@ def confirm(workdir: Path, children: int, every: bool, again: Path | None) -> No
                 free.put(tree)
 
         for job, killed in zip(jobs, pool.map(run, jobs), strict=True):
+            if killed is None:
+                explained.append((job.name, why_equivalent(job.name, job.diff, explanations()) or ""))
+                continue
             if killed:
                 click.echo(f"{job.name}: killed once applied")
                 with killed_before.open("a") as record:

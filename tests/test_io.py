@@ -181,6 +181,37 @@ def test_temporaries_of_dead_writers_are_cleared_and_live_ones_kept(tmp_path):
     assert not stale.exists() and live.exists() and odd.exists()
 
 
+def test_a_writer_killed_before_its_rename_leaves_a_temporary_that_the_next_write_clears(tmp_path, monkeypatch):
+    import subprocess
+
+    from gridmap.io import atomic
+
+    dead = subprocess.Popen(["true"])
+    dead.wait()
+    monkeypatch.setattr(atomic.os, "getpid", lambda: dead.pid)
+    staged = atomic._Staged(tmp_path / "m.pgm", b"half")  # killed here: neither renamed nor removed
+    monkeypatch.undo()
+    assert staged.tmp is not None and staged.tmp.parent == tmp_path  # beside its file, so the rename is atomic
+    assert [p.name for p in tmp_path.iterdir()] == [staged.tmp.name]
+    atomic.write_atomic(tmp_path / "m.pgm", b"whole")
+    assert [p.name for p in tmp_path.iterdir()] == ["m.pgm"]
+
+
+def test_temporaries_of_other_users_writers_are_left_and_the_search_goes_on(tmp_path, monkeypatch):
+    from gridmap.io import atomic
+
+    foreign, dead = range(1000, 1010), range(2000, 2010)  # pids: alive under another user / gone
+
+    def kill(pid, signal):
+        raise PermissionError if pid in foreign else ProcessLookupError
+
+    for pid in (*foreign, *dead):
+        (tmp_path / f".m.pgm.{pid}.x.tmp").write_bytes(b"half")
+    monkeypatch.setattr(atomic.os, "kill", kill)
+    atomic._clean_stale(tmp_path / "m.pgm")
+    assert sorted(p.name for p in tmp_path.iterdir()) == sorted(f".m.pgm.{pid}.x.tmp" for pid in foreign)
+
+
 def test_a_set_replaces_files_follows_the_umask_and_removes_only_what_it_does_not_write(tmp_path):
     from gridmap.io.atomic import _UMASK, write_set
 

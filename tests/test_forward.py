@@ -6,6 +6,7 @@ from __future__ import annotations
 import itertools
 import json
 import math
+import time
 
 import numpy as np
 import pytest
@@ -370,7 +371,9 @@ def test_a_forward_map_counts_what_it_was_given_and_sweeps_as_often_as_asked():
     prepared, counts = prepare(rd, ReadingPolicy("use"))
     model = build_model("forward", values={"iterations": 1, "learn": 0})
     seen = []
+    started = time.perf_counter()
     result = model.map(prepared, grid, counts=counts, on_iteration=lambda k, lp: seen.append((k, round(lp, 3))))
+    assert 0 < result.seconds <= time.perf_counter() - started  # the summary line's time
     assert result.counts is counts and seen == [(1, result.details["log_posterior"][-1])]
     assert result.details["iterations"] == 1 and len(result.details["log_posterior"]) == 2
     assert result.details["mixture"]["q"] == [0.5, 0.5, 0.5]  # one q per incidence bin

@@ -156,6 +156,10 @@ def test_the_engine_package_names_what_it_lacks():
 def test_ds_mass_bounds_are_checked():
     with pytest.raises(Exception, match="hit_occ \\+ hit_ept must stay below 1"):
         build_model("ds", values={"hit_occ": 0.9, "hit_ept": 0.2})
+    with pytest.raises(ParameterError) as caught:  # no room left for m(unknown)
+        build_model("ds", values={"free_occ": 0.25, "free_ept": 0.75})
+    assert str(caught.value).endswith("got 1")
+    assert build_model("ds", values={"free_occ": 0.25, "free_ept": 0.74}).options.free_ept == 0.74
     with pytest.raises(Exception, match="shape must be one of const, f"):
         build_model("ds", values={"shape": "square"})
 

@@ -176,6 +176,30 @@ NAMED += [
 MUTMUT = str(Path(sys.executable).parent / "mutmut")
 
 
+# What ``mutmut show NAME`` prints, for many names in one process (one ``mutmut show`` each takes
+# seconds to start and load its state).
+SHOW = """
+import json, sys
+from mutmut.__main__ import find_mutant, status_by_exit_code
+from mutmut.mutation.diff_apply import get_diff_for_mutant
+shown = {}
+for name in json.load(sys.stdin):
+    found = find_mutant(name)
+    status = status_by_exit_code[found.exit_code_by_key[name]]
+    shown[name] = f"# {name}: {status}\\n" + get_diff_for_mutant(name, path=found.path) + "\\n"
+json.dump(shown, sys.stdout)
+"""
+
+
+def shown(workdir: Path, names: list[str]) -> dict[str, str]:
+    """Each mutant's ``mutmut show`` output: its status and its diff."""
+    python = str(Path(MUTMUT).parent / "python")
+    done = subprocess.run(
+        [python, "-c", SHOW], cwd=workdir, input=json.dumps(names), capture_output=True, text=True, check=True
+    )
+    return dict(json.loads(done.stdout))
+
+
 def survived(workdir: Path) -> list[str]:
     """The mutants mutmut's last run in ``workdir`` left alive."""
     listed = subprocess.run([MUTMUT, "results"], cwd=workdir, capture_output=True, text=True).stdout
@@ -411,8 +435,9 @@ def confirm(workdir: Path, children: int, every: bool, again: Path | None) -> No
     earlier = 0  # killed by an earlier confirm, with the function as it is now
     stale: list[str] = []
     explained: list[tuple[str, str]] = []  # listed in equivalent_mutants.txt: not run again unless --every
+    diffs = shown(workdir, names)
     for name in names:
-        diff = subprocess.run([MUTMUT, "show", name], cwd=workdir, capture_output=True, text=True).stdout
+        diff = diffs[name]
         path = next(line[4:].strip() for line in diff.splitlines() if line.startswith("+++ ")).removeprefix("b/")
         mutated = applied(ROOT / path, diff, function_of(name).rpartition(".")[2])
         if mutated is None:

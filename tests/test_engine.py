@@ -377,3 +377,17 @@ def assert_fitted_with_a_cell_to_spare(log, theory):
         offset[1] + fitted.cols - 1 - cols.max(),
     ]
     assert all(1 <= side <= 3 for side in spare), spare
+
+
+def test_a_slice_that_no_reading_reached_merges_as_nothing():
+    # A time slice can hold no usable reading (all invalid, or none in its span): it adds no
+    # cells, and the merged map is the map of the others, on the same fitted grid.
+    theory = build_model("p1", "bayes")
+    log = readings(x=[0.0, 0.5], y=[0.0, 0.2], theta=[0.3, 2.0], range=[1.5, 1.0])
+    full = MapAccumulator(theory, None, resolution=0.1).add(prepare(log, ReadingPolicy("use"))[0])
+    empty = MapAccumulator(theory, None, resolution=0.1)
+    for states in ([full.state(), empty.state()], [empty.state(), full.state()]):
+        merged = MapAccumulator.merged(theory, 0.1, states).result()
+        assert merged.grid == full.result().grid and merged.extent == full.extent
+        for name, layer in full.result().layers.items():
+            np.testing.assert_array_equal(merged.layers[name], layer)

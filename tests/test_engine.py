@@ -391,3 +391,24 @@ def test_a_slice_that_no_reading_reached_merges_as_nothing():
         assert merged.grid == full.result().grid and merged.extent == full.extent
         for name, layer in full.result().layers.items():
             np.testing.assert_array_equal(merged.layers[name], layer)
+
+
+def test_a_scan_of_many_cones_of_one_cell_each_is_folded_whole():
+    # The buffer of a scan-ordered fusion must hold a whole scan: the bound on a cone's cells must
+    # hold for the smallest cones too, a hundred of them (1.6 cm long, one cell each).
+    n = 100
+    log = readings(
+        x=np.full(n, 0.769),
+        y=np.full(n, -0.3667),
+        theta=np.full(n, -3.828),
+        range=np.full(n, 0.0158),
+        fov=np.full(n, 0.13),
+        scan=np.zeros(n),
+    )
+    grid = GridSpec(-3.0, -1.0, 0.1, 20, 60)
+    theory = build_model("logodds", "clamped")
+    got = engine(log, grid, theory, capacity=7)  # the scan's bound, not the default size, sets the buffer
+    assert got.cell_updates == 1  # one update per cell per scan, of the 100 the kernel lists
+    want = reference(log, grid, theory)
+    for name in got.layers:
+        np.testing.assert_allclose(got.layers[name], want[name], rtol=0, atol=1e-9)

@@ -412,3 +412,34 @@ def test_a_scan_of_many_cones_of_one_cell_each_is_folded_whole():
     want = reference(log, grid, theory)
     for name in got.layers:
         np.testing.assert_allclose(got.layers[name], want[name], rtol=0, atol=1e-9)
+    # And for the largest: whole discs, whose rim the bound's arc term covers, and long thin
+    # wedges, whose cells lie mostly along their two straight edges.
+    wide = GridSpec(-5.0, -5.0, 0.1, 100, 100)
+    for fov, reach in ((2 * np.pi, 4.0), (0.02, 4.5)):
+        scan = readings(
+            x=np.linspace(-0.5, 0.5, 6),
+            y=np.zeros(6),
+            theta=np.linspace(0.1, 6.0, 6),
+            range=np.full(6, reach),
+            fov=np.full(6, fov),
+            max_range=np.full(6, 6.0),
+            scan=np.zeros(6),
+        )
+        got = engine(scan, wide, theory, capacity=7)
+        want = reference(scan, wide, theory)
+        for name in got.layers:
+            np.testing.assert_allclose(got.layers[name], want[name], rtol=0, atol=1e-9)
+    # A thin wedge along a column of cell centres takes two columns: its edges' term is most of it.
+    wedges = readings(
+        x=np.full(6, 0.25),
+        y=np.full(6, 0.1737),
+        theta=np.full(6, 1.5978),
+        range=np.full(6, 4.6),
+        fov=np.full(6, 0.0647),
+        max_range=np.full(6, 6.0),
+        scan=np.zeros(6),
+    )
+    got = engine(wedges, wide, theory, capacity=7)
+    want = reference(wedges, wide, theory)
+    for name in got.layers:
+        np.testing.assert_allclose(got.layers[name], want[name], rtol=0, atol=1e-9)

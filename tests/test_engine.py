@@ -443,3 +443,23 @@ def test_a_scan_of_many_cones_of_one_cell_each_is_folded_whole():
     want = reference(wedges, wide, theory)
     for name in got.layers:
         np.testing.assert_allclose(got.layers[name], want[name], rtol=0, atol=1e-9)
+
+
+def test_a_grid_that_would_pass_the_size_limit_with_its_margin_grows_to_just_what_is_needed(monkeypatch):
+    import gridmap.grid
+
+    theory = build_model("p1", "bayes")
+    first, second = (
+        readings(x=[0.0], y=[0.0], theta=[0.0], range=[2.0]),
+        readings(x=[8.0], y=[0.0], theta=[0.0], range=[2.0]),
+    )
+    grown = MapAccumulator(theory, None, resolution=0.1).add(prepare(first, ReadingPolicy("use"))[0])
+    assert grown.grid is not None and grown.grid.size < 15_000
+    monkeypatch.setattr(gridmap.grid, "MAX_CELLS", 15_000)  # the margin would take the grid past it
+    grown.add(prepare(second, ReadingPolicy("use"))[0])
+    assert grown.grid.size <= 15_000
+    both = readings(x=[0.0, 8.0], y=[0.0, 0.0], theta=[0.0, 0.0], range=[2.0, 2.0])
+    result = grown.result()
+    whole = engine(both, result.grid, theory)
+    for name in result.layers:
+        np.testing.assert_array_equal(result.layers[name], whole.layers[name])

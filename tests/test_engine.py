@@ -463,3 +463,24 @@ def test_a_grid_that_would_pass_the_size_limit_with_its_margin_grows_to_just_wha
     whole = engine(both, result.grid, theory)
     for name in result.layers:
         np.testing.assert_array_equal(result.layers[name], whole.layers[name])
+
+
+def test_the_counts_and_updates_of_every_path_reach_the_result():
+    # The summary line and the manifest tell how many readings were used and skipped, and how many
+    # cell updates were made, whichever path (threads, rows, the forward model) made the map.
+    log = readings(x=[0.0, 0.4, 0.8], y=[0.0, 0.1, 0.0], theta=[0.0, 1.0, 2.0], range=[1.5, 2.0, 3.0])
+    prepared, counts = prepare(log, ReadingPolicy("skip"))
+    assert counts.skipped_max_range == 1 and len(prepared) == 2
+    grid = GridSpec(-3.0, -3.0, 0.1, 60, 60)
+    theory = build_model("p1", "bayes")
+    assert vars(map_in_rows(prepared, grid, theory, counts=counts, jobs=2).counts) == vars(counts)
+    assert vars(build_map(prepared, None, build_model("forward"), counts=counts).counts) == vars(counts)
+    one, two = MapAccumulator(theory, grid), MapAccumulator(theory, grid, jobs=2)
+    two.min_parallel_updates = 0  # threads for batches of any size
+    for accumulator in (one, two):
+        accumulator.add(prepared).add(prepared)
+    assert two.cell_updates == one.cell_updates > 0
+    empty = prepared[np.zeros(len(prepared), dtype=bool)]
+    for model in ("p1", "forward"):
+        with pytest.raises(ValueError, match="^no readings to map$"):
+            build_map(empty, None, build_model(model))

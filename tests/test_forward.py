@@ -434,3 +434,11 @@ def test_the_manifest_tells_the_search_and_the_learnt_sensor_model_in_six_digits
         "sigma": 0.045679,
         "bins": "inner, middle, edge of the cone: bearing off the axis below 0.5, 0.85, 1 of half the aperture",
     }
+
+
+def test_the_forward_model_learns_or_does_not():
+    from gridmap.errors import ParameterError
+
+    with pytest.raises(ParameterError) as caught:
+        build_model("forward", values={"learn": 0.5})
+    assert str(caught.value) == "forward/map: learn must be 0 or 1"

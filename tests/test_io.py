@@ -1,6 +1,8 @@
 import errno
 import io
 import os
+import sys
+import time
 
 import numpy as np
 import pytest
@@ -171,14 +173,29 @@ def test_temporaries_of_dead_writers_are_cleared_and_live_ones_kept(tmp_path):
 
     dead = subprocess.Popen(["true"])
     dead.wait()
-    stale = tmp_path / f".m.pgm.{dead.pid}.abc.tmp"
-    live = tmp_path / f".m.pgm.{os.getpid()}.def.tmp"
-    odd = tmp_path / ".m.pgm.notapid.tmp"
-    for p in (stale, live, odd):
-        p.write_bytes(b"half")
-    write_atomic(tmp_path / "m.pgm", b"whole")
-    assert (tmp_path / "m.pgm").read_bytes() == b"whole"
-    assert not stale.exists() and live.exists() and odd.exists()
+    # A live writer that any signal but 0 would end (whatever the test runner ignores).
+    writer = subprocess.Popen(
+        [
+            sys.executable,
+            "-c",
+            "import signal, time\nfor s in (1, 2, 15): signal.signal(s, signal.SIG_DFL)\ntime.sleep(60)",
+        ]
+    )
+    try:
+        time.sleep(0.5)  # its handlers are set
+        stale = tmp_path / f".m.pgm.{dead.pid}.abc.tmp"
+        live = tmp_path / f".m.pgm.{writer.pid}.def.tmp"
+        odd = tmp_path / ".m.pgm.notapid.tmp"
+        for p in (stale, live, odd):
+            p.write_bytes(b"half")
+        write_atomic(tmp_path / "m.pgm", b"whole")
+        assert (tmp_path / "m.pgm").read_bytes() == b"whole"
+        assert not stale.exists() and live.exists() and odd.exists()
+        with pytest.raises(subprocess.TimeoutExpired):  # only asked whether it runs, not signalled
+            writer.wait(timeout=0.5)
+    finally:
+        writer.kill()
+        writer.wait()
 
 
 def test_a_writer_killed_before_its_rename_leaves_a_temporary_that_the_next_write_clears(tmp_path, monkeypatch):

@@ -362,9 +362,3 @@ def test_the_logodds_fusion_is_named_and_told_with_its_clamp():
     fusion = build_model("logodds").fusion
     assert fusion.name == "clamped"  # the manifest's fuse, read back by evaluate
     assert fusion.summary == "log-odds added and clamped to [0.12, 0.97] after every scan, in time order"
-
-
-def test_the_forward_model_learns_or_does_not():
-    with pytest.raises(ParameterError) as caught:
-        build_model("forward", values={"learn": 0.5})
-    assert str(caught.value) == "forward/map: learn must be 0 or 1"

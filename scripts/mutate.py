@@ -403,6 +403,45 @@ def applied(source: Path, diff: str, function: str) -> str | None:
         at = text.find(old, start)
         if at >= 0:
             return text[:at] + new + text[at + len(old) :]
+    return _applied_by_lines(text, hunk, start, source)
+
+
+def _indent(line: str) -> int:
+    return len(line) - len(line.lstrip())
+
+
+def _applied_by_lines(text: str, hunk: list[str], start: int, source: Path) -> str | None:
+    """The same, line by line where the hunk does not match as text: a docstring's continued lines
+    keep their indentation while mutmut dedents the method, and the hunk may begin with a blank
+    line before the def. Lines are compared stripped; the changed lines get the source's indent."""
+    while hunk and hunk[0][0] == " " and not hunk[0][1:].strip():
+        hunk = hunk[1:]
+    while hunk and hunk[-1][0] == " " and not hunk[-1][1:].strip():
+        hunk = hunk[:-1]
+    old = [line[1:] for line in hunk if line[0] in " -"]
+    src = text.split("\n")
+    first = text.count("\n", 0, start)
+    anchor = next((k for k, line in enumerate(old) if line.strip()), None)
+    if anchor is None:
+        return None
+    for at in range(first, len(src) - len(old) + 1):
+        if all(src[at + k].strip() == line.strip() for k, line in enumerate(old)):
+            shift = " " * (_indent(src[at + anchor]) - _indent(old[anchor]))
+            out, k = [], at
+            for line in hunk:
+                if line[0] == " ":
+                    out.append(src[k])
+                    k += 1
+                elif line[0] == "-":
+                    k += 1
+                else:
+                    out.append(shift + line[1:] if line[1:].strip() else "")
+            mutated = "\n".join(src[:at] + out + src[k:])
+            try:  # a mutant that would not even compile is not what mutmut made
+                compile(mutated, str(source), "exec")
+            except SyntaxError:
+                return None
+            return mutated
     return None
 
 

@@ -394,55 +394,31 @@ def test_a_slice_that_no_reading_reached_merges_as_nothing():
 
 
 def test_a_scan_of_many_cones_of_one_cell_each_is_folded_whole():
+    theory = build_model("logodds", "clamped")
+
+    def folded(log, grid):
+        got = engine(log, grid, theory, capacity=7)  # the scan's bound, not the default size, sets the buffer
+        want = reference(log, grid, theory)
+        for name in got.layers:
+            np.testing.assert_allclose(got.layers[name], want[name], rtol=0, atol=1e-9)
+        return got
+
+    def scan(n, **columns):
+        return readings(**{k: np.broadcast_to(v, n).astype(float) for k, v in columns.items()}, scan=np.zeros(n))
+
     # The buffer of a scan-ordered fusion must hold a whole scan: the bound on a cone's cells must
     # hold for the smallest cones too, a hundred of them (1.6 cm long, one cell each).
-    n = 100
-    log = readings(
-        x=np.full(n, 0.769),
-        y=np.full(n, -0.3667),
-        theta=np.full(n, -3.828),
-        range=np.full(n, 0.0158),
-        fov=np.full(n, 0.13),
-        scan=np.zeros(n),
-    )
-    grid = GridSpec(-3.0, -1.0, 0.1, 20, 60)
-    theory = build_model("logodds", "clamped")
-    got = engine(log, grid, theory, capacity=7)  # the scan's bound, not the default size, sets the buffer
+    tiny = scan(100, x=0.769, y=-0.3667, theta=-3.828, range=0.0158, fov=0.13)
+    got = folded(tiny, GridSpec(-3.0, -1.0, 0.1, 20, 60))
     assert got.cell_updates == 1  # one update per cell per scan, of the 100 the kernel lists
-    want = reference(log, grid, theory)
-    for name in got.layers:
-        np.testing.assert_allclose(got.layers[name], want[name], rtol=0, atol=1e-9)
     # And for the largest: whole discs, whose rim the bound's arc term covers, and long thin
     # wedges, whose cells lie mostly along their two straight edges.
     wide = GridSpec(-5.0, -5.0, 0.1, 100, 100)
     for fov, reach in ((2 * np.pi, 4.0), (0.02, 4.5)):
-        scan = readings(
-            x=np.linspace(-0.5, 0.5, 6),
-            y=np.zeros(6),
-            theta=np.linspace(0.1, 6.0, 6),
-            range=np.full(6, reach),
-            fov=np.full(6, fov),
-            max_range=np.full(6, 6.0),
-            scan=np.zeros(6),
-        )
-        got = engine(scan, wide, theory, capacity=7)
-        want = reference(scan, wide, theory)
-        for name in got.layers:
-            np.testing.assert_allclose(got.layers[name], want[name], rtol=0, atol=1e-9)
+        spread = dict(x=np.linspace(-0.5, 0.5, 6), y=0.0, theta=np.linspace(0.1, 6.0, 6))
+        folded(scan(6, **spread, range=reach, fov=fov, max_range=6.0), wide)
     # A thin wedge along a column of cell centres takes two columns: its edges' term is most of it.
-    wedges = readings(
-        x=np.full(6, 0.25),
-        y=np.full(6, 0.1737),
-        theta=np.full(6, 1.5978),
-        range=np.full(6, 4.6),
-        fov=np.full(6, 0.0647),
-        max_range=np.full(6, 6.0),
-        scan=np.zeros(6),
-    )
-    got = engine(wedges, wide, theory, capacity=7)
-    want = reference(wedges, wide, theory)
-    for name in got.layers:
-        np.testing.assert_allclose(got.layers[name], want[name], rtol=0, atol=1e-9)
+    folded(scan(6, x=0.25, y=0.1737, theta=1.5978, range=4.6, fov=0.0647, max_range=6.0), wide)
 
 
 def test_a_grid_that_would_pass_the_size_limit_with_its_margin_grows_to_just_what_is_needed(monkeypatch):

@@ -33,7 +33,13 @@ settings.register_profile(
     phases=[Phase.explicit, Phase.generate],
     suppress_health_check=SLOW_IS_FINE,
 )
-settings.load_profile(os.environ.get("GRIDMAP_HYPOTHESIS_PROFILE") or ("ci" if os.environ.get("CI") else "dev"))
+
+
+def pytest_configure(config: pytest.Config) -> None:
+    profile = os.environ.get("GRIDMAP_HYPOTHESIS_PROFILE") or ("ci" if os.environ.get("CI") else "dev")
+    if profile not in ("dev", "ci", "mutants"):
+        raise pytest.UsageError(f"GRIDMAP_HYPOTHESIS_PROFILE={profile!r}: choose dev, ci or mutants")
+    settings.load_profile(profile)
 
 
 def simulate(steps: int, path: Path, seed: int = 0) -> Path:

@@ -21,6 +21,7 @@ from typing import Any
 
 import numpy as np
 
+from ..errors import ParameterError
 from ..grid import GridSpec
 from ..models.base import Cells, Fusion
 from . import kernels as K
@@ -221,7 +222,7 @@ class MapAccumulator:
         res = self.resolution
         try:
             grid = GridSpec.around(*wanted, res) if self.grid is None else self.grid.union(wanted)
-        except Exception:  # the margin would pass the size limit: grow to exactly what is needed
+        except ParameterError:  # the margin would pass the size limit: grow to exactly what is needed
             grid = GridSpec.around(*box, res) if self.grid is None else self.grid.union(box)
         self._regrid(grid)
 

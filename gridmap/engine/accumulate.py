@@ -297,7 +297,10 @@ class MapAccumulator:
             dd, rr, ok = (np.ascontiguousarray(c) for c in (d[batch], reach[batch], band_ok[batch]))
             start = (0, -1, -1)
             while start[0] < len(q):
-                nf, nb, start = K.cone_cells(x, y, theta, half, r, dd, rr, ok, start, gridt, out)
+                nf, nb, resume = K.cone_cells(x, y, theta, half, r, dd, rr, ok, start, gridt, out)
+                # A call that cannot place one cell would be called again forever: fail instead.
+                assert resume != start, "cone_cells made no progress"
+                start = resume
                 assert self.fusion.order_free or start[0] == len(q), "a scan was cut between kernel calls"
                 free = _Region(
                     out.cell[:nf],
@@ -326,7 +329,9 @@ class MapAccumulator:
             x, y, theta, r, h = (np.ascontiguousarray(c) for c in (q.x, q.y, q.theta, q.r, hit[batch]))
             start = 0
             while start < len(q):
-                nm, nh, start = K.ray_cells(x, y, theta, r, h, start, gridt, out)
+                nm, nh, resume = K.ray_cells(x, y, theta, r, h, start, gridt, out)
+                assert resume != start, "ray_cells made no progress"
+                start = resume
                 free = _Region(out.cell[:nm], out.reading[:nm], None, None)
                 band = _Region(out.cell[cap - nh : cap], out.reading[cap - nh : cap], None, None)
                 self._fold(q, np.zeros(len(q)), free, band)

@@ -154,7 +154,9 @@ def cone_lists(x, y, theta, half, reach, grid: GridSpec) -> Lists:
     start = (0, -1, -1)
     total = 0
     while start[0] < n:
-        nf, _nb, start = K.cone_cells(x, y, theta, half, r, d, reach, no_band, start, gridt, out)
+        nf, _nb, resume = K.cone_cells(x, y, theta, half, r, d, reach, no_band, start, gridt, out)
+        assert resume != start, "cone_cells made no progress"  # else the loop would never end
+        start = resume
         cells.append(out.cell[:nf].copy())
         readings.append(out.reading[:nf].copy())
         rhos.append(out.rho[:nf].copy())

@@ -423,7 +423,9 @@ def _applied_by_lines(text: str, hunk: list[str], start: int, source: Path) -> s
     old = [line[1:] for line in hunk if line[0] in " -"]
     src = text.split("\n")
     first = text.count("\n", 0, start)
-    anchor = next((k for k, line in enumerate(old) if line.strip()), None)
+    # The indent to give the new lines is the removed line's: a context line may be a docstring's.
+    removed = [k for k, line in enumerate(line for line in hunk if line[0] in " -") if line[0] == "-"]
+    anchor = next((k for k in removed if old[k].strip()), None)
     if anchor is None:
         return None
     for at in range(first, len(src) - len(old) + 1):

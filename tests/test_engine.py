@@ -411,6 +411,9 @@ def test_a_scan_of_many_cones_of_one_cell_each_is_folded_whole():
     tiny = scan(100, x=0.769, y=-0.3667, theta=-3.828, range=0.0158, fov=0.13)
     got = folded(tiny, GridSpec(-3.0, -1.0, 0.1, 20, 60))
     assert got.cell_updates == 1  # one update per cell per scan, of the 100 the kernel lists
+    # A half disc 2.5 cells across: 11 cells under a bound of 23, and the buffer must hold the
+    # bound in full.
+    folded(scan(1, x=0.03, y=0.01, theta=0.0, range=0.2, fov=3.2, max_range=6.0), GridSpec(-1.0, -1.0, 0.1, 20, 20))
     # And for the largest: whole discs, whose rim the bound's arc term covers, and long thin
     # wedges, whose cells lie mostly along their two straight edges.
     wide = GridSpec(-5.0, -5.0, 0.1, 100, 100)

@@ -227,10 +227,10 @@ class MapAccumulator:
         self._regrid(grid)
 
     def buffers(self, geometry: bool, capacity: int) -> K.Buffers:
-        out = self._buffers
-        if out is None or out.capacity < capacity or (geometry and not out.geometry):
-            self._buffers = out = K.Buffers(max(capacity, out.capacity if out is not None else 0), geometry)
-        return out
+        # An accumulator's theory is either cones or rays, so the geometry it asks for never changes.
+        if self._buffers is None or self._buffers.capacity < capacity:
+            self._buffers = K.Buffers(capacity, geometry)
+        return self._buffers
 
     # ---- folding ---------------------------------------------------------------------
 

@@ -463,3 +463,18 @@ def test_the_counts_and_updates_of_every_path_reach_the_result():
     for model in ("p1", "forward"):
         with pytest.raises(ValueError, match="^no readings to map$"):
             build_map(empty, None, build_model(model))
+
+
+@pytest.mark.parametrize(("model", "fuse"), [pair for pair in PAIRS if not build_model(*pair).fusion.order_free])
+def test_scans_may_be_numbered_from_any_value(model, fuse):
+    # A scan-ordered fusion stamps each cell with the last scan that reached it: a scan numbered
+    # -1 (or any other value) must be mapped like one numbered from 0.
+    theory = build_model(model, fuse)
+    grid = GridSpec(-2.0, -2.0, 0.1, 40, 40)
+    columns = dict(x=[0.0, 0.1, 0.3], y=[0.0, 0.0, 0.2], theta=[0.3, 1.0, 0.6], range=[1.5, 1.0, 1.2])
+    want = engine(readings(**columns, scan=[0, 0, 1]), grid, theory)
+    for scan in ([-1, -1, 0], [-7, -7, 5], [-(2**62), -(2**62), 2**62]):
+        got = engine(readings(**columns, scan=scan), grid, theory)
+        assert got.cell_updates == want.cell_updates
+        for name, layer in want.layers.items():
+            np.testing.assert_array_equal(got.layers[name], layer)

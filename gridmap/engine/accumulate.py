@@ -29,6 +29,7 @@ from .policy import Counts, Prepared
 
 CHUNK_UPDATES = 1 << 18  # updates per kernel call: the engine's memory beyond the grid (about 6 MB)
 GROW_MARGIN = 4.0  # metres added around a growing grid, so that it seldom has to grow again
+NO_SCAN = np.iinfo(np.int64).min  # a cell's stamp before any scan reached it
 
 
 @dataclass
@@ -197,7 +198,8 @@ class MapAccumulator:
         old, fusion = self.grid, self.fusion
         acc = {name: np.full(grid.size, fusion.identity(name)) for name in self.theory.layers}
         observed = np.zeros(grid.size, dtype=np.uint8)
-        stamp = np.full(grid.size, -1, dtype=np.int64) if not fusion.order_free else self.stamp
+        # Each cell's last scan. Users may number scans from any value, -1 included.
+        stamp = np.full(grid.size, NO_SCAN, dtype=np.int64) if not fusion.order_free else self.stamp
         if old is not None:
             offset = old.offset_in(grid)
             assert offset is not None, "a growing grid keeps its lattice"

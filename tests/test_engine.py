@@ -1,6 +1,7 @@
 """The engine against the naive reference, for every registered theory and fusion."""
 
 import math
+import time
 
 import numpy as np
 import pytest
@@ -184,22 +185,23 @@ def test_build_map_needs_readings_or_a_grid():
 
 
 def test_the_accumulator_refuses_what_it_cannot_do():
+    # Matches are whole messages: a message with more around it is another message.
     from gridmap.engine.accumulate import MapAccumulator, build_map
 
     p1 = build_model("p1", "bayes")
-    with pytest.raises(ValueError, match="a growing grid needs its resolution"):
+    with pytest.raises(ValueError, match="^a growing grid needs its resolution$"):
         MapAccumulator(p1, None)
     empty = MapAccumulator(p1, None, resolution=0.1)
     assert empty.fitted() is None
-    with pytest.raises(ValueError, match="no readings reached the grid"):
+    with pytest.raises(ValueError, match="^no readings reached the grid$"):
         empty.result()
-    with pytest.raises(ValueError, match="only order-free fusions merge"):
+    with pytest.raises(ValueError, match="^only order-free fusions merge$"):
         MapAccumulator.merged(build_model("logodds", "clamped"), 0.1, [])
     nothing = MapAccumulator.merged(p1, 0.1, [empty.state()])
     assert nothing.grid is None and nothing.counts.used == 0
     grid = GridSpec(0.0, 0.0, 0.1, 10, 10)
     fixed = MapAccumulator(p1, grid)
-    with pytest.raises(ValueError, match="window is not a block of the grid's cells"):
+    with pytest.raises(ValueError, match="^window is not a block of the grid's cells$"):
         fixed.result(GridSpec(0.05, 0.0, 0.1, 2, 2))
     from gridmap.readings import Readings
 
@@ -478,3 +480,16 @@ def test_scans_may_be_numbered_from_any_value(model, fuse):
         assert got.cell_updates == want.cell_updates
         for name, layer in want.layers.items():
             np.testing.assert_array_equal(got.layers[name], layer)
+
+
+def test_the_time_taken_adds_up_over_every_fold():
+    theory = build_model("p1", "bayes")
+    k = np.arange(400)
+    log = readings(x=0.01 * k, y=np.zeros(k.size), theta=0.1 * k, range=np.full(k.size, 2.0))
+    accumulator = MapAccumulator(theory, None, resolution=0.1)
+    started = time.perf_counter()
+    accumulator.add(prepare(log, ReadingPolicy("use"))[0])
+    first = accumulator.seconds
+    accumulator.add(prepare(log[:0], ReadingPolicy("use"))[0])  # folds nothing, in microseconds
+    elapsed = time.perf_counter() - started
+    assert 0 < first <= accumulator.seconds <= elapsed

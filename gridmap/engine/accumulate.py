@@ -242,13 +242,12 @@ class MapAccumulator:
             self.counts += counts
         if len(prepared):
             d, reach = reach_of(self.theory, prepared, self.resolution)
-            box = None
             if not self.fixed:
                 half = np.zeros_like(reach) if self.theory.geometry == "ray" else prepared.half
                 box = cone_extent(prepared.x, prepared.y, prepared.theta, half, reach)
-            if not self.fixed and box is not None:
-                self.extent = _union(self.extent, box)
-                self._ensure(box)
+                if box is not None:  # None is the extent of no readings
+                    self.extent = _union(self.extent, box)
+                    self._ensure(box)
             if self.jobs > 1 and self.rows is None:
                 from .parallel import fold_in_bands
 

@@ -493,3 +493,35 @@ def test_the_time_taken_adds_up_over_every_fold():
     accumulator.add(prepare(log[:0], ReadingPolicy("use"))[0])  # folds nothing, in microseconds
     elapsed = time.perf_counter() - started
     assert 0 < first <= accumulator.seconds <= elapsed
+
+
+@pytest.mark.parametrize(
+    ("model", "fuse", "values"),
+    [
+        ("logodds", "clamped", {"hit": 0.9, "miss": 0.3, "clamp_max": 0.6}),
+        ("ray", "clamped", {"hit": 0.9, "miss": 0.3, "clamp_max": 0.6}),
+        ("ds", "yager", None),
+    ],
+)
+def test_readings_out_of_scan_order_are_folded_in_scan_order(model, fuse, values):
+    # Under a tight clamp, or Yager's rule, the order of scans shows in the map: the engine must
+    # fold scan by scan whatever order the readings come in.
+    theory = build_model(model, fuse, values=values)
+    grid = GridSpec(-0.55, -0.55, 0.1, 11, 30)
+    rng = np.random.default_rng(1)
+    n = 8
+    log = readings(
+        x=np.zeros(n),
+        y=rng.uniform(-0.1, 0.1, n),
+        theta=rng.uniform(-0.1, 0.1, n),
+        range=rng.uniform(0.5, 2.0, n),
+        fov=np.full(n, 0.2),
+        scan=[0, 0, 1, 1, 1, 2, 3, 3],
+    )
+    want = engine(log, grid, theory).layers
+    backwards = readings(**{c: getattr(log, c) for c in ("x", "y", "theta", "range", "fov")}, scan=3 - log.scan)
+    assert any(not np.allclose(engine(backwards, grid, theory).layers[k], want[k]) for k in want)  # order shows
+    for _ in range(3):
+        got = engine(log[rng.permutation(n)], grid, theory).layers
+        for name, layer in want.items():
+            np.testing.assert_allclose(got[name], layer, rtol=0, atol=1e-12)

@@ -115,6 +115,22 @@ def test_range_cap_makes_no_return_values_misses():
     row = capped.layers["occ"][ON_AXIS_ROW]
     assert row[15] == pytest.approx(0.1) and row[20] == 0.5  # cleared to the cap, never marked
     assert engine(far, GRID, p1, "skip", range_cap=2.0).readings_used == 0
+    at_cap = engine(one_reading(r=2.0, max_range=81.0), GRID, p1, "clear", range_cap=2.0)
+    assert at_cap.counts.capped == 0 and at_cap.counts.misses == 1  # at its max range, not beyond
+
+
+def test_a_sensor_of_less_than_a_metre_is_mapped():
+    p1 = build_model("p1", "bayes", delta=0.05)
+    short = engine(one_reading(r=0.3, max_range=0.5), GRID, p1, "use")
+    assert short.readings_used == 1 and short.layers["occ"][ON_AXIS_ROW][3] == pytest.approx(0.9)
+
+
+def test_a_cleared_miss_reaches_its_clear_range_only():
+    # The grid grows to what the readings reach: a miss cleared to 1.5 m reaches 1.5 m, not its
+    # echo band beyond.
+    p1 = build_model("p1", "bayes", delta=0.15)
+    grown = engine(one_reading(r=3.0), None, p1, "clear", clear_range=1.5, resolution=0.1)
+    assert grown.extent[2] == pytest.approx(1.5)
 
 
 def test_invalid_ranges_are_counted_and_skipped():

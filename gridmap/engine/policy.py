@@ -123,10 +123,8 @@ def prepare(readings: Readings, policy: ReadingPolicy) -> tuple[Prepared, Counts
     r = readings.range.copy()
     max_range = readings.max_range.copy()
     capped = 0
-    if policy.range_cap is not None:
-        over = valid & (r > policy.range_cap)
-        capped = int(over.sum())
-        r = np.where(over, policy.range_cap, r)
+    if policy.range_cap is not None:  # a reading beyond the cap is at its (capped) max range below
+        capped = int((valid & (r > policy.range_cap)).sum())
         max_range = np.minimum(max_range, policy.range_cap)
     at_max = valid & (r >= max_range)
     r = np.where(at_max, max_range, r)
@@ -146,9 +144,8 @@ def prepare(readings: Readings, policy: ReadingPolicy) -> tuple[Prepared, Counts
         capped=capped,
     )
     idx = np.flatnonzero(keep)
-    scan = readings.scan[idx]
-    if len(scan) > 1 and (np.diff(scan) < 0).any():
-        idx = idx[np.argsort(scan, kind="stable")]
+    # Scan order, readings of one scan in the order given; as cheap as checking whether it is needed.
+    idx = idx[np.argsort(readings.scan[idx], kind="stable")]
     prepared = Prepared(
         t=readings.t[idx],
         x=readings.x[idx],

@@ -208,6 +208,8 @@ def test_a_value_given_as_none_keeps_the_default_and_agreeing_values_pass():
         ({"max_range": "skip", "clear_range": 2.0}, "--clear-range applies to --max-range clear only"),
         ({"max_range": "clear", "clear_range": -1.0}, "--clear-range must be a positive"),
         ({"range_cap": -3.0}, "--range-cap must be a positive"),
+        ({"range_cap": 0.0}, "--range-cap must be a positive"),
+        ({"max_range": "clear", "clear_range": 0.0}, "--clear-range must be a positive"),
     ],
 )
 def test_policy_checks(kwargs, message):
@@ -263,6 +265,8 @@ def test_a_parameter_checks_its_value_against_its_bounds_and_says_how_it_failed(
     assert word.check("far") == "far"
     with pytest.raises(ParameterError, match="^mode must be one of near, far; got 'close'$"):
         word.check("close")
+    with pytest.raises(ParameterError, match="^mode must be one of near, far; got '" + "c" * 40 + "'$"):
+        word.check("c" * 50)  # cut at 40 characters here too
 
 
 # One reading per row: what it is, then (range, x, theta, fov, max_range, scan).

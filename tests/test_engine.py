@@ -525,3 +525,26 @@ def test_readings_out_of_scan_order_are_folded_in_scan_order(model, fuse, values
         got = engine(log[rng.permutation(n)], grid, theory).layers
         for name, layer in want.items():
             np.testing.assert_allclose(got[name], layer, rtol=0, atol=1e-12)
+
+
+def test_readings_of_one_scan_keep_the_order_they_were_given_in():
+    # Under a scan-ordered fusion the first reading of a scan to reach a cell updates it. With ds's
+    # f shape its support depends on where the cell lies in that reading's cone, so sorting the
+    # readings into scan order must keep the given order within each scan.
+    theory = build_model("ds", "yager", values={"shape": "f"})
+    grid = GridSpec(-0.55, -0.55, 0.1, 11, 30)
+    rng = np.random.default_rng(2)
+    n = 120
+    log = readings(
+        x=rng.uniform(-0.05, 0.05, n),
+        y=rng.uniform(-0.1, 0.1, n),
+        theta=rng.uniform(-0.2, 0.2, n),
+        range=rng.uniform(0.5, 2.0, n),
+        fov=np.full(n, 0.4),
+        scan=rng.integers(0, 3, n),
+    )
+    in_scan_order = log[np.argsort(log.scan, kind="stable")]
+    want = engine(in_scan_order, grid, theory).layers
+    got = engine(log, grid, theory).layers
+    for name, layer in want.items():
+        np.testing.assert_array_equal(got[name], layer)

@@ -548,3 +548,16 @@ def test_readings_of_one_scan_keep_the_order_they_were_given_in():
     got = engine(log, grid, theory).layers
     for name, layer in want.items():
         np.testing.assert_array_equal(got[name], layer)
+
+
+@pytest.mark.parametrize(("model", "fuse"), [pair for pair in PAIRS if build_model(*pair).fusion.order_free])
+def test_cell_updates_count_every_cell_of_every_reading(model, fuse):
+    # One reading updates each cell of its cone once, free region and echo band alike; the same
+    # reading twice, twice over.
+    theory = build_model(model, fuse)
+    grid = GridSpec(-0.55, -0.55, 0.1, 11, 30)
+    once = readings(x=[0.0], y=[0.0], theta=[0.0], range=[1.5], fov=[0.4])
+    mapped = engine(once, grid, theory)
+    assert mapped.cell_updates == mapped.observed.sum() > 20
+    twice = readings(x=[0.0, 0.0], y=[0.0, 0.0], theta=[0.0, 0.0], range=[1.5, 1.5], fov=[0.4, 0.4])
+    assert engine(twice, grid, theory).cell_updates == 2 * mapped.cell_updates

@@ -310,6 +310,7 @@ TESTS_OF = {  # the longest matching prefix counts
     "gridmap/engine": (
         "tests/test_batch.py::test_time_slices_merged_are_the_one_pass_map",
         "tests/test_engine.py",
+        "tests/test_models.py",  # the reading policy's checks and cases
         "tests/test_meaning.py",
         "tests/test_theories.py",
     ),

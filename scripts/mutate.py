@@ -280,8 +280,6 @@ def mutmut(workdir: Path, paths: tuple[str, ...], children: int, survivors: bool
         f"only_mutate = {patterns!r}\n"
         'also_copy = ["recordings"]\n'
         'pytest_add_cli_args_test_selection = ["tests"]\n'
-        # A mutant that loops forever costs the whole limit; a slow but honest one stays far below it.
-        "timeout_multiplier = 3.0\n"
         f'pytest_add_cli_args = ["-p", "no:cacheprovider"{ignored}]\n'
     ).replace("'", '"')
     pyproject = workdir / "pyproject.toml"

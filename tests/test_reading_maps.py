@@ -399,4 +399,5 @@ def test_a_bare_map_is_unobserved_only_at_the_levels_nearest_one_half(tmp_path, 
     row = " ".join(map(str, levels))
     (tmp_path / "m.pgm").write_bytes(f"P2 {len(levels)} 1 {maxval}\n{row}\n".encode())
     (tmp_path / "m.yaml").write_bytes(map_yaml("m.pgm", GridSpec(0.0, 0.0, 0.1, 1, len(levels)), negate=negate))
-    assert load_map(tmp_path / "m.yaml", model="p1").observed[0].tolist() == observed
+    mask = load_map(tmp_path / "m.yaml", model="p1").observed
+    assert mask.dtype == bool and mask[0].tolist() == observed  # a mask, which the metrics combine with &

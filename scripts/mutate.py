@@ -419,12 +419,12 @@ def _applied_by_lines(text: str, hunk: list[str], start: int, source: Path) -> s
         hunk = hunk[1:]
     while hunk and hunk[-1][0] == " " and not hunk[-1][1:].strip():
         hunk = hunk[:-1]
-    old = [line[1:] for line in hunk if line[0] in " -"]
+    before = [line for line in hunk if line[0] in " -"]
+    old = [line[1:] for line in before]
     src = text.split("\n")
     first = text.count("\n", 0, start)
     # The indent to give the new lines is the removed line's: a context line may be a docstring's.
-    removed = [k for k, line in enumerate(line for line in hunk if line[0] in " -") if line[0] == "-"]
-    anchor = next((k for k in removed if old[k].strip()), None)
+    anchor = next((k for k, line in enumerate(before) if line[0] == "-" and line[1:].strip()), None)
     if anchor is None:
         return None
     for at in range(first, len(src) - len(old) + 1):
@@ -503,7 +503,7 @@ def confirm(workdir: Path, children: int, every: bool, again: Path | None) -> No
         shutil.rmtree(tree, ignore_errors=True)
         scratch_copy(tree)
     survivors: list[tuple[str, str]] = []
-    unexplained = 0
+    unexplained = killed = 0
 
     def check(job: Applied, tree: Path) -> bool:
         target = tree / job.path
@@ -522,22 +522,24 @@ def confirm(workdir: Path, children: int, every: bool, again: Path | None) -> No
         for tree in trees:
             free.put(tree)
 
-        def run(job: Applied) -> bool | None:
-            """Killed or not; None for a mutant explained in the file since the run began (a long
-            run need not be started again for that)."""
-            if not every and job.why is None and why_equivalent(job.name, job.diff, explanations()):
-                return None
+        def run(job: Applied) -> bool | str:
+            """Killed or not; or why it is equivalent, for a mutant explained in the file since the
+            run began (a long run need not be started again for that)."""
+            since = None if every or job.why is not None else why_equivalent(job.name, job.diff, explanations())
+            if since is not None:
+                return since
             tree = free.get()
             try:
                 return check(job, tree)
             finally:
                 free.put(tree)
 
-        for job, killed in zip(jobs, pool.map(run, jobs), strict=True):
-            if killed is None:
-                explained.append((job.name, why_equivalent(job.name, job.diff, explanations()) or ""))
+        for job, verdict in zip(jobs, pool.map(run, jobs), strict=True):
+            if isinstance(verdict, str):
+                explained.append((job.name, verdict))
                 continue
-            if killed:
+            if verdict:
+                killed += 1
                 click.echo(f"{job.name}: killed once applied")
                 with killed_before.open("a") as record:
                     record.write(f"{job.key}\n")
@@ -554,7 +556,7 @@ def confirm(workdir: Path, children: int, every: bool, again: Path | None) -> No
     for name in stale:
         click.echo(f"{name}: the code it changed is no longer there; run mutmut again on it")
     click.echo(
-        f"{len(names)} left alive by mutmut: {len(jobs) - len(survivors)} killed once applied to the source "
+        f"{len(names)} left alive by mutmut: {killed} killed once applied to the source "
         f"(and {earlier} killed so by an earlier run), "
         f"{len(survivors) - unexplained + len(explained)} equivalent (explained), {unexplained} not explained, "
         f"{len(stale)} of code changed since"

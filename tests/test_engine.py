@@ -20,6 +20,8 @@ from gridmap.readings import Readings
 from .helpers import PAIRS, engine, readings, reference
 
 MODES = ["use", "skip-occupied", "skip", "clear"]
+# Row 5 of its cells is centred on y = 0, so a beam along +x from the origin runs through cell centres.
+ALONG_A_ROW = GridSpec(-0.55, -0.55, 0.1, 11, 30)
 
 
 def theory_for(model, fuse, data):
@@ -507,7 +509,7 @@ def test_readings_out_of_scan_order_are_folded_in_scan_order(model, fuse, values
     # Under a tight clamp, or Yager's rule, the order of scans shows in the map: the engine must
     # fold scan by scan whatever order the readings come in.
     theory = build_model(model, fuse, values=values)
-    grid = GridSpec(-0.55, -0.55, 0.1, 11, 30)
+    grid = ALONG_A_ROW
     rng = np.random.default_rng(1)
     n = 8
     log = readings(
@@ -532,7 +534,7 @@ def test_readings_of_one_scan_keep_the_order_they_were_given_in():
     # f shape its support depends on where the cell lies in that reading's cone, so sorting the
     # readings into scan order must keep the given order within each scan.
     theory = build_model("ds", "yager", values={"shape": "f"})
-    grid = GridSpec(-0.55, -0.55, 0.1, 11, 30)
+    grid = ALONG_A_ROW
     rng = np.random.default_rng(2)
     n = 120
     log = readings(
@@ -555,7 +557,7 @@ def test_cell_updates_count_every_cell_of_every_reading(model, fuse):
     # One reading updates each cell of its cone once, free region and echo band alike; the same
     # reading twice, twice over.
     theory = build_model(model, fuse)
-    grid = GridSpec(-0.55, -0.55, 0.1, 11, 30)
+    grid = ALONG_A_ROW
     once = readings(x=[0.0], y=[0.0], theta=[0.0], range=[1.5], fov=[0.4])
     mapped = engine(once, grid, theory)
     assert mapped.cell_updates == mapped.observed.sum() > 20

@@ -481,7 +481,7 @@ def test_two_recorders_on_one_path(tmp_path):
 def test_sigterm_is_honoured_within_a_step(tmp_path):
     out = tmp_path / "slow.mcap"
     proc = subprocess.Popen(
-        [sys.executable, "-m", "gridmap", "record", "--steps", "3", "--period", "60", "-o", str(out)],
+        [sys.executable, "-m", "gridmap", "record", "--steps", "200", "--period", "60", "-o", str(out)],
         stdout=subprocess.PIPE,
         stderr=subprocess.DEVNULL,
     )

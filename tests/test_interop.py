@@ -99,7 +99,10 @@ def _sonar_messages(n_steps=20, tf_topic="/tf"):
 def test_twelve_sonar_topics_and_tf_only_on_tf(tmp_path):
     path = write_mcap(tmp_path / "twelve.mcap", _sonar_messages())
     extraction = extract_readings(path, pose=None)
-    assert len(extraction.sensor_topics) == 12 and extraction.pose_topic == "/odom" and extraction.pose_source == "odom"
+    # Odometry is the only pose source, so it is corrected by default; a straight drive never comes back
+    # to where it was, so the correction leaves it as it is.
+    assert len(extraction.sensor_topics) == 12 and extraction.pose_topic == "/odom" and extraction.pose_source == "slam"
+    assert extraction.correction is not None and extraction.correction["loop_closures"] == 0
     assert extraction.mounts["sonar_02"] == pytest.approx(
         (0.25 * math.cos(math.pi / 3), 0.25 * math.sin(math.pi / 3), math.pi / 3)
     )
@@ -108,7 +111,7 @@ def test_twelve_sonar_topics_and_tf_only_on_tf(tmp_path):
     assert r.x[first][0] == pytest.approx(1.25) and r.y[first][0] == pytest.approx(2.0)
     result = CliRunner().invoke(main, ["compute", str(path), "-o", str(tmp_path / "out")])
     assert result.exit_code == 0, result.output
-    assert "pose /odom (odom)" in result.output and "240 readings used" in result.output
+    assert "pose /odom (slam)" in result.output and "240 readings used" in result.output
 
 
 def test_info_says_what_it_will_use_and_why(tmp_path):
@@ -116,7 +119,7 @@ def test_info_says_what_it_will_use_and_why(tmp_path):
     result = CliRunner().invoke(main, ["info", str(path)])
     assert result.exit_code == 0, result.output
     out = result.output
-    assert "will use" in out and "/odom" in out and "no topic is named like ground truth" in out
+    assert "will use" in out and "/odom" in out and "the default: odometry is the only pose source" in out
     assert "12 sonar topics" in out and "12 of 12 sensor frames from TF (/tf)" in out
 
 

@@ -7,9 +7,10 @@ from pathlib import Path
 from typing import Any
 
 from ..errors import GridmapError
-from ..inputs.choose import PoseChoice, choose_pose, sensor_channels, tf_channels
+from ..inputs.choose import sensor_channels, tf_channels
 from ..inputs.messages import TF_TYPES, decode_poses, decode_ranges, decode_scans, decode_transforms
 from ..inputs.tf import Mount, Mounts
+from ..poses.sources import PoseChoice, choose_pose
 from ..recording import open_recording
 from ..recording.source import Channel
 from ..rig import SonarRig

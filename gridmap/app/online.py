@@ -17,10 +17,10 @@ from ..constants import POSE_TOPICS, TOPIC_SONAR, TOPIC_TF_STATIC, WHEEL_LEFT_JO
 from ..engine import MapAccumulator, MapResult, prepare
 from ..errors import ParameterError
 from ..inputs.builder import ReadingsBuilder
-from ..inputs.choose import PoseChoice
 from ..inputs.extract import Extraction
 from ..inputs.messages import decode_poses, decode_ranges, decode_transforms, decode_wheels
 from ..inputs.tf import Mounts
+from ..poses.sources import PoseChoice
 from ..recording import rosmsg
 from ..recording.source import Batch, Channel
 from ..recording.writer import EncodedMessage, RecordingWriter

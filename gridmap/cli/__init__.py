@@ -44,8 +44,11 @@ def run() -> None:
         _error("interrupted")
         sys.exit(130)
     finally:
-        signal.signal(signal.SIGINT, _exit_now)
-        signal.signal(signal.SIGTERM, _exit_now)
+        try:
+            signal.signal(signal.SIGINT, _exit_now)
+            signal.signal(signal.SIGTERM, _exit_now)
+        except KeyboardInterrupt:  # the signal came while the handlers were being set
+            _exit_now(signal.SIGINT, None)
 
 
 def _exit_now(signum: int, frame: FrameType | None) -> None:

@@ -29,9 +29,10 @@ from ..constants import (
     WHEEL_RIGHT_JOINT,
 )
 from ..errors import RecordingError
-from ..inputs.choose import choose_pose, sensor_channels, tf_channels, topics_seen
+from ..inputs.choose import sensor_channels, tf_channels
 from ..inputs.messages import decode_poses, decode_ranges, decode_scans, decode_transforms, decode_wheels
 from ..inputs.tf import Mounts
+from ..poses.sources import choose_pose, topics_seen
 from ..recording import open_recording, rosmsg
 from ..recording.source import Channel
 from ..rig import SonarRig

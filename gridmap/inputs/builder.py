@@ -14,6 +14,7 @@ not grow with the log.
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
@@ -61,6 +62,17 @@ class _Events:
         return len(self.t)
 
 
+def thinned(t: np.ndarray, step: float, last: float = -np.inf) -> np.ndarray:
+    """Indices of the stamps ``t`` (increasing) kept when each must be ``step`` after the one kept
+    before it (``last``: the stamp kept before these)."""
+    keep = []
+    for k, stamp in enumerate(t.tolist()):
+        if stamp >= last + step:
+            keep.append(k)
+            last = stamp
+    return np.array(keep, dtype=np.int64)
+
+
 def sonar_scans(frames: np.ndarray) -> np.ndarray:
     """Scan number (from 0) of each sonar echo in time order: a scan ends when a sonar fires again."""
     frames = np.ascontiguousarray(frames, dtype=np.int64)
@@ -101,28 +113,34 @@ class ReadingsBuilder:
         self.window: tuple[float, float] | None = None  # only echoes stamped lo <= t < hi
         self.pose_samples = 0
         self.bad_wheels = 0
+        # The pose samples as decoded go through ``transform`` (a corrector's correction) and are then
+        # shown to each of ``observers`` (a corrector that needs the odometry), before they are used.
+        self.transform: Callable[[PoseTrack], PoseTrack] | None = None
+        self.observers: list[Callable[[PoseTrack], None]] = []
 
     # ---- input ---------------------------------------------------------------------
 
     def add_poses(self, t: np.ndarray, x: np.ndarray, y: np.ndarray, theta: np.ndarray) -> None:
         track = PoseTrack.from_samples(t, x, y, theta)
         if len(track):
-            self._track.append(track)
             self.pose_samples += len(t)
-            self._keep(track)
+            self._use(track)
+
+    def _use(self, track: PoseTrack) -> None:
+        if self.transform is not None:
+            track = self.transform(track)
+        for observer in self.observers:
+            observer(track)
+        self._track.append(track)
+        self._keep(track)
 
     def _keep(self, track: PoseTrack) -> None:
         """Robot poses every PATH_STEP seconds, for the path a map's MCAP shows."""
         if not self.keep_path or not len(track):
             return
-        keep = []
-        last = self._path_last
-        for k, t in enumerate(track.t.tolist()):
-            if t >= last + PATH_STEP:
-                keep.append(k)
-                last = t
-        self._path_last = last
-        if keep:
+        keep = thinned(track.t, PATH_STEP, self._path_last)
+        if len(keep):
+            self._path_last = float(track.t[keep[-1]])
             self._path.append(np.stack([track.t, track.x, track.y, track.theta], axis=1)[keep])
 
     def path(self) -> np.ndarray | None:
@@ -139,10 +157,8 @@ class ReadingsBuilder:
         self.bad_wheels += int((~usable).sum())
         t, left, right = t[usable], left[usable], right[usable]
         if len(t):
-            track = self.wheels.add(t, left, right)
-            self._track.append(track)
             self.pose_samples += len(t)
-            self._keep(track)
+            self._use(self.wheels.add(t, left, right))
 
     def _frame_codes(self, names: list[str], codes: np.ndarray) -> np.ndarray:
         lookup = np.array([self._frame(n) for n in names], dtype=np.int64)

@@ -10,10 +10,10 @@ from __future__ import annotations
 
 import json
 import math
-from collections.abc import Iterator
+from collections.abc import Callable, Iterator
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
@@ -29,14 +29,20 @@ from ..constants import (
     WHEEL_SEPARATION,
 )
 from ..errors import InputError, ParameterError, RecordingError
+from ..poses import PoseTrack
+from ..poses.sources import Catalog, PoseChoice, choose_pose, topics_seen
 from ..readings import Readings
 from ..recording import open_recording
 from ..recording.source import Batch, Channel, Source
 from ..rig import SonarRig
-from .builder import ReadingsBuilder
-from .choose import PoseChoice, choose_pose, sensor_channels, tf_channels, topics_seen
+from ..slam.options import SlamOptions
+from .builder import PATH_STEP, ReadingsBuilder, thinned
+from .choose import sensor_channels, tf_channels
 from .messages import TF_TYPES, decode_poses, decode_ranges, decode_scans, decode_transforms, decode_wheels
 from .tf import Mount, Mounts
+
+if TYPE_CHECKING:
+    from ..slam.correction import Correction
 
 
 @dataclass
@@ -51,6 +57,9 @@ class Extraction:
     warnings: list[str] = field(default_factory=list)
     readings: Readings | None = None
     robot_path: np.ndarray | None = None  # (M, 4) t, x, y, theta of the robot, every 0.1 s, when asked for
+    correction: dict[str, Any] | None = None  # what the pose corrector did, when the poses were corrected
+    odometry_path: np.ndarray | None = None  # (M, 4) the odometry the corrector started from
+    truth_path: np.ndarray | None = None  # (M, 4) a topic named like ground truth, beside a corrected path
 
     @property
     def pose_source(self) -> str:
@@ -101,6 +110,7 @@ class InputStream:
         beam_fov: float | None = None,
         keep_path: bool = False,
         window: tuple[float, float] | None = None,
+        slam: SlamOptions | None = None,
     ) -> None:
         self.source: Any = open_recording(source) if isinstance(source, (str, Path)) else source
         self.path = Path(self.source.path)
@@ -118,6 +128,10 @@ class InputStream:
             channels, pose, pose_topic, has_wheel_parameters="wheel_radius" in self.source.info, source=name
         )
         self.tf = tf_channels(channels) if rig is None else []
+        self.slam = slam or SlamOptions()
+        self.correction: Correction | None = None
+        self.odometry_path: np.ndarray | None = None
+        self.truth_path: np.ndarray | None = None
         info = self.source.info
         encoders = self.choice.source == "encoders"
         radius = _positive(info, "wheel_radius", WHEEL_RADIUS, name) if encoders else WHEEL_RADIUS
@@ -131,7 +145,7 @@ class InputStream:
             wheel_separation=separation,
             start=start,
             beam_fov=beam_fov,
-            keep_path=keep_path,
+            keep_path=keep_path or self.choice.corrected,
         )
         self.builder.expect([c.id for c in self.sensors])
         self.window = window
@@ -141,10 +155,18 @@ class InputStream:
                     f"{name}: wheel encoders are integrated from the start of a recording, so a time slice of it "
                     "cannot be mapped with --pose encoders; use odometry or ground-truth poses"
                 )
+            if self.choice.corrected:
+                raise ParameterError(
+                    f"{name}: the pose corrector needs the whole log, so a time slice of it cannot be mapped "
+                    "with --pose slam; correct it in one process"
+                )
             self.builder.window = window
         self.bad_messages: dict[str, int] = {}
         self.warnings: list[str] = []
-        self.sensor_messages = 0  # sensor messages decoded so far, for progress
+        self.sensor_messages = 0  # sensor messages decoded so far, over every pass, for progress
+        self.progress: Callable[[], None] | None = None  # told after each batch of sensor messages
+        # Passes over the file: a corrector reads it once or twice before the readings are made.
+        self.passes = 3 if self.choice.corrected else 1
 
     def _first_truth(self) -> tuple[float, float, float]:
         """Where the wheels start when the recording does not say: the first ground-truth pose, else 0."""
@@ -177,12 +199,12 @@ class InputStream:
                 self.builder.add_poses(poses.t, poses.x, poses.y, poses.yaw)
                 bad = poses.bad
         elif kind == TYPE_RANGE:
-            self.sensor_messages += len(batch)
+            self._count(len(batch))
             ranges = decode_ranges(batch)
             self.builder.add_ranges(ranges, channel.id)
             bad = ranges.bad
         elif kind == TYPE_LASER_SCAN:
-            self.sensor_messages += len(batch)
+            self._count(len(batch))
             scans = decode_scans(batch)
             self.builder.add_scans(scans, channel.id)
             bad = scans.bad
@@ -195,6 +217,11 @@ class InputStream:
         if bad:
             self.bad_messages[channel.topic] = self.bad_messages.get(channel.topic, 0) + bad
 
+    def _count(self, messages: int) -> None:
+        self.sensor_messages += messages
+        if self.progress is not None:
+            self.progress()
+
     def _between(self) -> tuple[int, int, frozenset[int]] | None:
         """The part of the file a time slice reads: its span widened by SLICE_MARGIN (poses before
         and after, log times that differ from stamps), and every chunk with transforms."""
@@ -205,7 +232,44 @@ class InputStream:
         last = int(min(hi + SLICE_MARGIN, 1e10) * 1e9) if math.isfinite(hi) else 1 << 62
         return first, last, frozenset(c.id for c in self.tf)
 
+    def _correct(self) -> Correction:
+        """Passes over the file with the uncorrected poses, through the corrector."""
+        from ..slam import correct_log
+
+        def run_pass(corrector: Any, transform: Callable[[PoseTrack], PoseTrack] | None) -> None:
+            first = self.odometry_path is None
+            stream = InputStream(
+                self.source,
+                pose=self.choice.base,
+                pose_topic=self.choice.topic,
+                rig=self.mounts.rig,
+                beam_fov=self.builder.beam_fov,
+                keep_path=first,
+            )
+            stream.builder.transform = transform
+            stream.builder.observers.append(corrector.odometry)
+            done = self.sensor_messages
+
+            def progress() -> None:
+                self.sensor_messages = done + stream.sensor_messages
+                if self.progress is not None:
+                    self.progress()
+
+            stream.progress = progress
+            for readings in stream:
+                corrector.readings(readings)
+            if first:
+                self.odometry_path = stream.builder.path()
+                self.warnings.extend(w for w in stream.extraction().warnings if w not in self.source.warnings)
+
+        correction = correct_log(run_pass, self.slam)
+        self.passes = 2 + ("first_pass" in correction.report)
+        return correction
+
     def __iter__(self) -> Iterator[Readings]:
+        if self.choice.corrected and self.correction is None:
+            self.correction = self._correct()
+            self.builder.transform = self.correction.transform()
         for batch in self.source.batches(self._wanted, between=self._between()):
             for piece in _pieces(batch):
                 self._feed(piece)
@@ -218,11 +282,13 @@ class InputStream:
                 f"{self.path}: {self.choice.topic} has no {WHEEL_LEFT_JOINT}/{WHEEL_RIGHT_JOINT} positions to integrate"
             )
         readings = self.builder.take(final=True)
+        if self.correction is not None:
+            self.truth_path = self._truth_path()
         if len(readings):
             yield readings
 
     def extraction(self, readings: Readings | None = None) -> Extraction:
-        warnings = list(self.source.warnings)
+        warnings = list(self.source.warnings) + self.warnings
         for topic, count in self.bad_messages.items():
             warnings.append(f"{count} messages of {topic} could not be decoded and were left out")
         if self.builder.bad_wheels:
@@ -242,7 +308,38 @@ class InputStream:
             warnings,
             readings,
             self.builder.path(),
+            self._correction_report(),
+            self.odometry_path,
+            self.truth_path,
         )
+
+    def _correction_report(self) -> dict[str, Any] | None:
+        if self.correction is None:
+            return None
+        c = self.correction
+        shift = np.hypot(*(c.corrected[:, :2] - c.odometry[:, :2]).T) if len(c.times) else np.zeros(0)
+        return {
+            **c.report,
+            "mean_correction": float(shift.mean()) if len(shift) else 0.0,
+            "max_correction": float(shift.max()) if len(shift) else 0.0,
+            "settings": self.slam.as_dict(),
+        }
+
+    def _truth_path(self) -> np.ndarray | None:
+        """The poses of a topic named like ground truth, every PATH_STEP seconds, to draw beside the
+        corrected path (and to score it)."""
+        truth = Catalog.of(list(self.source.channels.values())).truth
+        if not truth:
+            return None
+        rows = []
+        for batch in self.source.batches(lambda c: c is truth[0]):
+            poses = decode_poses(batch)
+            rows.append(np.stack([poses.t, poses.x, poses.y, poses.yaw], axis=1))
+        if not rows:
+            return None
+        track = np.concatenate(rows)
+        track = track[np.argsort(track[:, 0], kind="stable")]
+        return track[thinned(track[:, 0], PATH_STEP)]
 
 
 SLICE_MARGIN = 60.0  # seconds of a recording read on each side of a time slice

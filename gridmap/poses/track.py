@@ -89,3 +89,24 @@ class WheelOdometry:
         y = np.cumsum(np.concatenate([[y0], ds * np.sin(mid)]))[1:]
         self.state = (float(t[-1]), float(left[-1]), float(right[-1]), float(x[-1]), float(y[-1]), float(theta[-1]))
         return PoseTrack(np.asarray(t, np.float64), x, y, wrap(theta[1:]))
+
+
+Pose = tuple[np.ndarray, np.ndarray, np.ndarray]  # x, y (m), theta (rad): arrays of one shape, or scalars
+
+
+def compose(a: Pose, b: Pose) -> Pose:
+    """Pose ``b`` given in the frame of pose ``a``, expressed in ``a``'s parent frame."""
+    c, s = np.cos(a[2]), np.sin(a[2])
+    return a[0] + c * b[0] - s * b[1], a[1] + s * b[0] + c * b[1], wrap(a[2] + b[2])
+
+
+def inverse(a: Pose) -> Pose:
+    c, s = np.cos(a[2]), np.sin(a[2])
+    return -c * a[0] - s * a[1], s * a[0] - c * a[1], wrap(-a[2])
+
+
+def between(a: Pose, b: Pose) -> Pose:
+    """Pose ``b`` in the frame of pose ``a``."""
+    c, s = np.cos(a[2]), np.sin(a[2])
+    dx, dy = b[0] - a[0], b[1] - a[1]
+    return c * dx + s * dy, -s * dx + c * dy, wrap(b[2] - a[2])

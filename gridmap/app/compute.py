@@ -145,6 +145,7 @@ def _read(
         beam_fov=options.beam_fov,
         keep_path=options.mcap,
         window=window,
+        slam=options.slam,
     )
     fixed = options.grid.fixed()
     whole = theory.geometry == "forward" or options.grid.partial
@@ -154,7 +155,9 @@ def _read(
     parts: list[Prepared] = []
     counts = Counts()
     snapshots: list[tuple[float, MapResult]] = []
-    total = sum(max(c.count, 0) for c in stream.sensors)
+    total = sum(max(c.count, 0) for c in stream.sensors) * stream.passes
+    if on_progress is not None:  # a corrector's passes over the file come before the first readings
+        stream.progress = lambda: on_progress(stream.sensor_messages, total)
     next_snapshot = options.snapshot_every
     last_stamp = math.nan
 
@@ -191,8 +194,6 @@ def _read(
             if sum(len(b) for b in held) >= PIECE_READINGS:
                 fold(Readings.concatenate(held))
                 held = []
-            if on_progress is not None:
-                on_progress(stream.sensor_messages, total)
         if held:
             fold(Readings.concatenate(held))
         world_text = stream.source.world_text  # attachments are read on the way
@@ -359,6 +360,8 @@ def identity(theory: Any, options: ComputeOptions) -> dict[str, Any]:
         "pose": options.pose,
         "pose_topic": options.pose_topic,
         "resolution": options.grid.resolution,
+        # The corrector's settings make a map differ only where it corrects: named then.
+        **({"slam": options.slam.as_dict()} if options.pose == "slam" or options.slam.changed else {}),
     }
 
 
@@ -373,6 +376,7 @@ def manifest_for(mapped: Mapped, files: dict[str, str]) -> dict[str, Any]:
         "layers": list(result.layers),
         "pose_source": mapped.extraction.pose_source,
         "pose_used": mapped.extraction.pose_topic,
+        **({"pose_correction": mapped.extraction.correction} if mapped.extraction.correction else {}),
         "sonar_topics": mapped.extraction.sensor_topics,
         "grid": {
             "origin": [grid.origin_x, grid.origin_y],
@@ -430,6 +434,17 @@ def map_files(mapped: Mapped, outdir: Path, stem: str) -> tuple[dict[Path, bytes
         files[outdir / f"{stem}.yaml"] = map_yaml(image.name, result.grid)
     files[outdir / f"{stem}.png"] = map_png(theory, layers, result.observed)
     names.update(yaml=f"{stem}.yaml", png=f"{stem}.png", manifest=f"{stem}.json")
+    extraction = mapped.extraction
+    if extraction.correction is not None and extraction.robot_path is not None:
+        # The corrected path, for evo and `gridmap evaluate --trajectory`, and drawn beside the others.
+        from ..io.trajectory import path_png, tum_text
+
+        files[outdir / f"{stem}.tum"] = tum_text(extraction.robot_path)
+        drawn = [("ground truth", extraction.truth_path)] if extraction.truth_path is not None else []
+        drawn += [("odometry", extraction.odometry_path)] if extraction.odometry_path is not None else []
+        drawn += [("corrected", extraction.robot_path)]
+        files[outdir / f"{stem}.path.png"] = path_png(theory.score(layers), result.observed, result.grid, drawn)
+        names.update(trajectory=f"{stem}.tum", paths=f"{stem}.path.png")
     if options.mcap:
         from ..io.map_mcap import map_mcap
 
@@ -503,13 +518,26 @@ def write_maps(mapped: Mapped, outdir: Path, stem: str | None = None, *, replace
     return Written(mapped, stem, list(files), manifest)
 
 
+def pose_text(extraction: Extraction) -> str:
+    """The poses a map was made with, as the summary names them (and what a corrector did)."""
+    report = extraction.correction
+    if report is None:
+        return extraction.pose.label()
+    default = "; the default: odometry is the only pose source" if "(the default" in extraction.pose.reason else ""
+    return (
+        f"{extraction.pose.label()[:-1]}: {report['windows']} windows, {report['loop_closures']} loop closures, "
+        f"{report['local_matches']} local matches, mean correction {report['mean_correction']:.2f} m, "
+        f"{report['seconds']:.1f} s{default})"
+    )
+
+
 def summary_line(written: Written) -> str:
     m, r = written.mapped, written.mapped.result
     counts = r.counts
     clearing = f" ({counts.misses} only clearing)" if counts.misses else ""
     line = (
         f"{m.path.name}: {m.label} {options_text(m.theory)}, {m.options.policy.describe()}, "
-        f"pose {m.extraction.pose.label()}: {counts.used} readings used{clearing}, {counts.skipped} skipped, "
+        f"pose {pose_text(m.extraction)}: {counts.used} readings used{clearing}, {counts.skipped} skipped, "
         f"{r.cells_touched} cells touched, {m.seconds_read + r.seconds:.2f} s"
     )
     if "metrics" in written.manifest:

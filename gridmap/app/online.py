@@ -54,7 +54,9 @@ class OnlineMapper:
                 "--model forward maps a whole recording at once, not step by step: record with `gridmap record` "
                 "(or `gridmap run --record`) and map it with `gridmap compute --model forward`"
             )
-        self.pose = options.pose or "ground-truth"
+        # A corrected run is mapped from the odometry as it goes, and corrected from its recording at the
+        # end (the corrector needs the whole log: see `run` in cli/simulate.py).
+        self.pose = "odom" if options.pose == "slam" else (options.pose or "ground-truth")
         self.pose_topic = POSE_TOPICS[self.pose]
         self.channels = {topic: _channel(k, topic) for k, topic in enumerate(TOPIC_TYPES)}
         self.mounts = Mounts(options.rig, source="run")

@@ -13,6 +13,7 @@ from ..errors import ParameterError
 from ..grid import GridSpec
 from ..models.registry import build_model
 from ..rig import SonarRig
+from ..slam.options import SlamOptions
 
 DEFAULT_MARGIN = 0.1
 FORMATS = ("gridmap", "map-saver", "map-saver-scale")
@@ -57,8 +58,9 @@ class ComputeOptions:
     delta: float | None = None
     sets: tuple[tuple[str, Any], ...] = ()  # --set NAME=VALUE
     policy: ReadingPolicy = field(default_factory=ReadingPolicy)
-    pose: str | None = None  # None: ground truth if named so, else odometry, else any pose topic
+    pose: str | None = None  # None: ground truth if named so, else odometry corrected, else any pose topic
     pose_topic: str | None = None
+    slam: SlamOptions = field(default_factory=SlamOptions)  # the pose corrector's settings
     beam_fov: float | None = None  # radians; aperture of a LaserScan beam, default its spacing
     rig: SonarRig | None = None
     grid: GridOptions = field(default_factory=GridOptions)

@@ -229,6 +229,8 @@ def sweep_state(path: Path, combos: list[Combination], base: ComputeOptions, out
             pose_topic=base.pose_topic,
             rig=base.rig,
             beam_fov=base.beam_fov,
+            slam=base.slam,
+            keep_path=base.mcap,
         )
         for pose in dict.fromkeys(c.pose for c in combos)
     }

@@ -10,6 +10,7 @@ import copy
 import os
 import signal
 import sys
+from pathlib import Path
 from types import FrameType
 from typing import Any
 
@@ -147,6 +148,21 @@ class Progress:
         click.echo(line, err=err)
         if self.visible:
             self.bar.render_progress()
+
+
+def sensor_messages(path: Path) -> int:
+    """Sensor messages in a recording, when its index says (for the progress bar); 0 if unknown."""
+    try:
+        from ..recording import open_recording
+
+        source = open_recording(path)
+    except Exception:  # the real error comes when mapping starts
+        return 0
+    try:
+        kinds = ("sensor_msgs/msg/Range", "sensor_msgs/msg/LaserScan")
+        return sum(max(c.count, 0) for c in source.channels.values() if c.typename in kinds)
+    finally:
+        source.close()
 
 
 # The commands register themselves on `main` when imported.

@@ -8,15 +8,17 @@ from typing import Any
 
 import click
 
-from ..constants import MAX_RANGE_MODES, POSE_SOURCES
+from ..constants import MAX_RANGE_MODES
 from ..errors import InputError, ParameterError
-from . import Progress, _error, add_alias, main, note, warn
+from . import Progress, _error, add_alias, main, note, sensor_messages, warn
 from .options import (
     ASCII_OPTION,
     FORCE_OPTION,
     LAYERS_OPTION,
     OUTPUT_OPTIONS,
     POSE_TOPIC_OPTION,
+    SLAM_OPTION,
+    Finite,
     RegistryChoice,
     compute_options,
     fusion_names,
@@ -24,6 +26,8 @@ from .options import (
     model_names,
     model_options,
     outdir_option,
+    pose_names,
+    slam_options,
     truth_options,
 )
 
@@ -150,7 +154,7 @@ def compute(
         job = planned[0]
         search = _SearchBar(int(options.theory().options.as_dict().get("iterations", 0)))
         try:
-            with Progress(_messages(job.path), "reading") as bar:
+            with Progress(sensor_messages(job.path), "reading") as bar:
                 mapped = map_recording(
                     job.path, options, on_progress=lambda done, _total: bar.to(done), on_iteration=search
                 )
@@ -190,21 +194,6 @@ class _SearchBar:
             self.bar.__exit__(None, None, None)
 
 
-def _messages(path: Path) -> int:
-    """Sensor messages in a recording, when its index says (for the progress bar); 0 if unknown."""
-    try:
-        from ..recording import open_recording
-
-        source = open_recording(path)
-    except Exception:  # the real error comes when mapping starts
-        return 0
-    try:
-        kinds = ("sensor_msgs/msg/Range", "sensor_msgs/msg/LaserScan")
-        return sum(max(c.count, 0) for c in source.channels.values() if c.typename in kinds)
-    finally:
-        source.close()
-
-
 def _report(outcomes: list[Any], notes: list[str], *, echoed: bool = False) -> None:
     from ..app.batch import summary_table
 
@@ -234,6 +223,23 @@ add_alias(compute, "compute-grid")
 @truth_options
 @click.option("--model", type=RegistryChoice(model_names), help="How to read a map that has no manifest.")
 @click.option("--fuse", type=RegistryChoice(fusion_names), help="Fusion of a map that has no manifest.")
+@click.option(
+    "--trajectory",
+    is_flag=True,
+    help="Score trajectories instead (STEM.tum of --pose slam, or TUM files): ATE and RPE, as evo computes them.",
+)
+@click.option(
+    "--reference",
+    type=click.Path(dir_okay=False, path_type=Path),
+    help="With --trajectory: the reference, a TUM file [default: the ground truth of the map's recording].",
+)
+@click.option(
+    "--delta",
+    type=Finite(0.0, lo_open=True),
+    default=1.0,
+    show_default=True,
+    help="With --trajectory: metres of reference path between the poses the RPE compares.",
+)
 def evaluate(
     maps: tuple[Path, ...],
     truth_world: str | None,
@@ -241,16 +247,26 @@ def evaluate(
     margin: float,
     model: str | None,
     fuse: str | None,
+    trajectory: bool,
+    reference: Path | None,
+    delta: float,
 ) -> None:
     """Score maps already written against ground truth: a metrics table.
 
     MAPS are manifests (STEM.json), map YAMLs or layer images, or folders of
     them. The truth is --truth, else --world, else the world attached to each
-    map's input recording.
+    map's input recording. With --trajectory, MAPS are map sets made with
+    --pose slam (their STEM.tum, and the odometry it corrected) or TUM files,
+    scored against --reference or the recording's ground-truth topic.
     """
-    from ..app.evaluate import evaluate_maps, table
+    from ..app.evaluate import evaluate_maps, evaluate_trajectories, table, track_table
     from ..app.options import ComputeOptions
 
+    if trajectory:
+        click.echo("\n".join(track_table(evaluate_trajectories(maps, reference=reference, delta=delta))))
+        return
+    if reference is not None:
+        raise ParameterError("--reference goes with --trajectory")
     options = ComputeOptions(truth_world=truth_world, truth_map=truth_map, margin=margin)
     rows = evaluate_maps(maps, options, model=model, fuse=fuse)
     click.echo("\n".join(table(rows)))
@@ -277,9 +293,10 @@ def evaluate(
     "poses",
     default="auto",
     show_default=True,
-    help="Comma list of pose sources (ground-truth, odom, encoders; auto: as compute chooses).",
+    help="Comma list of pose sources (ground-truth, odom, encoders, slam; auto: as compute chooses).",
 )
 @POSE_TOPIC_OPTION
+@SLAM_OPTION
 @grid_options
 @outdir_option("sweep")
 @FORCE_OPTION
@@ -303,6 +320,7 @@ def sweep(
     range_cap: float | None,
     poses: str,
     pose_topic: str | None,
+    slam_sets: tuple[str, ...],
     rig_path: Path | None,
     resolution: float,
     origin: tuple[float, float] | None,
@@ -349,7 +367,7 @@ def sweep(
         parse_list(eps_list, float, "--eps"),
         parse_list(delta_list, float, "--delta"),
         modes,
-        parse_list(poses, choice((*POSE_SOURCES, "auto"), "--pose"), "--pose"),
+        parse_list(poses, choice((*pose_names(), "auto"), "--pose"), "--pose"),
     )
     for text in refused:
         note(f"skipping {text}")
@@ -359,6 +377,7 @@ def sweep(
         grid=GridOptions(resolution=resolution, origin=origin, size=size),
         policy=ReadingPolicy("clear" if clear_range is not None else modes[0] or "skip", clear_range, range_cap),
         pose_topic=pose_topic,
+        slam=slam_options(slam_sets),
         rig=load_rig(rig_path) if rig_path is not None else None,
         truth_world=truth_world,
         truth_map=truth_map,

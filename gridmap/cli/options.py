@@ -9,7 +9,7 @@ from typing import Any
 
 import click
 
-from ..constants import DEFAULT_RESOLUTION, MAX_RANGE_MODES, POSE_SOURCES
+from ..constants import DEFAULT_RESOLUTION, MAX_RANGE_MODES
 
 MOTIONS = ("tour", "wander", "teleop", "script")
 MAX_PERIOD = 60.0  # seconds per step: longer steps are a typo, and would hold off Ctrl-C for minutes
@@ -72,6 +72,12 @@ def model_names() -> list[str]:
     return list(MODELS)
 
 
+def pose_names() -> list[str]:
+    from ..poses.sources import POSE_NAMES
+
+    return list(POSE_NAMES)
+
+
 def fusion_names() -> list[str]:
     from ..models.registry import FUSIONS
 
@@ -117,14 +123,14 @@ def defaults_help() -> str:
     return "; ".join(items)
 
 
-def parse_sets(items: tuple[str, ...]) -> tuple[tuple[str, Any], ...]:
+def parse_sets(items: tuple[str, ...], *, option: str = "--set") -> tuple[tuple[str, Any], ...]:
     """``--set NAME=VALUE`` items: numbers as floats, true/false as booleans, other words as they are."""
     out = []
     for item in items:
         name, sep, text = item.partition("=")
         name = name.strip()
         if not sep or not name.isidentifier():
-            raise click.BadParameter(f"{item[:40]!r}: give NAME=VALUE", param_hint="--set")
+            raise click.BadParameter(f"{item[:40]!r}: give NAME=VALUE", param_hint=option)
         text = text.strip()
         value: Any
         if text.lower() in ("true", "false"):
@@ -136,6 +142,17 @@ def parse_sets(items: tuple[str, ...]) -> tuple[tuple[str, Any], ...]:
                 value = text
         out.append((name, value))
     return tuple(out)
+
+
+def slam_options(items: tuple[str, ...]) -> Any:
+    """``--slam NAME=VALUE`` items as the corrector's settings, checked."""
+    from ..errors import ParameterError
+    from ..slam.options import SlamOptions
+
+    try:
+        return SlamOptions.from_values(dict(parse_sets(items, option="--slam")))
+    except ParameterError as exc:
+        raise ParameterError(f"--slam: {exc}") from None
 
 
 def motion_options(f: Any) -> Any:
@@ -224,6 +241,13 @@ def outdir_option(default: str) -> Any:
     )
 
 
+SLAM_OPTION = click.option(
+    "--slam",
+    "slam_sets",
+    multiple=True,
+    metavar="NAME=VALUE",
+    help="A setting of the pose corrector (repeatable), such as echoes=96; the manifest lists them all.",
+)
 RIG_OPTION = click.option(
     "--rig", "rig_path", type=click.Path(dir_okay=False, path_type=Path), help="Sonar mounts YAML instead of TF."
 )
@@ -308,10 +332,12 @@ def model_options(f: Any, *, recorded: bool = True) -> Any:
         decorators += [
             click.option(
                 "--pose",
-                type=click.Choice(POSE_SOURCES),
-                help="Pose source [default: a topic named like ground truth, else odometry, else any pose topic].",
+                type=RegistryChoice(pose_names),
+                help="Pose source; slam corrects the odometry [default: a topic named like ground truth, else the "
+                "odometry corrected by slam, else any pose topic].",
             ),
             POSE_TOPIC_OPTION,
+            SLAM_OPTION,
             click.option(
                 "--beam-fov", type=POSITIVE, help="Aperture of a LaserScan beam, degrees [default: the beam spacing]."
             ),
@@ -323,12 +349,13 @@ def model_options(f: Any, *, recorded: bool = True) -> Any:
             0,
             click.option(
                 "--pose",
-                type=click.Choice(POSE_SOURCES),
+                type=RegistryChoice(pose_names),
                 default="ground-truth",
                 show_default=True,
-                help="Pose source.",
+                help="Pose source; slam corrects the odometry, mapping the whole run again when it ends.",
             ),
         )
+        decorators.insert(1, SLAM_OPTION)
     decorators += GRID_OPTIONS
     for decorator in reversed(decorators):
         f = decorator(f)
@@ -377,6 +404,7 @@ def compute_options(
     pose_topic: str | None = None,
     beam_fov: float | None = None,
     rig_path: Path | None = None,
+    slam_sets: tuple[str, ...] = (),
     **extra: Any,
 ) -> Any:
     """The library's options from the command line's, checked before anything is read."""
@@ -396,6 +424,7 @@ def compute_options(
         policy=ReadingPolicy(max_range, clear_range, range_cap),
         pose=pose,
         pose_topic=pose_topic,
+        slam=slam_options(slam_sets),
         beam_fov=math.radians(beam_fov) if beam_fov is not None else None,
         rig=load_rig(rig_path) if rig_path is not None else None,
         grid=GridOptions(resolution=resolution, origin=origin, size=size),

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import sys
+import tempfile
 from contextlib import ExitStack
 from pathlib import Path
 from typing import Any
@@ -10,7 +11,7 @@ from typing import Any
 import click
 
 from ..errors import InputError, ParameterError
-from . import Progress, add_alias, main, warn
+from . import Progress, add_alias, main, sensor_messages, warn
 from .options import (
     ASCII_OPTION,
     FORCE_OPTION,
@@ -150,7 +151,7 @@ def run(
     **kwargs: Any,
 ) -> None:
     """Drive the simulated robot and map online, step by step (DEFAULT mode)."""
-    from ..app.compute import check_overwrite, summary_line, write_maps
+    from ..app.compute import check_overwrite, map_recording, summary_line, write_maps
     from ..app.online import OnlineMapper, run_online
     from ..io.atomic import write_atomic
     from ..io.png import map_png
@@ -184,13 +185,17 @@ def run(
 
     with ExitStack() as stack:
         sim, motion = build_simulation(world, rig_path, motion, script_path, period, seed, stack)
+        corrected = options.pose == "slam"
+        kept = record_path
+        if corrected and kept is None:  # the corrector needs the whole run: kept in a file until it is mapped
+            kept = Path(stack.enter_context(tempfile.TemporaryDirectory(prefix="gridmap-run-"))) / f"{stem}.mcap"
         mapper = OnlineMapper(sim, options)
         with Progress(steps, "mapping online") as bar:
             summary = run_online(
                 sim,
                 steps,
                 mapper,
-                record_path=record_path,
+                record_path=kept,
                 force=force,
                 motion=motion,
                 world_name=world_label(world),
@@ -198,11 +203,17 @@ def run(
                 snapshot_every=snapshot_every,
                 snapshot=snapshot,
             )
-    if not mapper.ready():
-        raise InputError("the run ended before any reading reached the map")
-    mapped = mapper.mapped(record_path or Path(stem))
-    mapped.snapshots = snapshots
-    written = write_maps(mapped, outdir, stem, replaced=replaced)
+        if not mapper.ready():
+            raise InputError("the run ended before any reading reached the map")
+        if corrected:
+            assert kept is not None
+            with Progress(3 * sensor_messages(kept), "correcting") as bar:
+                mapped = map_recording(kept, options, on_progress=lambda done, _total: bar.to(done))
+            mapped.path = record_path or Path(stem)
+        else:
+            mapped = mapper.mapped(record_path or Path(stem))
+        mapped.snapshots = snapshots
+        written = write_maps(mapped, outdir, stem, replaced=replaced)
     state = "interrupted after" if summary.interrupted else "drove"
     saved = f"; recording -> {record_path}" if record_path is not None else ""
     click.echo(f"{state} {summary.steps} steps ({summary.duration:.1f} s simulated){saved}")

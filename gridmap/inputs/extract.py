@@ -314,12 +314,18 @@ class InputStream:
         )
 
     def _correction_report(self) -> dict[str, Any] | None:
+        """The corrector's figures and settings, and how far it moved the odometry's path."""
         if self.correction is None:
             return None
-        c = self.correction
-        shift = np.hypot(*(c.corrected[:, :2] - c.odometry[:, :2]).T) if len(c.times) else np.zeros(0)
+        shift = np.zeros(0)
+        corrected, odometry = self.builder.path(), self.odometry_path
+        if corrected is not None and odometry is not None and len(corrected) and len(odometry) > 1:
+            x = np.interp(corrected[:, 0], odometry[:, 0], odometry[:, 1])
+            y = np.interp(corrected[:, 0], odometry[:, 0], odometry[:, 2])
+            shift = np.hypot(corrected[:, 1] - x, corrected[:, 2] - y)
         return {
-            **c.report,
+            **self.correction.report,
+            "heading_drift_removed": self.correction.calibration.heading_per_metre,
             "mean_correction": float(shift.mean()) if len(shift) else 0.0,
             "max_correction": float(shift.max()) if len(shift) else 0.0,
             "settings": self.slam.as_dict(),
@@ -366,9 +372,13 @@ def extract_readings(
     pose_topic: str | None = None,
     rig: SonarRig | None = None,
     beam_fov: float | None = None,
+    slam: SlamOptions | None = None,
+    keep_path: bool = False,
 ) -> Extraction:
     """Every reading of a recording, collected (for sweeps and tests); see :class:`InputStream`."""
-    stream = InputStream(source, pose=pose, pose_topic=pose_topic, rig=rig, beam_fov=beam_fov)
+    stream = InputStream(
+        source, pose=pose, pose_topic=pose_topic, rig=rig, beam_fov=beam_fov, slam=slam, keep_path=keep_path
+    )
     readings = Readings.concatenate(list(stream))
     return stream.extraction(readings)
 

@@ -199,6 +199,8 @@ class PoseChoice:
 
     def label(self) -> str:
         """How summaries name the poses: the topic, and what kind of pose it is."""
+        if self.corrected:
+            return f"{self.source} ({self.channel.topic} corrected)"
         return f"{self.channel.topic} ({self.source})"
 
 

@@ -40,7 +40,8 @@ def drifted(
     dx, dy, dth = between((x[:-1], y[:-1], theta[:-1]), (x[1:], y[1:], theta[1:]))
     length = np.hypot(dx, dy)
     n = len(length)
-    turn_error = rng.normal(0.0, 1.0, n) * model.turn * np.abs(dth) + rng.normal(0.0, 1.0, n) * model.walk * np.sqrt(length)
+    turn_error = rng.normal(0.0, 1.0, n) * model.turn * np.abs(dth)
+    turn_error += rng.normal(0.0, 1.0, n) * model.walk * np.sqrt(length)
     stretch = 1.0 + model.scale + rng.normal(0.0, 1.0, n) * model.stretch / np.sqrt(np.maximum(length, 1e-9))
     stretch = np.where(length > 0, stretch, 1.0)
     steps_theta = dth + turn_error + model.bias * length

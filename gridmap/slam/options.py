@@ -3,67 +3,99 @@
 from __future__ import annotations
 
 import math
-from dataclasses import asdict, dataclass
+from collections.abc import Mapping
+from dataclasses import asdict, dataclass, fields
 from typing import Any
 
-from ..errors import ParameterError
+from ..errors import ParameterError, shown
+
+WHOLE = ("echoes", "max_scans", "span", "loops")
+OPTIONAL = ("search_xy", "search_theta", "tau")  # None: chosen by the sensor
+AT_LEAST_ZERO = ("local_gain", "min_score", "odometry_per_metre", "odometry_per_radian")
 
 
 @dataclass(frozen=True)
 class SlamOptions:
-    """``resolution`` (m) of the grids windows are matched on; a window closes at the end of the scan
-    that brings it ``echoes`` echoes (``max_scans`` at most), echoes beyond ``max_range`` (m) left
-    out. Local maps hold the ``span`` windows on each side of their anchor. A window is searched for
-    loop closures against up to ``loops`` local maps whose anchors lie at least ``loop_gap`` metres
-    back along the path and within ``loop_radius`` metres (plus the pose uncertainty) of where the
-    window is predicted to be, searched within 3 sigma of the pose uncertainty but at most ``search_xy``
-    metres and ``search_theta`` degrees (default: 0.5 m and 5 deg for sonar, 2 m and 15 deg for
-    lidar); a match counts when its score reaches ``min_score`` (1 is perfect
-    agreement); a local match moves the window only when it scores ``local_gain`` above the
-    prediction. ``tau`` scales match scores into likelihoods (per unit of window weight, found by
-    matching windows against maps made with true poses). Odometry edges have a heading deviation of
-    ``odometry_per_metre`` rad per metre travelled and ``odometry_per_radian`` per radian turned.
-    ``calibrate``: estimate the odometry's heading drift per metre from a first pass and correct
-    again with it removed."""
+    """How the corrector works.
+
+    ``resolution`` (m): the grids windows are matched on. A window closes at the end of the scan that
+    brings it ``echoes`` echoes (after ``max_scans`` scans at most); echoes beyond ``max_range`` (m)
+    are left out. A submap gathers ``submap`` metres of path for local matching; a local match is
+    taken when it scores ``local_gain`` above the prediction. A window is searched for loop closures
+    every ``loop_every`` metres of path, against up to ``loops`` local maps of ``span`` windows on
+    each side of an older node: one at least ``loop_gap`` metres back along the path and within
+    ``loop_radius`` metres (plus the search width) of where the window is predicted to be. The
+    search spans 3 sigma of the pose uncertainty, at most ``search_xy`` metres and
+    ``search_theta`` degrees (default: 0.5 m and 5 deg for sonar, 2 m and 15 deg for lidar); a
+    match counts when it scores ``min_score`` (1: every echo on a wall of the map, no free space on
+    one). ``tau`` reads scores as likelihoods per unit of echo weight (default: 0.03 for sonar, 0.1
+    for lidar). Odometry edges have a heading deviation of ``odometry_per_metre`` rad per metre and
+    ``odometry_per_radian`` per radian turned. ``calibrate``: when the first pass shows the odometry
+    turning steadily one way, remove that drift and correct again.
+    """
 
     resolution: float = 0.05
     echoes: int = 64
     max_scans: int = 24
     max_range: float = 10.0
     clip: float = 3.0
+    submap: float = 6.0
+    local_gain: float = 0.02
     span: int = 3
     loops: int = 3
-    loop_gap: float = 12.0
     loop_every: float = 0.5
+    loop_gap: float = 12.0
     loop_radius: float = 1.5
     search_xy: float | None = None
     search_theta: float | None = None
     min_score: float = 0.1
-    local_gain: float = 0.02
     tau: float | None = None
-    submap: float = 6.0
     odometry_per_metre: float = 0.005
     odometry_per_radian: float = 0.02
     calibrate: bool = True
 
     def __post_init__(self) -> None:
-        positive = ("resolution", "max_range", "clip", "loop_gap", "loop_every", "loop_radius", "submap")
-        for name in positive:
-            value = getattr(self, name)
-            if not (isinstance(value, (int, float)) and math.isfinite(value) and value > 0):
-                raise ParameterError(f"slam {name} must be a positive number, got {value}")
-        for name in ("search_xy", "search_theta", "tau"):
-            value = getattr(self, name)
-            if value is not None and not (isinstance(value, (int, float)) and math.isfinite(value) and value > 0):
-                raise ParameterError(f"slam {name} must be a positive number, got {value}")
-        for name in ("echoes", "max_scans", "span", "loops"):
-            value = getattr(self, name)
-            if not (isinstance(value, int) and value >= 1):
-                raise ParameterError(f"slam {name} must be a whole number of at least 1, got {value}")
-        for name in ("min_score", "local_gain", "odometry_per_metre", "odometry_per_radian"):
-            value = getattr(self, name)
-            if not (isinstance(value, (int, float)) and math.isfinite(value) and value >= 0):
-                raise ParameterError(f"slam {name} must be a number of at least 0, got {value}")
+        for f in fields(self):
+            value = getattr(self, f.name)
+            if f.name == "calibrate":
+                if not isinstance(value, bool):
+                    raise ParameterError(f"corrector setting calibrate must be true or false, got {shown(value)}")
+            elif f.name in WHOLE:
+                if not (isinstance(value, int) and not isinstance(value, bool) and 1 <= value <= 1_000_000):
+                    raise ParameterError(
+                        f"corrector setting {f.name} must be a whole number from 1 to 1000000, got {shown(value)}"
+                    )
+            elif value is None and f.name in OPTIONAL:
+                continue
+            elif not (isinstance(value, (int, float)) and not isinstance(value, bool) and math.isfinite(value)):
+                raise ParameterError(f"corrector setting {f.name} must be a number, got {shown(value)}")
+            elif f.name in AT_LEAST_ZERO and value < 0:
+                raise ParameterError(f"corrector setting {f.name} must be at least 0, got {value}")
+            elif f.name not in AT_LEAST_ZERO and value <= 0:
+                raise ParameterError(f"corrector setting {f.name} must be positive, got {value}")
+
+    @classmethod
+    def from_values(cls, values: Mapping[str, Any]) -> SlamOptions:
+        """Settings by name (``--slam NAME=VALUE``): numbers of the whole-number settings may be given as
+        floats that are whole."""
+        names = {f.name for f in fields(cls)}
+        unknown = sorted(set(values) - names)
+        if unknown:
+            raise ParameterError(
+                f"unknown corrector setting {unknown[0]!r}; the settings are {', '.join(sorted(names))}"
+            )
+        converted = {}
+        for name, value in values.items():
+            if name in WHOLE and isinstance(value, float) and value.is_integer():
+                value = int(value)
+            converted[name] = value
+        return cls(**converted)
 
     def as_dict(self) -> dict[str, Any]:
         return asdict(self)
+
+    @property
+    def changed(self) -> dict[str, Any]:
+        """The settings that differ from the defaults."""
+        default = SlamOptions()
+        return {k: v for k, v in self.as_dict().items() if getattr(default, k) != v}

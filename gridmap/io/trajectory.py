@@ -1,0 +1,92 @@
+"""Trajectories: TUM text files (the format ``evo`` and the SLAM benchmarks read) and a picture of
+paths over their map.
+
+A TUM line is ``stamp x y z qx qy qz qw`` (seconds, metres, unit quaternion); a planar robot has
+z = 0 and turns about z only. Paths ``(M, 4)`` are rows of stamp, x, y, theta.
+"""
+
+from __future__ import annotations
+
+import io
+import math
+from pathlib import Path
+
+import numpy as np
+
+from ..errors import InputError
+from ..grid import GridSpec
+from .png import preview_rgb, scale_for
+
+MAX_TUM_BYTES = 1 << 30
+PATH_COLOURS = {"odometry": (214, 39, 40), "corrected": (31, 119, 180), "ground truth": (44, 160, 44)}
+
+
+def tum_text(path: np.ndarray) -> bytes:
+    """``(M, 4)`` stamp, x, y, theta as TUM lines."""
+    lines = [
+        f"{t:.9f} {x:.9f} {y:.9f} 0 0 0 {math.sin(th / 2):.12f} {math.cos(th / 2):.12f}"
+        for t, x, y, th in np.asarray(path, dtype=np.float64).tolist()
+    ]
+    return ("\n".join(lines) + "\n").encode() if lines else b""
+
+
+def read_tum(path: Path) -> np.ndarray:
+    """A TUM file's poses as ``(M, 4)`` stamp, x, y, heading (the turn about z), sorted by stamp.
+
+    Lines starting with ``#`` are comments; every other line must hold eight numbers.
+    """
+    try:
+        if path.stat().st_size > MAX_TUM_BYTES:
+            raise InputError(f"{path}: over 1 GB, not a trajectory this tool reads")
+        text = path.read_text(encoding="utf-8", errors="replace")
+    except OSError as exc:
+        raise InputError(f"cannot read trajectory {path}: {exc.strerror or exc}") from None
+    rows = []
+    for number, line in enumerate(text.splitlines(), start=1):
+        line = line.strip()
+        if not line or line.startswith("#"):
+            continue
+        parts = line.replace(",", " ").split()
+        try:
+            values = [float(v) for v in parts]
+        except ValueError:
+            raise InputError(f"{path}, line {number}: not a TUM pose (stamp x y z qx qy qz qw)") from None
+        if len(values) != 8 or not all(math.isfinite(v) for v in values):
+            raise InputError(f"{path}, line {number}: a TUM pose has eight finite numbers (stamp x y z qx qy qz qw)")
+        t, x, y, _z, qx, qy, qz, qw = values
+        heading = math.atan2(2.0 * (qw * qz + qx * qy), 1.0 - 2.0 * (qy * qy + qz * qz))
+        rows.append((t, x, y, heading))
+    if len(rows) < 2:
+        raise InputError(f"{path}: a trajectory needs at least two poses, found {len(rows)}")
+    table = np.array(rows)
+    return table[np.argsort(table[:, 0], kind="stable")]
+
+
+def path_png(score: np.ndarray, observed: np.ndarray, grid: GridSpec, paths: list[tuple[str, np.ndarray]]) -> bytes:
+    """The map's preview, faded, with each named path ``(M, 4)`` drawn over it and a legend."""
+    from PIL import Image, ImageDraw, ImageFont
+
+    rgb = preview_rgb(score, observed).astype(np.float64)
+    faded = (255 - (255 - rgb) * 0.45).astype(np.uint8)  # the map stays readable under the paths
+    factor = max(scale_for(faded.shape), 2)
+    image = Image.fromarray(faded, mode="RGB").resize(
+        (faded.shape[1] * factor, faded.shape[0] * factor), Image.Resampling.NEAREST
+    )
+    draw = ImageDraw.Draw(image)
+    height = image.height
+
+    def pixel(x: np.ndarray, y: np.ndarray) -> list[tuple[float, float]]:
+        col = (x - grid.origin_x) / grid.resolution * factor
+        row = height - (y - grid.origin_y) / grid.resolution * factor
+        return list(zip(col.tolist(), row.tolist(), strict=True))
+
+    font = ImageFont.load_default(size=14)
+    for k, (name, track) in enumerate(paths):
+        colour = PATH_COLOURS.get(name, (0, 0, 0))
+        if len(track) > 1:
+            draw.line(pixel(track[:, 1], track[:, 2]), fill=colour, width=2)
+        draw.rectangle((8, 8 + 20 * k, 26, 22 + 20 * k), fill=colour)
+        draw.text((32, 7 + 20 * k), name, fill="black", font=font)
+    out = io.BytesIO()
+    image.save(out, format="PNG", compress_level=6)
+    return out.getvalue()

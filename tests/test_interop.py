@@ -111,7 +111,8 @@ def test_twelve_sonar_topics_and_tf_only_on_tf(tmp_path):
     assert r.x[first][0] == pytest.approx(1.25) and r.y[first][0] == pytest.approx(2.0)
     result = CliRunner().invoke(main, ["compute", str(path), "-o", str(tmp_path / "out")])
     assert result.exit_code == 0, result.output
-    assert "pose /odom (slam)" in result.output and "240 readings used" in result.output
+    assert "pose slam (/odom left as recorded: no window met an older part of the path" in result.output
+    assert "240 readings used" in result.output
 
 
 def test_info_says_what_it_will_use_and_why(tmp_path):

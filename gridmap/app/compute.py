@@ -524,8 +524,13 @@ def pose_text(extraction: Extraction) -> str:
     if report is None:
         return extraction.pose.label()
     default = "; the default: odometry is the only pose source" if "(the default" in extraction.pose.reason else ""
+    name = f"{extraction.pose.source} ({extraction.pose.topic}"
+    if not report["loop_closures"]:
+        return (
+            f"{name} left as recorded: no window met an older part of the path, {report['windows']} windows{default})"
+        )
     return (
-        f"{extraction.pose.label()[:-1]}: {report['windows']} windows, {report['loop_closures']} loop closures, "
+        f"{name} corrected: {report['windows']} windows, {report['loop_closures']} loop closures, "
         f"{report['local_matches']} local matches, mean correction {report['mean_correction']:.2f} m, "
         f"{report['seconds']:.1f} s{default})"
     )

@@ -80,3 +80,37 @@ def splat(
                 cc = c0 + dc
                 if 0 <= cc < cols:
                     grid[r, cc] += value[k] * wy * (ax if dc else 1.0 - ax)
+
+
+@numba.njit(cache=True, nogil=True)
+def score_poses(
+    px: np.ndarray,
+    py: np.ndarray,
+    weight: np.ndarray,
+    grid: np.ndarray,
+    free_grid: np.ndarray,
+    origin_x: float,
+    origin_y: float,
+    resolution: float,
+    poses: np.ndarray,
+) -> np.ndarray:
+    """The score of ``score_cube`` at each of ``poses`` ``(K, 3)``, the grids read between cell centres
+    (bilinear), so that a pose can be refined within a cell."""
+    rows, cols = grid.shape
+    out = np.zeros(poses.shape[0])
+    for p in range(poses.shape[0]):
+        c, s = math.cos(poses[p, 2]), math.sin(poses[p, 2])
+        total = 0.0
+        for k in range(px.shape[0]):
+            fx = (poses[p, 0] + c * px[k] - s * py[k] - origin_x) / resolution - 0.5
+            fy = (poses[p, 1] + s * px[k] + c * py[k] - origin_y) / resolution - 0.5
+            c0, r0 = int(math.floor(fx)), int(math.floor(fy))
+            if r0 < 0 or c0 < 0 or r0 + 1 >= rows or c0 + 1 >= cols:
+                continue
+            ax, ay = fx - c0, fy - r0
+            values = grid if weight[k] > 0 else free_grid
+            top = (1.0 - ax) * values[r0 + 1, c0] + ax * values[r0 + 1, c0 + 1]
+            bottom = (1.0 - ax) * values[r0, c0] + ax * values[r0, c0 + 1]
+            total += weight[k] * ((1.0 - ay) * bottom + ay * top)
+        out[p] = total
+    return out

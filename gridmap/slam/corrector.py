@@ -28,7 +28,7 @@ from .graph import PoseGraph, in_axes, odometry_sigmas
 from .matcher import Match, Points, match
 from .options import SlamOptions
 from .submaps import Drawn, LocalMaps, Submap
-from .windows import Window, WindowBuilder
+from .windows import WIDE_CONE, Window, WindowBuilder
 
 FREE_RATIO = 4.0  # free points kept per occupied one in a window (lidar's long beams)
 START_SIGMAS = np.array([1e-3, 1e-3, 1e-4])  # the first node is where the odometry says: the map's frame
@@ -38,12 +38,12 @@ START_SIGMAS = np.array([1e-3, 1e-3, 1e-4])  # the first node is where the odome
 MIN_SEARCH = (0.2, math.radians(2.0))
 WIDE_SEARCH = (0.5, math.radians(5.0))  # metres, radians: windows of wide cones (sonar)
 NARROW_SEARCH = (2.0, math.radians(15.0))  # windows of narrow beams (lidar)
-WIDE_CONE = math.radians(5.0)  # apertures wider than this are sonar-like
-# Match scores read as likelihoods (per unit of echo weight), found by matching windows against maps
-# made with true poses until the spread of the scores matched the errors: sonar, lidar.
-WIDE_TAU, NARROW_TAU = 0.03, 0.1
 LOCAL_XY, LOCAL_THETA = 0.15, math.radians(2.0)
 SHARP = (0.1, math.radians(1.0))  # metres, radians: a local match must place the window better than this
+BALANCE_ROUNDS = int(
+    __import__("os").environ.get("BALANCE", 3)
+)  # rounds of scaling each kind of edge's noise to its residuals
+UPDATE_EVERY = 4  # nodes the graph takes in at once when no loop closes
 REFRESH = 8  # nodes at least between reading every estimate back after loop closures
 SETTLED = (0.05**2, math.radians(0.5) ** 2)  # variances right after a loop closure
 
@@ -68,17 +68,23 @@ class Corrector:
 
     def __init__(self, options: SlamOptions) -> None:
         self.options = options
-        self.builder = WindowBuilder(echoes=options.echoes, max_scans=options.max_scans, max_range=options.max_range)
+        self.builder = WindowBuilder(
+            echoes=options.echoes,
+            max_scans=options.max_scans,
+            max_range=options.max_range,
+            min_step=options.min_step,
+            min_turn=math.radians(options.min_turn) if options.min_turn is not None else None,
+        )
         self.windows: list[Window] = []
         self.graph = PoseGraph()
         self.maps = LocalMaps(self.windows, span=options.span, resolution=options.resolution, clip=options.clip)
         self.path = [0.0]  # odometry path length (m) up to each node
         self.uncertainty = SETTLED  # (xy, theta) variance gathered since the last loop closure
         self.search: tuple[float, float] | None = None  # the loop search's largest half widths, set by the sensor
-        self.tau = options.tau or 0.0  # set by the sensor when not given
         self.active: list[Submap] = []  # the submaps being filled, oldest first
         self._searched = 0  # the last node searched for loop closures
         self._refreshed = 0  # the last node after which every estimate was read back
+        self._updated = 0  # the last node the graph took in
         self.figures = Figures()
         self._seconds = 0.0
 
@@ -141,7 +147,6 @@ class Corrector:
         if k == 0:
             wide = bool(len(window.echoes)) and float(np.median(window.echoes[:, 4])) * 2 > WIDE_CONE
             default = WIDE_SEARCH if wide else NARROW_SEARCH
-            self.tau = o.tau if o.tau is not None else (WIDE_TAU if wide else NARROW_TAU)
             self.search = (
                 o.search_xy if o.search_xy is not None else default[0],
                 math.radians(o.search_theta) if o.search_theta is not None else default[1],
@@ -170,9 +175,12 @@ class Corrector:
             if self.path[k] - self.path[self._searched] >= o.loop_every:
                 self._searched = k
                 closed = self._loops(k, points)
-        # Every estimate is read back after a closure, but not after every one when they come thick.
+        # The graph takes new nodes a few at a time, and at once after a closure; every estimate is read
+        # back after a closure, but not after every one when they come thick.
         refresh = closed and k - self._refreshed >= REFRESH
-        self.graph.update(full=refresh)
+        if closed or k - self._updated >= UPDATE_EVERY:
+            self.graph.update(full=refresh)
+            self._updated = k
         if refresh:
             self._refreshed = k
         self._insert(k, drawn)
@@ -209,7 +217,7 @@ class Corrector:
         a = self.graph.poses[anchor]
         rx, ry, rth = between((a[0], a[1], a[2]), guess)
         relative = (float(rx), float(ry), float(rth))
-        return match(points, local, relative, half_xy=xy, half_theta=theta, tau_per_weight=self.tau)
+        return match(points, local, relative, half_xy=xy, half_theta=theta, tau_per_weight=self.options.tau)
 
     def _local(self, k: int, points: Points, prediction: tuple[float, float, float]) -> None:
         """Match against the oldest active submap, the path just before. The match is taken only when it
@@ -223,7 +231,7 @@ class Corrector:
             return
         self.figures.local_tried += 1
         guess = self._in_frame(submap, prediction)
-        found = match(points, local, guess, half_xy=LOCAL_XY, half_theta=LOCAL_THETA, tau_per_weight=self.tau)
+        found = match(points, local, guess, half_xy=LOCAL_XY, half_theta=LOCAL_THETA, tau_per_weight=self.options.tau)
         if found.score < o.min_score or found.gain < o.local_gain:
             return
         spread = np.sqrt(np.diag(found.covariance))
@@ -301,6 +309,7 @@ class Corrector:
 
 
 SIGNIFICANT = 2.0  # standard errors a heading drift must stand out by to be calibrated away
+LOCAL_HOLDS = 0.5  # share of windows placed by local matching past which calibrating is not worth a pass
 
 Pass = Callable[[Corrector, Callable[[PoseTrack], PoseTrack] | None], None]
 
@@ -312,13 +321,16 @@ def correct_log(run_pass: Pass, options: SlamOptions) -> Correction:
     A first pass corrects the odometry as it is. When its result shows the odometry turning steadily
     one way (the heading it gains per metre stands out of the noise), that drift is calibrated away
     and a second pass corrects the calibrated odometry, whose predictions and loop searches are then
-    closer to the truth from the start.
+    closer to the truth from the start. That is worth a second pass only where local matching could
+    not hold the heading itself: where most windows were placed by it (a lidar's scans), the drift
+    between loop closures is already the matcher's, not the odometry's.
     """
     first = Corrector(options)
     run_pass(first, None)
     correction = first.finish()
     report = dict(correction.report)
-    if options.calibrate and first.figures.loop_closures:
+    figures = first.figures
+    if options.calibrate and figures.loop_closures and figures.local_matches < LOCAL_HOLDS * figures.windows:
         drift, error = heading_drift(correction.times, correction.odometry, correction.corrected, first.travel)
         report["heading_drift_per_metre"] = drift
         report["heading_drift_error"] = error

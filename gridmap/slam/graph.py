@@ -53,6 +53,7 @@ class PoseGraph:
         self.poses = np.zeros((0, 3))  # the estimate after the latest update, one row per node
         self._cauchy = gtsam.noiseModel.mEstimator.Cauchy.Create(CAUCHY)
         self._fresh: dict[int, np.ndarray] = {}
+        self._waiting: set[int] = set()  # nodes not yet folded in: their estimate is their initial pose
 
     def __len__(self) -> int:
         return int(self.poses.shape[0])
@@ -63,6 +64,7 @@ class PoseGraph:
 
     def add_node(self, key: int, initial: Pose3, *, prior: np.ndarray | None = None) -> None:
         self._values.insert(key, pose2(initial))
+        self._waiting.add(key)
         self.poses = np.vstack([self.poses, np.asarray(initial, dtype=np.float64)[None, :]])
         if prior is not None:
             self._add(gtsam.PriorFactorPose2(key, pose2(initial), gtsam.noiseModel.Diagonal.Sigmas(prior)))
@@ -84,6 +86,7 @@ class PoseGraph:
         self._new = gtsam.NonlinearFactorGraph()
         self._values = gtsam.Values()
         self._fresh.clear()
+        self._waiting.clear()
         if full:
             self.poses = gtsam.utilities.extractPose2(self.isam.calculateEstimate())
         elif len(self):
@@ -91,6 +94,8 @@ class PoseGraph:
 
     def pose(self, key: int) -> np.ndarray:
         """The current estimate of one node."""
+        if key in self._waiting:
+            return self.poses[key]
         if key not in self._fresh:
             p = self.isam.calculateEstimatePose2(key)
             self._fresh[key] = np.array([p.x(), p.y(), p.theta()])

@@ -19,7 +19,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..grid import GridSpec
-from ._kernels import score_cube
+from ._kernels import score_cube, score_poses
 
 COARSE = 2  # cells of the fine grid per cell of the coarse one
 # A window's free space that falls on the map's free space earns nothing, and an echo that falls on
@@ -172,10 +172,34 @@ def _spread(cube: np.ndarray, angles: np.ndarray, xs: np.ndarray, ys: np.ndarray
     return (d * p.ravel()) @ d.T
 
 
-def _parabola(minus: float, centre: float, plus: float) -> float:
-    """Offset (in steps, within half a step) of the top of the parabola through three scores."""
-    curve = minus - 2 * centre + plus
-    return 0.0 if curve >= 0 else float(np.clip(0.5 * (minus - plus) / curve, -0.5, 0.5))
+REFINE_STEPS = 4  # halvings of the refinement's step: a sixteenth of a cell and of the angular step
+
+
+def _refine(
+    points: tuple[np.ndarray, np.ndarray, np.ndarray],
+    maps: tuple[np.ndarray, np.ndarray],
+    grid: GridSpec,
+    start: tuple[float, float, float],
+    score: float,
+    step_xy: float,
+    step_theta: float,
+) -> tuple[tuple[float, float, float], float]:
+    """Climb from ``start`` on the grids read between cells: the best of the 27 poses a step around,
+    then half the step, and so on (the cube's cells are too coarse for a lidar scan of a room, whose
+    turn is told mostly by a shift of a few centimetres)."""
+    best = np.array(start, dtype=np.float64)
+    top = float(score_poses(*points, *maps, grid.origin_x, grid.origin_y, grid.resolution, best[None, :])[0])
+    offsets = np.stack(np.meshgrid([-1.0, 0.0, 1.0], [-1.0, 0.0, 1.0], [-1.0, 0.0, 1.0], indexing="ij"), -1).reshape(
+        -1, 3
+    )
+    for _ in range(REFINE_STEPS):
+        candidates = best + offsets * np.array([step_xy, step_xy, step_theta])
+        scores = score_poses(*points, *maps, grid.origin_x, grid.origin_y, grid.resolution, candidates)
+        k = int(np.argmax(scores))
+        if scores[k] > top:
+            best, top = candidates[k], float(scores[k])
+        step_xy, step_theta = step_xy / 2, step_theta / 2
+    return (float(best[0]), float(best[1]), float(best[2])), max(top, score)
 
 
 def angular_step(points: Points, resolution: float) -> float:
@@ -221,15 +245,8 @@ def match(
     assert best is not None
     fine, centre = best
     a, i, j = np.unravel_index(int(np.argmax(fine)), fine.shape)
-    top, last = float(fine[a, i, j]), 2 * COARSE
-    da = _parabola(fine[a - 1, i, j], top, fine[a + 1, i, j]) if 0 < a < last else 0.0
-    di = _parabola(fine[a, i - 1, j], top, fine[a, i + 1, j]) if 0 < i < last else 0.0
-    dj = _parabola(fine[a, i, j - 1], top, fine[a, i, j + 1]) if 0 < j < last else 0.0
-    pose = (
-        float(centre[0] + fine_offsets[j] + dj * res),
-        float(centre[1] + fine_offsets[i] + di * res),
-        float(centre[2] + fine_angles[a] + da * fine_step),
-    )
+    start = (centre[0] + fine_offsets[j], centre[1] + fine_offsets[i], centre[2] + fine_angles[a])
+    pose, top = _refine(full, both, grid, start, float(fine[a, i, j]), res / 2, fine_step / 2)
     fine_cov = _spread(fine, centre[2] + fine_angles, centre[0] + fine_offsets, centre[1] + fine_offsets, tau)
     # No match places a window better than a cell and the turn that moves its farthest point by one:
     # the local map's own windows are that much off from each other.

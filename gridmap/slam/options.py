@@ -10,8 +10,8 @@ from typing import Any
 from ..errors import ParameterError, shown
 
 WHOLE = ("echoes", "max_scans", "span", "loops")
-OPTIONAL = ("search_xy", "search_theta", "tau")  # None: chosen by the sensor
-AT_LEAST_ZERO = ("local_gain", "min_score", "odometry_per_metre", "odometry_per_radian")
+OPTIONAL = ("search_xy", "search_theta", "min_step", "min_turn")  # None: chosen by the sensor
+AT_LEAST_ZERO = ("local_gain", "min_score", "odometry_per_metre", "odometry_per_radian", "min_step", "min_turn")
 
 
 @dataclass(frozen=True)
@@ -20,36 +20,41 @@ class SlamOptions:
 
     ``resolution`` (m): the grids windows are matched on. A window closes at the end of the scan that
     brings it ``echoes`` echoes (after ``max_scans`` scans at most); echoes beyond ``max_range`` (m)
-    are left out. A submap gathers ``submap`` metres of path for local matching; a local match is
-    taken when it scores ``local_gain`` above the prediction. A window is searched for loop closures
-    every ``loop_every`` metres of path, against up to ``loops`` local maps of ``span`` windows on
+    are left out; a window begins only after the robot moved ``min_step`` metres or turned
+    ``min_turn`` degrees since the last one ended (default: 0 for sonar, 0.2 m and 5 deg for lidar).
+    A submap gathers ``submap`` metres of path for local matching; a local match is taken when it
+    scores ``local_gain`` above the prediction. A window is searched for loop closures every
+    ``loop_every`` metres of path, against up to ``loops`` local maps of ``span`` windows on
     each side of an older node: one at least ``loop_gap`` metres back along the path and within
     ``loop_radius`` metres (plus the search width) of where the window is predicted to be. The
     search spans 3 sigma of the pose uncertainty, at most ``search_xy`` metres and
     ``search_theta`` degrees (default: 0.5 m and 5 deg for sonar, 2 m and 15 deg for lidar); a
     match counts when it scores ``min_score`` (1: every echo on a wall of the map, no free space on
-    one). ``tau`` reads scores as likelihoods per unit of echo weight (default: 0.03 for sonar, 0.1
-    for lidar). Odometry edges have a heading deviation of ``odometry_per_metre`` rad per metre and
-    ``odometry_per_radian`` per radian turned. ``calibrate``: when the first pass shows the odometry
-    turning steadily one way, remove that drift and correct again.
+    one). ``tau`` reads scores as likelihoods per unit of echo weight (found by matching windows
+    against maps made with true poses until the scores' spread matched the errors). Odometry edges
+    have a heading deviation of ``odometry_per_metre`` rad per metre and ``odometry_per_radian`` per
+    radian turned. ``calibrate``: when the first pass shows the odometry turning steadily one way,
+    remove that drift and correct again.
     """
 
     resolution: float = 0.05
     echoes: int = 64
     max_scans: int = 24
     max_range: float = 10.0
+    min_step: float | None = None
+    min_turn: float | None = None
     clip: float = 3.0
     submap: float = 6.0
     local_gain: float = 0.02
     span: int = 3
     loops: int = 3
-    loop_every: float = 0.5
+    loop_every: float = 0.1
     loop_gap: float = 12.0
     loop_radius: float = 1.5
     search_xy: float | None = None
     search_theta: float | None = None
     min_score: float = 0.1
-    tau: float | None = None
+    tau: float = 0.03
     odometry_per_metre: float = 0.005
     odometry_per_radian: float = 0.02
     calibrate: bool = True

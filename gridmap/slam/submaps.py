@@ -26,7 +26,7 @@ from .matcher import LocalMap, Points
 from .windows import Window
 
 CACHED_MAPS = 256
-MOVED = (0.01, np.radians(0.1))  # metres, radians: a window moved this much against the anchor is drawn again
+MOVED = (0.02, np.radians(0.2))  # metres, radians: a window moved this much against the anchor is drawn again
 
 
 def _logodds(prepared: Prepared, resolution: float) -> tuple[object, np.ndarray] | None:

@@ -21,6 +21,10 @@ from ..engine.policy import Prepared, ReadingPolicy, prepare
 from ..poses import PoseTrack, between, wrap
 from ..readings import Readings
 
+WIDE_CONE = math.radians(5.0)  # apertures wider than this are sonar-like
+# A lidar's windows begin only this far (m, rad) from the last one's end; a sonar's window spans several
+# rings already, and each ring sees new directions however little the robot moved.
+NARROW_STEP = (0.2, math.radians(5.0))
 ECHO_COLUMNS = ("x", "y", "theta", "r", "half", "max_range")
 
 
@@ -118,16 +122,28 @@ class WindowBuilder:
     echoes farther than this (metres) are left out of windows.
     """
 
-    def __init__(self, *, echoes: int, max_scans: int, max_range: float) -> None:
+    def __init__(
+        self,
+        *,
+        echoes: int,
+        max_scans: int,
+        max_range: float,
+        min_step: float | None = 0.0,
+        min_turn: float | None = 0.0,
+    ) -> None:
         self.echoes, self.max_scans, self.max_range = echoes, max_scans, max_range
+        self.min_step, self.min_turn = min_step, min_turn
         self.history = OdometryHistory()
         self._pending: list[Prepared] = []
         self._count = 0
         self._scans = 0
         self._last_scan: int | None = None
+        self._skipped_scan: int | None = None
         self._previous_t: float | None = None
+        self._closed_t: float | None = None  # the last echo of the window closed last
         self.windows = 0
         self.readings = 0
+        self.skipped_scans = 0
 
     def add(self, readings: Readings) -> Iterator[Window]:
         """The windows that ``readings`` (the next ones in time, in whole or part scans) close."""
@@ -136,18 +152,39 @@ class WindowBuilder:
         prepared = prepared[prepared.r <= self.max_range]
         if not len(prepared):
             return
+        if self.min_step is None or self.min_turn is None:  # chosen by the sensor, from its first echoes
+            wide = float(np.median(prepared.half)) * 2 > WIDE_CONE
+            self.min_step = (0.0 if wide else NARROW_STEP[0]) if self.min_step is None else self.min_step
+            self.min_turn = (0.0 if wide else NARROW_STEP[1]) if self.min_turn is None else self.min_turn
         cuts = np.flatnonzero(np.diff(prepared.scan)) + 1
         for begin, end in zip([0, *cuts.tolist()], [*cuts.tolist(), len(prepared)], strict=True):
             scan = prepared[begin:end]
-            if int(scan.scan[0]) != self._last_scan:  # a new scan: the window may close before it
+            number = int(scan.scan[0])
+            if number == self._skipped_scan:
+                continue
+            if number != self._last_scan:  # a new scan: the window may close before it
                 if self._count >= self.echoes or self._scans >= self.max_scans:
                     window = self._close()
                     if window is not None:
                         yield window
+                if not self._pending and not self._moved(float(scan.t.min())):
+                    self._skipped_scan = number
+                    self.skipped_scans += 1
+                    continue
                 self._scans += 1
-                self._last_scan = int(scan.scan[0])
+                self._last_scan = number
             self._pending.append(scan)
             self._count += len(scan)
+
+    def _moved(self, t: float) -> bool:
+        """The robot has moved ``min_step`` metres or turned ``min_turn`` radians since the last window
+        ended: a scan taken standing still, or a scan right after the last window (a lidar's, many a
+        second), adds nothing but work (Cartographer's motion filter)."""
+        step, turn = self.min_step or 0.0, self.min_turn or 0.0
+        if self._closed_t is None or (step <= 0 and turn <= 0):
+            return True
+        motion = self.history.motion(self._closed_t, t)
+        return motion.travel >= step or motion.turn >= turn
 
     def finish(self) -> Iterator[Window]:
         window = self._close()
@@ -168,5 +205,6 @@ class WindowBuilder:
         window = Window(self.windows, t, node, table, scans, motion)
         self.windows += 1
         self._previous_t = t
+        self._closed_t = float(echoes.t.max())
         self.history.forget_before(t)
         return window

@@ -251,6 +251,35 @@ def match(
     # No match places a window better than a cell and the turn that moves its farthest point by one:
     # the local map's own windows are that much off from each other.
     quantum = np.diag([res**2, res**2, fine_step**2])
+    extent = np.array([n * coarse_res, n * coarse_res, m * step])
+    pose, covariance = _unconstrained(pose, prediction, coarse_cov, fine_cov + coarse_cov + quantum, extent)
     here = _cube(*full, both, grid, res, prediction, np.array([prediction[2]]), 0)
     scale = max(points.hits, 1e-9) * local.clip
-    return Match(pose, top / scale, (top - float(here[0, 0, 0])) / scale, fine_cov + coarse_cov + quantum)
+    return Match(pose, top / scale, (top - float(here[0, 0, 0])) / scale, covariance)
+
+
+FLAT = 0.5  # of a uniform spread over the search: a direction the scores are that flat along is not known
+UNKNOWN = 1e4  # its variance then, in units of the search's extent: the graph takes the odometry's word
+
+
+def _unconstrained(
+    pose: tuple[float, float, float],
+    prediction: tuple[float, float, float],
+    spread: np.ndarray,
+    covariance: np.ndarray,
+    extent: np.ndarray,
+) -> tuple[tuple[float, float, float], np.ndarray]:
+    """A match seen along the directions it constrains only. Where the coarse scores are about as
+    high across the whole search (along a corridor, say), the best pose along that direction is an
+    accident of the noise: the pose keeps the prediction's value there and the covariance says so."""
+    unit = np.diag(1.0 / extent)
+    values, vectors = np.linalg.eigh(unit @ spread @ unit)
+    flat = vectors[:, values > FLAT / 3.0]
+    if not flat.shape[1]:
+        return pose, covariance
+    offset = unit @ (np.array(pose) - np.array(prediction))
+    offset -= flat @ (flat.T @ offset)
+    moved = np.array(prediction) + offset * extent
+    scaled = unit @ covariance @ unit + UNKNOWN * (flat @ flat.T)
+    back = np.diag(extent)
+    return (float(moved[0]), float(moved[1]), float(moved[2])), back @ scaled @ back

@@ -56,7 +56,7 @@ class SlamOptions:
     min_score: float = 0.1
     tau: float = 0.03
     odometry_per_metre: float = 0.005
-    odometry_per_radian: float = 0.02
+    odometry_per_radian: float = 0.005
     calibrate: bool = True
 
     def __post_init__(self) -> None:

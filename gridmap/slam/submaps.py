@@ -25,7 +25,7 @@ from ._kernels import splat
 from .matcher import LocalMap, Points
 from .windows import Window
 
-CACHED_MAPS = 256
+CACHED_MAPS = 48
 MOVED = (0.02, np.radians(0.2))  # metres, radians: a window moved this much against the anchor is drawn again
 
 

@@ -1,0 +1,170 @@
+"""How well `--pose slam` recovers maps and trajectories from odometry alone, measured.
+
+    python scripts/slam_study.py [--cache study/] [--logs DIR] [--jobs 2] [--only sonar|lidar]
+
+Sonar: simulated recordings (made once into the cache, seeds no default was tuned on) of tours and
+wanders of the apartment, the office and the clinic (scripts/worlds/clinic.yaml, a 20 x 14 m floor
+made for this study), each mapped with p1 from the true poses, the raw odometry and the corrected
+odometry: F1 against the world, and the trajectory errors (ATE after the best turn and shift, and as
+it is) of the odometry and of the corrected path.
+
+Lidar: each CARMEN log with corrected poses found in ``--logs`` (``NAME-corrected.log``, such as the
+public Radish / Freiburg logs) is given odometry that drifts (scripts/drift_log.py, seeds 4..6, which
+no setting was tuned on), imported, mapped from its corrected poses (the reference map) and from the
+corrected odometry: F1 against the reference map, ATE against the corrected poses, and the time.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import subprocess
+import sys
+import time
+from concurrent.futures import ProcessPoolExecutor
+from pathlib import Path
+
+import numpy as np
+
+from gridmap.app.compute import map_recording, write_maps
+from gridmap.app.evaluate import recording_track
+from gridmap.app.options import ComputeOptions, GridOptions
+from gridmap.evaluate.trajectory import trajectory_errors
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from drift_log import drift_log  # noqa: E402
+
+HERE = Path(__file__).resolve().parent
+GRIDMAP = [sys.executable, "-m", "gridmap.cli"]
+CLINIC = str(HERE / "worlds" / "clinic.yaml")
+# name: (world, motion, steps, seed)
+SONAR = {
+    "apartment-tour-2000": ("default", "tour", 2000, 201),
+    "apartment-tour-5000": ("default", "tour", 5000, 202),
+    "apartment-wander-2000": ("default", "wander", 2000, 203),
+    "office-tour-2000": ("office", "tour", 2000, 204),
+    "office-wander-2000": ("office", "wander", 2000, 205),
+    "clinic-tour-2000": (CLINIC, "tour", 2000, 206),
+    "clinic-tour-5000": (CLINIC, "tour", 5000, 207),
+    "clinic-wander-2000": (CLINIC, "wander", 2000, 208),
+}
+DRIFT_SEEDS = (4, 5, 6)
+
+
+def sonar_recording(name: str, cache: Path) -> Path:
+    path = cache / f"{name}.mcap"
+    if not path.exists():
+        world, motion, steps, seed = SONAR[name]
+        command = ["record", "--world", world, "--motion", motion, "--steps", str(steps), "--seed", str(seed)]
+        subprocess.run([*GRIDMAP, *command, "-o", str(path)], check=True, capture_output=True)
+    return path
+
+
+def _mapped(path: Path, pose: str, **options: object) -> tuple[float, object]:
+    opts = ComputeOptions(pose=pose, evaluate=True, **options)  # type: ignore[arg-type]
+    started = time.perf_counter()
+    mapped = map_recording(path, opts)
+    seconds = time.perf_counter() - started
+    from gridmap.app.compute import evaluation
+
+    values, _ = evaluation(mapped, opts)
+    return values["f1"], (mapped, seconds)
+
+
+def sonar_row(name: str, cache: Path) -> dict[str, object]:
+    path = sonar_recording(name, cache)
+    truth_f1, _ = _mapped(path, "ground-truth")
+    odom_f1, _ = _mapped(path, "odom")
+    slam_f1, (mapped, seconds) = _mapped(path, "slam")
+    _, truth = recording_track(path)
+    _, odometry = recording_track(path, "/mobile_base_controller/odom")
+    corrected = mapped.extraction.robot_path  # type: ignore[attr-defined]
+    report = mapped.extraction.correction  # type: ignore[attr-defined]
+    odo, cor = trajectory_errors(odometry, truth), trajectory_errors(corrected, truth)
+    return {
+        "recording": name,
+        "f1_truth": truth_f1,
+        "f1_odom": odom_f1,
+        "f1_slam": slam_f1,
+        "ate_odom": odo.raw_rmse,
+        "ate_slam": cor.raw_rmse,
+        "ate_odom_aligned": odo.ate_rmse,
+        "ate_slam_aligned": cor.ate_rmse,
+        "loops": report["loop_closures"],
+        "seconds": seconds,
+    }
+
+
+def lidar_row(log: Path, seed: int, cache: Path) -> dict[str, object]:
+    stem = f"{log.name.removesuffix('-corrected.log')}-drift{seed}"
+    drifted, path = cache / f"{stem}.log", cache / f"{stem}.mcap"
+    if not path.exists():
+        drift_log(log, drifted, seed=seed)
+        subprocess.run([*GRIDMAP, "import", str(drifted), "-o", str(path)], check=True, capture_output=True)
+    grid = GridOptions(resolution=0.05)
+    reference = cache / f"reference-{stem}"
+    if not (reference / f"{stem}.yaml").exists():
+        write_maps(map_recording(path, ComputeOptions(pose="ground-truth", grid=grid)), reference)
+    opts = ComputeOptions(pose="slam", grid=grid, evaluate=True, truth_map=reference / f"{stem}.yaml")
+    started = time.perf_counter()
+    mapped = map_recording(path, opts)
+    seconds = time.perf_counter() - started
+    from gridmap.app.compute import evaluation
+
+    values, _ = evaluation(mapped, opts)
+    _, truth = recording_track(path)
+    _, odometry = recording_track(path, "/mobile_base_controller/odom")
+    cor, odo = trajectory_errors(mapped.extraction.robot_path, truth), trajectory_errors(odometry, truth)
+    readings = mapped.result.counts.used + mapped.result.counts.skipped
+    return {
+        "log": stem,
+        "beams": readings,
+        "f1_vs_reference": values["f1"],
+        "ate_odom": odo.raw_rmse,
+        "ate_slam": cor.raw_rmse,
+        "ate_slam_aligned": cor.ate_rmse,
+        "loops": mapped.extraction.correction["loop_closures"],
+        "seconds": seconds,
+    }
+
+
+def _table(rows: list[dict[str, object]]) -> list[str]:
+    keys = list(rows[0])
+    lines = ["| " + " | ".join(keys) + " |", "|" + "---|" * len(keys)]
+    for row in rows:
+        cells = [f"{v:.3f}" if isinstance(v, float) else str(v) for v in row.values()]
+        lines.append("| " + " | ".join(cells) + " |")
+    return lines
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("--cache", type=Path, default=Path("study"))
+    parser.add_argument("--logs", type=Path, help="a folder of CARMEN logs with corrected poses (NAME-corrected.log)")
+    parser.add_argument("--jobs", type=int, default=2)
+    parser.add_argument("--only", choices=("sonar", "lidar"))
+    args = parser.parse_args()
+    args.cache.mkdir(parents=True, exist_ok=True)
+    results: dict[str, list[dict[str, object]]] = {}
+    with ProcessPoolExecutor(args.jobs) as pool:
+        if args.only != "lidar":
+            results["sonar"] = list(pool.map(sonar_row, SONAR, [args.cache] * len(SONAR)))
+        if args.only != "sonar" and args.logs is not None:
+            logs = sorted(args.logs.glob("*-corrected.log"))
+            jobs = [(log, seed) for log in logs for seed in DRIFT_SEEDS]
+            results["lidar"] = list(
+                pool.map(lidar_row, [j[0] for j in jobs], [j[1] for j in jobs], [args.cache] * len(jobs))
+            )
+    for kind, rows in results.items():
+        print(f"\n{kind}:")
+        print("\n".join(_table(rows)))
+        if kind == "sonar":
+            gap = np.array([float(r["f1_slam"]) - float(r["f1_truth"]) for r in rows])  # type: ignore[arg-type]
+            print(
+                f"F1 of the corrected map minus that of the true poses: mean {gap.mean():+.3f}, worst {gap.min():+.3f}"
+            )
+    (args.cache / "slam_study.json").write_text(json.dumps(results, indent=2) + "\n")
+
+
+if __name__ == "__main__":
+    main()

@@ -90,10 +90,10 @@ def trajectory_errors(
     step = np.hypot(np.diff(ref[:, 1]), np.diff(ref[:, 2]))
     ids = [0]
     path = 0.0
-    for i, length in enumerate(step.tolist(), start=1):
+    for row, length in enumerate(step.tolist(), start=1):
         path += length
         if path >= delta:
-            ids.append(i)
+            ids.append(row)
             path = 0.0
     i, j = np.array(ids[:-1], dtype=np.int64), np.array(ids[1:], dtype=np.int64)
     ref_motion = between((ref[i, 1], ref[i, 2], ref[i, 3]), (ref[j, 1], ref[j, 2], ref[j, 3]))

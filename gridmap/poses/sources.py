@@ -66,7 +66,8 @@ class Catalog:
             key=lambda c: (c.typename != TYPE_POSE_COVARIANCE, c.topic),
         )
         joints = [c for c in live if c.typename == TYPE_JOINT_STATE]
-        wheels = ([c for c in joints if c.topic == TOPIC_JOINT_STATES] or joints or [None])[0]
+        named = [c for c in joints if c.topic == TOPIC_JOINT_STATES] or joints
+        wheels = named[0] if named else None
         return cls(live, truth, odometry, others, wheels, wheel_parameters)
 
     @property
@@ -80,8 +81,11 @@ class Catalog:
 class PoseSource(Protocol):
     """One way of getting poses: which channels it reads, and how it says so."""
 
-    name: str
-    help: str
+    @property
+    def name(self) -> str: ...
+
+    @property
+    def help(self) -> str: ...
 
     def find(self, catalog: Catalog) -> list[Channel]:
         """The channels this source can read, best first."""

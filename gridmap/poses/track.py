@@ -3,11 +3,13 @@
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 
-def wrap(angle: np.ndarray) -> np.ndarray:
+def wrap(angle: ArrayLike) -> np.ndarray:
     """Angles wrapped to [-pi, pi)."""
     return (np.asarray(angle) + np.pi) % (2 * np.pi) - np.pi
 
@@ -91,7 +93,7 @@ class WheelOdometry:
         return PoseTrack(np.asarray(t, np.float64), x, y, wrap(theta[1:]))
 
 
-Pose = tuple[np.ndarray, np.ndarray, np.ndarray]  # x, y (m), theta (rad): arrays of one shape, or scalars
+Pose = tuple[Any, Any, Any]  # x, y (m), theta (rad): arrays of one shape, or floats
 
 
 def compose(a: Pose, b: Pose) -> Pose:

@@ -158,10 +158,10 @@ class Corrector:
         motion = window.motion
         assert motion is not None
         self.path.append(self.path[-1] + motion.travel)
-        previous = tuple(self.graph.poses[k - 1])
-        prediction = tuple(float(v) for v in compose(previous, motion.delta))  # type: ignore[arg-type]
+        px, py, pth = compose(tuple(self.graph.poses[k - 1]), motion.delta)
+        prediction = (float(px), float(py), float(pth))
         sigmas = odometry_sigmas(motion, per_metre=o.odometry_per_metre, per_radian=o.odometry_per_radian)
-        self.graph.add_node(k, prediction)  # type: ignore[arg-type]
+        self.graph.add_node(k, prediction)
         self.graph.add_odometry(k - 1, k, motion.delta, sigmas)
         var_xy, var_theta = self.uncertainty
         var_theta += sigmas[2] ** 2
@@ -171,7 +171,7 @@ class Corrector:
         points = drawn.points if drawn is not None else None
         closed = False
         if points is not None:
-            self._local(k, points, prediction)  # type: ignore[arg-type]
+            self._local(k, points, prediction)
             if self.path[k] - self.path[self._searched] >= o.loop_every:
                 self._searched = k
                 closed = self._loops(k, points)

@@ -11,6 +11,7 @@ IJRR 2012); a final Levenberg-Marquardt run over the whole graph polishes it.
 from __future__ import annotations
 
 import math
+from typing import Any
 
 import gtsam
 import numpy as np
@@ -24,7 +25,8 @@ Pose3 = tuple[float, float, float]
 CAUCHY = 6.0
 
 
-def pose2(p: Pose3) -> gtsam.Pose2:
+def pose2(p: Any) -> gtsam.Pose2:
+    """``p``: x, y, theta (a tuple or a row of an array)."""
     return gtsam.Pose2(float(p[0]), float(p[1]), float(p[2]))
 
 
@@ -74,7 +76,7 @@ class PoseGraph:
 
     def add_match(self, i: int, j: int, relative: Pose3, covariance: np.ndarray, *, robust: bool) -> None:
         """Node ``j`` seen at ``relative`` in the frame of node ``i``; ``covariance`` in ``i``'s axes."""
-        noise = gtsam.noiseModel.Gaussian.Covariance(in_axes(relative, covariance))
+        noise: Any = gtsam.noiseModel.Gaussian.Covariance(in_axes(relative, covariance))
         if robust:
             noise = gtsam.noiseModel.Robust.Create(self._cauchy, noise)
         self._add(gtsam.BetweenFactorPose2(i, j, pose2(relative), noise))

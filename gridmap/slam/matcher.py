@@ -238,14 +238,18 @@ def match(
     peaks = np.argpartition(-flat_cube, PEAKS - 1)[:PEAKS] if flat_cube.size > PEAKS else np.arange(flat_cube.size)
     for flat in peaks[np.argsort(-flat_cube[peaks], kind="stable")]:
         a, i, j = np.unravel_index(flat, cube.shape)
-        centre = (prediction[0] + offsets[j], prediction[1] + offsets[i], float(angles[a]))
+        centre = (float(prediction[0] + offsets[j]), float(prediction[1] + offsets[i]), float(angles[a]))
         fine = _cube(*full, both, grid, res, centre, centre[2] + fine_angles, COARSE)
         if best is None or fine.max() > best[0].max():
             best = (fine, centre)
     assert best is not None
     fine, centre = best
     a, i, j = np.unravel_index(int(np.argmax(fine)), fine.shape)
-    start = (centre[0] + fine_offsets[j], centre[1] + fine_offsets[i], centre[2] + fine_angles[a])
+    start = (
+        float(centre[0] + fine_offsets[j]),
+        float(centre[1] + fine_offsets[i]),
+        float(centre[2] + fine_angles[a]),
+    )
     pose, top = _refine(full, both, grid, start, float(fine[a, i, j]), res / 2, fine_step / 2)
     fine_cov = _spread(fine, centre[2] + fine_angles, centre[0] + fine_offsets, centre[1] + fine_offsets, tau)
     # No match places a window better than a cell and the turn that moves its farthest point by one:

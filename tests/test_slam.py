@@ -128,6 +128,13 @@ def test_odometry_is_corrected_by_default_when_it_is_the_only_pose_source(bundle
     assert "--pose odom takes it as recorded, --pose slam corrects it" not in info.output  # it is the chosen one
 
 
+def test_wheel_encoders_are_corrected_as_odometry_is(bundled, tmp_path):
+    result = run("compute", bundled, "--pose", "slam", "--pose-topic", "/joint_states", "--evaluate", "-o", tmp_path)
+    assert result.exit_code == 0, result.output
+    assert "pose slam (/joint_states corrected:" in result.output
+    assert json.loads((tmp_path / "tour-default-seed0.json").read_text())["metrics"]["f1"] >= 0.84
+
+
 def test_the_corrector_gives_the_same_bytes_twice(bundled, tmp_path):
     first = extract_readings(bundled, pose="slam", keep_path=True)
     second = extract_readings(bundled, pose="slam", keep_path=True)

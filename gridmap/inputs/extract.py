@@ -133,7 +133,7 @@ class InputStream:
         self.odometry_path: np.ndarray | None = None
         self.truth_path: np.ndarray | None = None
         info = self.source.info
-        encoders = self.choice.source == "encoders"
+        encoders = self.choice.wheels
         radius = _positive(info, "wheel_radius", WHEEL_RADIUS, name) if encoders else WHEEL_RADIUS
         separation = _positive(info, "wheel_separation", WHEEL_SEPARATION, name) if encoders else WHEEL_SEPARATION
         start = (start_pose(info, name) or self._first_truth()) if encoders else (0.0, 0.0, 0.0)
@@ -188,7 +188,7 @@ class InputStream:
         channel = batch.channel
         kind = channel.typename
         if channel is self.choice.channel:
-            if self.choice.source == "encoders":
+            if self.choice.wheels:
                 wheels = decode_wheels(batch, WHEEL_LEFT_JOINT, WHEEL_RIGHT_JOINT)
                 self.builder.add_wheels(wheels.t, wheels.left, wheels.right)
                 bad = wheels.bad
@@ -277,7 +277,7 @@ class InputStream:
                     readings = self.builder.take()
                     if len(readings):
                         yield readings
-        if self.choice.source == "encoders" and self.builder.pose_samples < 2:
+        if self.choice.wheels and self.builder.pose_samples < 2:
             raise RecordingError(
                 f"{self.path}: {self.choice.topic} has no {WHEEL_LEFT_JOINT}/{WHEEL_RIGHT_JOINT} positions to integrate"
             )

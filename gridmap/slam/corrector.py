@@ -2,13 +2,14 @@
 
 Cartographer's split (Hess et al., ICRA 2016), adapted to sonar. Each window (``windows``) becomes a
 node of the pose graph (``graph``), predicted from the node before by odometry. Local matching: the
-window is matched against the local map of the windows just before it; the match moves the node only
-when it scores clearly above the prediction, since along a corridor the odometry knows more than
-the walls do. Loop closure: the window is searched against the local maps of older nodes near where
-it is predicted to be, within the pose uncertainty the odometry has gathered since the last closure;
-each closure is a robust edge, and the graph is optimised as it comes. At the end the whole graph
-is optimised once more. A log where no window ever meets an older part of the path is left as
-odometry, never made worse.
+window is matched against the submap of the last few metres of path; the match is taken only when it
+scores clearly above the prediction and places the window sharply (a lidar scan's match does, a
+sonar window's seldom), and only along the directions it constrains (not along a corridor). Loop
+closure: the window is searched against the local maps of older nodes near where it is predicted to
+be, within the pose uncertainty the odometry has gathered since the last closure; each closure is a
+robust edge, and the graph is optimised as it comes. At the end the first windows are tied to the
+later ones too and the whole graph is optimised once more. A log where no window ever meets an older
+part of the path is left as odometry, never made worse.
 """
 
 from __future__ import annotations
@@ -40,9 +41,6 @@ WIDE_SEARCH = (0.5, math.radians(5.0))  # metres, radians: windows of wide cones
 NARROW_SEARCH = (2.0, math.radians(15.0))  # windows of narrow beams (lidar)
 LOCAL_XY, LOCAL_THETA = 0.15, math.radians(2.0)
 SHARP = (0.1, math.radians(1.0))  # metres, radians: a local match must place the window better than this
-BALANCE_ROUNDS = int(
-    __import__("os").environ.get("BALANCE", 3)
-)  # rounds of scaling each kind of edge's noise to its residuals
 UPDATE_EVERY = 4  # nodes the graph takes in at once when no loop closes
 REFRESH = 8  # nodes at least between reading every estimate back after loop closures
 SETTLED = (0.05**2, math.radians(0.5) ** 2)  # variances right after a loop closure

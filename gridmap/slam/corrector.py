@@ -264,7 +264,7 @@ class Corrector:
                     continue
                 anchors.append(anchor)
                 guess = (float(poses[j, 0]), float(poses[j, 1]), float(poses[j, 2]))
-                found = self._matched(anchor, points, guess, MIN_SEARCH[0], MIN_SEARCH[1], limit=len(self.windows))
+                found = self._matched(anchor, points, guess, *MIN_SEARCH, limit=len(self.windows))
                 if found is not None and found.score >= o.min_score:
                     self.graph.add_match(anchor, j, found.pose, found.covariance, robust=True)
                     self.figures.loop_closures += 1

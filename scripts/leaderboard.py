@@ -1,5 +1,6 @@
 """The README's leaderboard: every registered theory and fusion, each with its best max-range
-policy, on three simulated worlds, under ground-truth and odometry poses, with every metric.
+policy, on three simulated worlds, under ground-truth, odometry and corrected (slam) poses, with
+every metric.
 
     python scripts/leaderboard.py [--cache study/]
 
@@ -13,7 +14,7 @@ no map is blamed for a room the robot never looked into. Each theory runs with
 its defaults under every max-range policy; its best policy is the one with the
 highest F1 under ground-truth poses, averaged over the worlds, and the tables
 show that policy. Prints Markdown tables, one per world, sorted by F1 under
-ground truth.
+ground truth, and F1 under each pose source.
 """
 
 from __future__ import annotations
@@ -37,7 +38,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 from simulated import recording  # noqa: E402
 
 WORLDS = {"apartment": "apartment-tour-500", "office": "office-tour-3000", "corridor": "corridor-tour-600"}
-POSES = ("ground-truth", "odom")
+POSES = ("ground-truth", "odom", "slam")
 # The max-range policies tried (README, "Max-range readings"); clear reaches 1.5 m, as in the policy study.
 POLICIES = {
     "skip": ReadingPolicy("skip"),
@@ -127,6 +128,16 @@ def print_tables(table: dict, best: dict) -> None:
             odom = table[(world, model, fuse, best[(model, fuse)], "odom")]
             cells = [f"{show(gt[key], d)} / {show(odom[key], d)}" for key, _, d in COLUMNS]
             print(f"| {label(group)} | {best[(model, fuse)]} | " + " | ".join(cells) + " |")
+    print("\nF1 under ground-truth poses / odometry / corrected odometry (--pose slam), each theory's policy:\n")
+    print("| model | " + " | ".join(WORLDS) + " |")
+    print("|---|" + "---|" * len(WORLDS))
+    for group in rows_by_truth(table, best, groups):
+        model, fuse = group[0]
+        cells = [
+            " / ".join(show(table[(w, model, fuse, best[(model, fuse)], pose)]["f1"], 3) for pose in POSES)
+            for w in WORLDS
+        ]
+        print(f"| {label(group)} | " + " | ".join(cells) + " |")
     print("\nF1 under ground-truth poses, every policy (" + " / ".join(WORLDS) + "):\n")
     print("| model | " + " | ".join(POLICIES) + " |")
     print("|---|" + "---|" * len(POLICIES))
@@ -137,6 +148,15 @@ def print_tables(table: dict, best: dict) -> None:
             for policy in POLICIES
         ]
         print(f"| {label(group)} | " + " | ".join(cells) + " |")
+
+
+def rows_by_truth(table: dict, best: dict, groups: list[list[tuple[str, str]]]) -> list[list[tuple[str, str]]]:
+    """The groups by their mean F1 under ground-truth poses over the worlds, best first."""
+
+    def mean(group: list[tuple[str, str]]) -> float:
+        return sum(table[(w, *group[0], best[group[0]], "ground-truth")]["f1"] for w in WORLDS) / len(WORLDS)
+
+    return sorted(groups, key=lambda g: -mean(g))
 
 
 def label(group: list[tuple[str, str]]) -> str:

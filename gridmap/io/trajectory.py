@@ -81,12 +81,15 @@ def path_png(score: np.ndarray, observed: np.ndarray, grid: GridSpec, paths: lis
         return list(zip(col.tolist(), row.tolist(), strict=True))
 
     font = ImageFont.load_default(size=14)
-    for k, (name, track) in enumerate(paths):
-        colour = PATH_COLOURS.get(name, (0, 0, 0))
+    for name, track in paths:
         if len(track) > 1:
-            draw.line(pixel(track[:, 1], track[:, 2]), fill=colour, width=2)
-        draw.rectangle((8, 8 + 20 * k, 26, 22 + 20 * k), fill=colour)
-        draw.text((32, 7 + 20 * k), name, fill="black", font=font)
+            draw.line(pixel(track[:, 1], track[:, 2]), fill=PATH_COLOURS.get(name, (0, 0, 0)), width=2)
+    # The legend on a white card, so that no path runs through its words.
+    width = max(draw.textlength(name, font=font) for name, _ in paths) if paths else 0
+    draw.rectangle((4, 4, 38 + width, 10 + 20 * len(paths)), fill="white", outline=(160, 160, 160))
+    for k, (name, _) in enumerate(paths):
+        draw.rectangle((10, 10 + 20 * k, 28, 24 + 20 * k), fill=PATH_COLOURS.get(name, (0, 0, 0)))
+        draw.text((34, 9 + 20 * k), name, fill="black", font=font)
     out = io.BytesIO()
     image.save(out, format="PNG", compress_level=6)
     return out.getvalue()

@@ -8,6 +8,12 @@ made for this study), each mapped with p1 from the true poses, the raw odometry 
 odometry: F1 against the world, and the trajectory errors (ATE after the best turn and shift, and as
 it is) of the odometry and of the corrected path.
 
+A map's frame is where its first pose is, and the corrected poses can place the rest of the map only
+as well as the first windows' heading is known: a map that is right but turned by half a degree about
+its start loses F1 in a large building. So the corrected map's F1 is also measured after its frame is
+aligned with the truth's (the corrected nodes turned and shifted as a whole by the fit the aligned ATE
+uses, then mapped again): the gap that remains is the map's own, not its frame's.
+
 Lidar: each CARMEN log with corrected poses found in ``--logs`` (``NAME-corrected.log``, such as the
 public Radish / Freiburg logs) is given odometry that drifts (scripts/drift_log.py, seeds 4..6, which
 no setting was tuned on), imported, mapped from its corrected poses (the reference map) and from the
@@ -23,13 +29,16 @@ import sys
 import time
 from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
+from typing import Any
+from unittest import mock
 
 import numpy as np
 
-from gridmap.app.compute import map_recording, write_maps
+from gridmap.app.compute import evaluation, map_recording, write_maps
 from gridmap.app.evaluate import recording_track
 from gridmap.app.options import ComputeOptions, GridOptions
-from gridmap.evaluate.trajectory import trajectory_errors
+from gridmap.evaluate.trajectory import alignment, trajectory_errors
+from gridmap.inputs.extract import InputStream
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from drift_log import drift_log  # noqa: E402
@@ -60,23 +69,40 @@ def sonar_recording(name: str, cache: Path) -> Path:
     return path
 
 
-def _mapped(path: Path, pose: str, **options: object) -> tuple[float, object]:
-    opts = ComputeOptions(pose=pose, evaluate=True, **options)  # type: ignore[arg-type]
+def _mapped(path: Path, opts: ComputeOptions) -> tuple[float, Any, float]:
+    """F1 of the map of ``path``, the mapped recording, and the seconds it took."""
     started = time.perf_counter()
     mapped = map_recording(path, opts)
     seconds = time.perf_counter() - started
-    from gridmap.app.compute import evaluation
-
     values, _ = evaluation(mapped, opts)
-    return values["f1"], (mapped, seconds)
+    return values["f1"], mapped, seconds
+
+
+def _corrected(path: Path, opts: ComputeOptions, truth: np.ndarray) -> tuple[float, float, Any, float]:
+    """F1 of the map from the corrected odometry, as it is and with its frame aligned with the truth's;
+    the mapped recording and the seconds the first took."""
+    corrections: list[Any] = []
+    correct = InputStream._correct
+
+    def kept(stream: InputStream) -> Any:
+        corrections.append(correct(stream))
+        return corrections[-1]
+
+    with mock.patch.object(InputStream, "_correct", kept):
+        f1, mapped, seconds = _mapped(path, opts)
+    turn, shift = alignment(mapped.extraction.robot_path, truth)
+    moved = corrections[-1].moved(turn, (float(shift[0]), float(shift[1])))
+    with mock.patch.object(InputStream, "_correct", lambda _stream: moved):
+        aligned_f1, _, _ = _mapped(path, opts)
+    return f1, aligned_f1, mapped, seconds
 
 
 def sonar_row(name: str, cache: Path) -> dict[str, object]:
     path = sonar_recording(name, cache)
-    truth_f1, _ = _mapped(path, "ground-truth")
-    odom_f1, _ = _mapped(path, "odom")
-    slam_f1, (mapped, seconds) = _mapped(path, "slam")
     _, truth = recording_track(path)
+    truth_f1, _, _ = _mapped(path, ComputeOptions(pose="ground-truth", evaluate=True))
+    odom_f1, _, _ = _mapped(path, ComputeOptions(pose="odom", evaluate=True))
+    slam_f1, aligned_f1, mapped, seconds = _corrected(path, ComputeOptions(pose="slam", evaluate=True), truth)
     _, odometry = recording_track(path, "/mobile_base_controller/odom")
     corrected = mapped.extraction.robot_path  # type: ignore[attr-defined]
     report = mapped.extraction.correction  # type: ignore[attr-defined]
@@ -86,6 +112,7 @@ def sonar_row(name: str, cache: Path) -> dict[str, object]:
         "f1_truth": truth_f1,
         "f1_odom": odom_f1,
         "f1_slam": slam_f1,
+        "f1_slam_aligned": aligned_f1,
         "ate_odom": odo.raw_rmse,
         "ate_slam": cor.raw_rmse,
         "ate_odom_aligned": odo.ate_rmse,
@@ -106,20 +133,16 @@ def lidar_row(log: Path, seed: int, cache: Path) -> dict[str, object]:
     if not (reference / f"{stem}.yaml").exists():
         write_maps(map_recording(path, ComputeOptions(pose="ground-truth", grid=grid)), reference)
     opts = ComputeOptions(pose="slam", grid=grid, evaluate=True, truth_map=reference / f"{stem}.yaml")
-    started = time.perf_counter()
-    mapped = map_recording(path, opts)
-    seconds = time.perf_counter() - started
-    from gridmap.app.compute import evaluation
-
-    values, _ = evaluation(mapped, opts)
     _, truth = recording_track(path)
+    f1, aligned_f1, mapped, seconds = _corrected(path, opts, truth)
     _, odometry = recording_track(path, "/mobile_base_controller/odom")
     cor, odo = trajectory_errors(mapped.extraction.robot_path, truth), trajectory_errors(odometry, truth)
     readings = mapped.result.counts.used + mapped.result.counts.skipped
     return {
         "log": stem,
         "beams": readings,
-        "f1_vs_reference": values["f1"],
+        "f1_vs_reference": f1,
+        "f1_aligned": aligned_f1,
         "ate_odom": odo.raw_rmse,
         "ate_slam": cor.raw_rmse,
         "ate_slam_aligned": cor.ate_rmse,
@@ -159,10 +182,12 @@ def main() -> None:
         print(f"\n{kind}:")
         print("\n".join(_table(rows)))
         if kind == "sonar":
-            gap = np.array([float(r["f1_slam"]) - float(r["f1_truth"]) for r in rows])  # type: ignore[arg-type]
-            print(
-                f"F1 of the corrected map minus that of the true poses: mean {gap.mean():+.3f}, worst {gap.min():+.3f}"
-            )
+            for key, label in (("f1_slam", "as it is"), ("f1_slam_aligned", "aligned")):
+                gap = np.array([float(r[key]) - float(r["f1_truth"]) for r in rows])  # type: ignore[arg-type]
+                print(
+                    f"F1 of the corrected map ({label}) minus that of the true poses: "
+                    f"mean {gap.mean():+.3f}, worst {gap.min():+.3f}"
+                )
     (args.cache / "slam_study.json").write_text(json.dumps(results, indent=2) + "\n")
 
 

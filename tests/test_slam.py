@@ -17,7 +17,7 @@ from mcap.writer import Writer
 from gridmap.app.evaluate import recording_track
 from gridmap.app.record import record
 from gridmap.cli import main
-from gridmap.evaluate.trajectory import associate, trajectory_errors
+from gridmap.evaluate.trajectory import alignment, associate, trajectory_errors
 from gridmap.inputs.extract import extract_readings
 from gridmap.io.trajectory import read_tum, tum_text
 from gridmap.poses import PoseTrack, compose, wrap
@@ -396,3 +396,32 @@ def test_association_pairs_nearest_stamps_within_the_tolerance():
     b = np.array([[0.004, 0, 0, 0], [1.5, 0, 0, 0], [1.995, 0, 0, 0], [3.0, 0, 0, 0]])
     first, second = associate(a, b)
     assert first.tolist() == [0, 2] and second.tolist() == [0, 2]
+
+
+@given(
+    st.floats(-math.pi, math.pi),
+    st.floats(-5, 5),
+    st.floats(-5, 5),
+)
+def test_a_moved_correction_moves_the_whole_path_rigidly_and_the_alignment_finds_it(turn, dx, dy):
+    times = np.array([0.0, 10.0, 20.0])
+    odometry = np.array([[0.0, 0.0, 0.0], [1.0, 0.0, 0.3], [1.5, 1.0, 1.2]])
+    corrected = np.array([[0.1, 0.0, 0.05], [0.9, 0.2, 0.4], [1.3, 1.2, 1.1]])
+    correction = Correction(times, odometry, corrected)
+    t = np.linspace(0.0, 20.0, 9)
+    track = PoseTrack(
+        t, np.interp(t, times, odometry[:, 0]), np.interp(t, times, odometry[:, 1]), np.interp(t, times, odometry[:, 2])
+    )
+    before = correction.apply(track)
+    after = correction.moved(turn, (dx, dy)).apply(track)
+    c, s = math.cos(turn), math.sin(turn)
+    np.testing.assert_allclose(after.x, c * before.x - s * before.y + dx, atol=1e-9)
+    np.testing.assert_allclose(after.y, s * before.x + c * before.y + dy, atol=1e-9)
+    np.testing.assert_allclose(wrap(after.theta - before.theta - turn), 0.0, atol=1e-9)
+    # The ATE's alignment of the moved path onto the path before is the inverse motion.
+    found_turn, found_shift = alignment(
+        np.c_[t, after.x, after.y, after.theta], np.c_[t, before.x, before.y, before.theta]
+    )
+    assert wrap(found_turn + turn) == pytest.approx(0.0, abs=1e-9)
+    back = np.array([[c, s], [-s, c]]) @ -np.array([dx, dy])
+    np.testing.assert_allclose(found_shift, back, atol=1e-9)

@@ -67,6 +67,24 @@ def fit(estimate: np.ndarray, reference: np.ndarray) -> tuple[float, np.ndarray]
     return math.atan2(rotation[1, 0], rotation[0, 0]), mean_r - rotation @ mean_e
 
 
+def alignment(estimate: np.ndarray, reference: np.ndarray, *, max_diff: float = MAX_DIFF) -> tuple[float, np.ndarray]:
+    """The turn (rad) and shift of the alignment the ATE is measured after: of paths ``(M, 4)``,
+    associated by stamp."""
+    est, ref = _associated(estimate, reference, max_diff)
+    return fit(est[:, 1:3], ref[:, 1:3])
+
+
+def _associated(estimate: np.ndarray, reference: np.ndarray, max_diff: float) -> tuple[np.ndarray, np.ndarray]:
+    """The rows of both paths that pair up by stamp; at least three."""
+    e_rows, r_rows = associate(estimate, reference, max_diff)
+    if len(e_rows) < 3:
+        raise InputError(
+            f"only {len(e_rows)} poses of the trajectory have a reference pose within {max_diff:g} s "
+            "(are both on the same clock?)"
+        )
+    return estimate[e_rows], reference[r_rows]
+
+
 def _stats(values: np.ndarray) -> tuple[float, float, float]:
     return float(np.sqrt(np.mean(values**2))), float(values.mean()), float(values.max())
 
@@ -74,13 +92,7 @@ def _stats(values: np.ndarray) -> tuple[float, float, float]:
 def trajectory_errors(
     estimate: np.ndarray, reference: np.ndarray, *, delta: float = 1.0, max_diff: float = MAX_DIFF
 ) -> TrajectoryErrors:
-    e_rows, r_rows = associate(estimate, reference, max_diff)
-    if len(e_rows) < 3:
-        raise InputError(
-            f"only {len(e_rows)} poses of the trajectory have a reference pose within {max_diff:g} s "
-            "(are both on the same clock?)"
-        )
-    est, ref = estimate[e_rows], reference[r_rows]
+    est, ref = _associated(estimate, reference, max_diff)
     turn, shift = fit(est[:, 1:3], ref[:, 1:3])
     c, s = math.cos(turn), math.sin(turn)
     moved = est[:, 1:3] @ np.array([[c, s], [-s, c]]) + shift
@@ -103,7 +115,7 @@ def trajectory_errors(
     angle = np.degrees(np.abs(wrap(error[2])))
     rpe = _stats(translation) if len(translation) else (math.nan, math.nan, math.nan)
     return TrajectoryErrors(
-        len(e_rows),
+        len(est),
         *_stats(aligned),
         *_stats(raw),
         len(translation),

@@ -97,6 +97,14 @@ class Correction:
         theta = wrap(a[2] + alpha * wrap(b[2] - a[2]))
         return PoseTrack(t, x, y, theta)
 
+    def moved(self, turn: float, shift: tuple[float, float]) -> Correction:
+        """The same correction in a frame turned by ``turn`` (rad) about the origin and then shifted:
+        its map, as rigid as before, moved as a whole (to take the gauge out of a comparison)."""
+        c, s = math.cos(turn), math.sin(turn)
+        x, y, theta = self.corrected[:, 0], self.corrected[:, 1], self.corrected[:, 2]
+        corrected = np.c_[c * x - s * y + shift[0], s * x + c * y + shift[1], wrap(theta + turn)]
+        return Correction(self.times, self.odometry, corrected, self.calibration, self.report)
+
     @property
     def identity(self) -> bool:
         return bool(np.array_equal(self.odometry, self.corrected)) and self.calibration.heading_per_metre == 0.0

@@ -185,10 +185,16 @@ def world_text(name: str) -> str:
 
 
 def load_world(spec: str | Path) -> World:
-    """Load ``spec``: ``"default"`` or a built-in world's name, else a path to a world YAML."""
+    """Load ``spec``: ``"default"`` or a built-in world's name, ``random:SEED`` (a generated floor,
+    see ``worldgen``), else a path to a world YAML."""
     name = "apartment" if str(spec) == "default" else str(spec)
     if name in BUILT_IN_WORLDS:
         return parse_world(world_text(name), f"{name} world")
+    from .worldgen import load_random_world, parse_seed
+
+    seed = parse_seed(name)
+    if seed is not None:
+        return load_random_world(seed)
     path = Path(spec)
     try:
         if path.is_file() and path.stat().st_size > MAX_WORLD_BYTES:

@@ -162,7 +162,10 @@ def motion_options(f: Any) -> Any:
                 "--world",
                 default="default",
                 show_default=True,
-                help="'default' (the apartment), a built-in world (office, corridor) or a world YAML file.",
+                help=(
+                    "'default' (the apartment), a built-in world (office, corridor), random:SEED (a generated "
+                    "floor, see `gridmap world`) or a world YAML file."
+                ),
             ),
             click.option(
                 "--rig",

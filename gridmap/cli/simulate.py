@@ -31,7 +31,7 @@ def build_simulation(
 
     from ..rig import default_rig, load_rig
     from ..sim.motion import Tour, Wander, load_script
-    from ..sim.simulator import BODY_RADIUS, SimConfig, Simulator, world_start
+    from ..sim.simulator import BODY_RADIUS, TOUR_CLEARANCE, SimConfig, Simulator, world_start
     from ..sim.teleop import Teleop
     from ..world import load_world
 
@@ -44,7 +44,7 @@ def build_simulation(
     start = world_start(loaded_world, BODY_RADIUS)
     mover: Any
     if motion == "tour":
-        mover = Tour(loaded_world, start[:2], clearance=BODY_RADIUS + 0.13)
+        mover = Tour(loaded_world, start[:2], clearance=TOUR_CLEARANCE)
     elif motion == "wander":
         mover = Wander(np.random.default_rng(np.random.SeedSequence(seed).spawn(3)[2]))
     elif motion == "script":
@@ -53,6 +53,29 @@ def build_simulation(
         mover = stack.enter_context(Teleop())
     sim = Simulator(loaded_world, rig, mover, SimConfig(period=period, seed=seed), start=start)
     return sim, motion
+
+
+@main.command(name="world")
+@click.argument("seed", type=int)
+@click.option(
+    "-o", "--output", type=click.Path(dir_okay=False, path_type=Path), help="World YAML to write [default: print it]."
+)
+@FORCE_OPTION
+def world_command(seed: int, output: Path | None, force: bool) -> None:
+    """The floor plan generated from SEED, as world YAML: what `--world random:SEED` drives through,
+    kept to edit or to pass on."""
+    from ..io.atomic import write_atomic
+    from ..worldgen import random_world_text
+
+    text = random_world_text(seed)
+    if output is None:
+        click.echo(text, nl=False)
+        return
+    if output.exists() and not force:
+        raise InputError(f"{output} already exists; give --force to replace it, or choose another -o")
+    output.parent.mkdir(parents=True, exist_ok=True)
+    write_atomic(output, text.encode())
+    click.echo(f"random:{seed}: {text.splitlines()[0].split(': ', 1)[1].rstrip('.')} -> {output}")
 
 
 def world_label(world: str) -> str:

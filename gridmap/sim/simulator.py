@@ -16,6 +16,7 @@ from .motion import Motion, Situation
 from .sonar import SonarPhysics, echo_range
 
 BODY_RADIUS = 0.27  # TIAGo base footprint, metres
+TOUR_CLEARANCE = BODY_RADIUS + 0.13  # metres a planned tour keeps from every surface
 
 
 @dataclass(frozen=True)

@@ -3,21 +3,22 @@
     python scripts/slam_study.py [--cache study/] [--logs DIR] [--jobs 2] [--only sonar|lidar]
 
 Sonar: simulated recordings (made once into the cache, seeds no default was tuned on) of tours and
-wanders of the apartment, the office and the clinic (scripts/worlds/clinic.yaml, a 20 x 14 m floor
-made for this study), each mapped with p1 from the true poses, the raw odometry and the corrected
-odometry: F1 against the world, and the trajectory errors (ATE after the best turn and shift, and as
-it is) of the odometry and of the corrected path.
+wanders of the apartment, the office, the clinic (scripts/worlds/clinic.yaml, a 20 x 14 m floor
+made for this study) and generated floors of four characters (``random:SEED``, fresh seeds), each
+mapped with p1 from the true poses, the raw odometry and the corrected odometry: F1 against the
+world, and the trajectory errors (ATE after the best turn and shift, and as it is) of the odometry
+and of the corrected path.
+
+Lidar: each CARMEN log with corrected poses found in ``--logs`` (``NAME-corrected.log``, such as the
+public Radish / Freiburg logs) is given odometry that drifts (scripts/drift_log.py, seeds 4..6, which
+no setting was tuned on), imported, mapped from its corrected poses (the reference map) and from the
+corrected odometry: F1 against the reference map, ATE against the corrected poses, and the time.
 
 A map's frame is where its first pose is, and the corrected poses can place the rest of the map only
 as well as the first windows' heading is known: a map that is right but turned by half a degree about
 its start loses F1 in a large building. So the corrected map's F1 is also measured after its frame is
 aligned with the truth's (the corrected nodes turned and shifted as a whole by the fit the aligned ATE
 uses, then mapped again): the gap that remains is the map's own, not its frame's.
-
-Lidar: each CARMEN log with corrected poses found in ``--logs`` (``NAME-corrected.log``, such as the
-public Radish / Freiburg logs) is given odometry that drifts (scripts/drift_log.py, seeds 4..6, which
-no setting was tuned on), imported, mapped from its corrected poses (the reference map) and from the
-corrected odometry: F1 against the reference map, ATE against the corrected poses, and the time.
 """
 
 from __future__ import annotations
@@ -56,6 +57,22 @@ SONAR = {
     "clinic-tour-2000": (CLINIC, "tour", 2000, 206),
     "clinic-tour-5000": (CLINIC, "tour", 5000, 207),
     "clinic-wander-2000": (CLINIC, "wander", 2000, 208),
+    # Generated floors (gridmap world SEED) of each character, seeds no setting or test used.
+    "rooms-5001-tour-2000": ("random:5001", "tour", 2000, 5001),
+    "shelves-5002-tour-2000": ("random:5002", "tour", 2000, 5002),
+    "shelves-5002-wander-2000": ("random:5002", "wander", 2000, 5012),
+    "hall-5003-tour-2000": ("random:5003", "tour", 2000, 5003),
+    "corridor-5005-tour-2000": ("random:5005", "tour", 2000, 5005),
+    "corridor-5005-wander-2000": ("random:5005", "wander", 2000, 5015),
+    # Generated floors first mapped after the loop closures' rival test was chosen on those above.
+    "corridor-6001-tour-2000": ("random:6001", "tour", 2000, 6001),
+    "shelves-6002-tour-2000": ("random:6002", "tour", 2000, 6002),
+    "hall-6003-tour-2000": ("random:6003", "tour", 2000, 6003),
+    "corridor-6004-tour-2000": ("random:6004", "tour", 2000, 6004),
+    "rooms-6005-tour-2000": ("random:6005", "tour", 2000, 6005),
+    "corridor-6006-tour-2000": ("random:6006", "tour", 2000, 6006),
+    "corridor-6001-wander-2000": ("random:6001", "wander", 2000, 6101),
+    "corridor-6004-wander-2000": ("random:6004", "wander", 2000, 6104),
 }
 DRIFT_SEEDS = (4, 5, 6)
 

@@ -254,6 +254,30 @@ def test_a_corridor_match_is_uncertain_along_the_corridor():
     assert abs(found.pose[1]) < 0.03 and sigma[0] > 4 * sigma[1]  # along the corridor: no idea; across: sure
 
 
+def test_a_match_that_another_place_fits_as_well_names_its_rival():
+    from gridmap.grid import GridSpec
+
+    # Shelf rows: the same 0.6 m deep row every 2 m, and a window that sees one row and its aisles.
+    grid = GridSpec(-4.0, -5.0, 0.05, 200, 160)
+    cx, cy = grid.cell_centres()
+    row = np.abs(np.remainder(cy + 1.0, 2.0) - 1.0) < 0.3  # rows centred at y = 0, +-2, +-4
+    rows = np.where(row & (np.abs(cx) < 3.0), 3.0, np.where(np.abs(cx) < 3.0, -2.0, 0.0))
+    local = LocalMap.from_logodds(grid, rows, clip=3.0)
+    part = GridSpec(-2.0, -1.0, 0.05, 40, 80)
+    px, py = part.cell_centres()
+    window = np.where(np.abs(py) < 0.3, 3.0, -2.0)
+    points = Points.from_grid(part, window, clip=3.0, free_ratio=4.0)
+    assert points is not None
+    wide = match(points, local, (0.0, 0.1, 0.0), half_xy=2.5, half_theta=math.radians(2), tau_per_weight=0.1)
+    assert wide.rival > 0.9  # the rows 2 m away fit as well
+    narrow = match(points, local, (0.0, 0.1, 0.0), half_xy=0.5, half_theta=math.radians(2), tau_per_weight=0.1)
+    assert narrow.rival < 0.5 and abs(narrow.pose[1]) < 0.05  # no other row within the search
+    room, room_points = _room_map()
+    assert room_points is not None
+    alone = match(room_points, room, (0.1, 0.0, 0.0), half_xy=1.0, half_theta=math.radians(3), tau_per_weight=0.1)
+    assert alone.rival < 0.6  # a room with a pillar fits only where it is
+
+
 @given(st.lists(st.integers(1, 60), min_size=1, max_size=6), st.floats(-0.01, 0.01))
 def test_calibrating_odometry_does_not_depend_on_how_it_is_cut(cuts, kappa):
     n = 120

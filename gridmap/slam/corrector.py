@@ -6,9 +6,10 @@ window is matched against the submap of the last few metres of path; the match i
 scores clearly above the prediction and places the window sharply (a lidar scan's match does, a
 sonar window's seldom), and only along the directions it constrains (not along a corridor). Loop
 closure: the window is searched against the local maps of older nodes near where it is predicted to
-be, within the pose uncertainty the odometry has gathered since the last closure; each closure is a
-robust edge, and the graph is optimised as it comes. At the end the first windows are tied to the
-later ones too and the whole graph is optimised once more. A log where no window ever meets an older
+be, within the pose uncertainty the odometry has gathered since the last closure, and taken only when
+no other place in the search fits nearly as well (shelf rows); each closure is a robust edge, and the
+graph is optimised as it comes. At the end the first windows are tied to the later ones too and the
+whole graph is optimised once more. A log where no window ever meets an older
 part of the path is left as odometry, never made worse.
 """
 
@@ -41,6 +42,10 @@ WIDE_SEARCH = (0.5, math.radians(5.0))  # metres, radians: windows of wide cones
 NARROW_SEARCH = (2.0, math.radians(15.0))  # windows of narrow beams (lidar)
 LOCAL_XY, LOCAL_THETA = 0.15, math.radians(2.0)
 SHARP = (0.1, math.radians(1.0))  # metres, radians: a local match must place the window better than this
+# A loop closure is not taken when another place in its search scores this share of the best match or
+# more: in shelf rows or along a row of like doors the best of two look-alikes is a coin toss, and a
+# wrong closure taken with confidence bends all that comes after it.
+RIVAL = 0.8
 UPDATE_EVERY = 4  # nodes the graph takes in at once when no loop closes
 REFRESH = 8  # nodes at least between reading every estimate back after loop closures
 SETTLED = (0.05**2, math.radians(0.5) ** 2)  # variances right after a loop closure
@@ -270,7 +275,8 @@ class Corrector:
                     self.figures.loop_closures += 1
 
     def _loops(self, k: int, points: Points) -> bool:
-        """Search older local maps near the node; add each closure found. Whether any was."""
+        """Search older local maps near the node; add each closure found. Whether any was. A match
+        that another place in the search fits nearly as well is not taken (see RIVAL)."""
         o = self.options
         poses = self.graph.poses
         here = poses[k]
@@ -296,7 +302,7 @@ class Corrector:
             self.figures.loop_tried += 1
             guess = (float(here[0]), float(here[1]), float(here[2]))
             found = self._matched(anchor, points, guess, half_xy, half_theta, limit=limit)
-            if found is None or found.score < o.min_score:
+            if found is None or found.score < o.min_score or found.rival >= RIVAL:
                 continue
             self.graph.add_match(anchor, k, found.pose, found.covariance, robust=True)
             self.figures.loop_closures += 1

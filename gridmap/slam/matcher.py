@@ -143,6 +143,7 @@ class Match:
     score: float  # normalised: 1 when every point agrees fully with the map
     gain: float  # normalised score above that of the predicted pose
     covariance: np.ndarray  # (3, 3): x, y (m), theta (rad) in the map's frame
+    rival: float = 0.0  # the best coarse score of another place in the search, as a share of the best
 
 
 def _cube(
@@ -159,6 +160,36 @@ def _cube(
     return score_cube(
         x, y, w, values[0], values[1], grid.origin_x, grid.origin_y, resolution, centre[0], centre[1], angles, half
     )
+
+
+def _rival(cube: np.ndarray) -> float:
+    """The best score of another place in the search, as a share of the best match's (1: another
+    place fits as well, so the match cannot tell them apart; 0: none does).
+
+    A place is a peak of the scores over x and y (the best turn at each): a part of the search that
+    scores above halfway from the typical score to the best and does not touch the best's own part.
+    A corridor's ridge is one part, however long, so a match along it has no rival; shelf rows
+    two metres apart are parts of their own.
+    """
+    plane = cube.max(axis=0)
+    best = float(plane.max())
+    if best <= 0:
+        return 0.0
+    high = plane >= 0.5 * (best + float(np.median(plane)))
+    own = np.zeros_like(high)
+    own[np.unravel_index(int(np.argmax(plane)), plane.shape)] = True
+    while True:  # the best's own part: grown through its 8 neighbours while above the level
+        grown = own.copy()
+        grown[1:, :] |= own[:-1, :]
+        grown[:-1, :] |= own[1:, :]
+        grown[:, 1:] |= grown[:, :-1].copy()
+        grown[:, :-1] |= grown[:, 1:].copy()
+        grown &= high
+        if (grown == own).all():
+            break
+        own = grown
+    others = high & ~own
+    return max(float(plane[others].max()), 0.0) / best if others.any() else 0.0
 
 
 def _spread(cube: np.ndarray, angles: np.ndarray, xs: np.ndarray, ys: np.ndarray, tau: float) -> np.ndarray:
@@ -259,7 +290,7 @@ def match(
     pose, covariance = _unconstrained(pose, prediction, coarse_cov, fine_cov + coarse_cov + quantum, extent)
     here = _cube(*full, both, grid, res, prediction, np.array([prediction[2]]), 0)
     scale = max(points.hits, 1e-9) * local.clip
-    return Match(pose, top / scale, (top - float(here[0, 0, 0])) / scale, covariance)
+    return Match(pose, top / scale, (top - float(here[0, 0, 0])) / scale, covariance, _rival(cube))
 
 
 FLAT = 0.5  # of a uniform spread over the search: a direction the scores are that flat along is not known

@@ -1,6 +1,7 @@
 """Topic names, frame ids and ROS type names, in one place."""
 
 TOPIC_TF_STATIC = "/tf_static"
+LATCHED_TOPICS = frozenset({TOPIC_TF_STATIC})  # published once, to be kept for late subscribers
 TOPIC_TF = "/tf"
 TOPIC_SONAR = "/sonar_base"
 TOPIC_GROUND_TRUTH = "/ground_truth_odom"

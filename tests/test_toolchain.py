@@ -296,3 +296,22 @@ def test_map_mcap_stamps_frames_and_poses_message_by_message(path_times, snapsho
         assert pose.header.frame_id == "map" and pose.header.stamp.sec + pose.header.stamp.nanosec * 1e-9 == t
         assert (pose.pose.position.x, pose.pose.position.y) == (0.5 * t, -t)
         assert pose.pose.orientation.z == pytest.approx(math.sin(0.05 * t))
+
+
+def test_latched_topics_are_offered_transient_local_as_rosbags_reads_them(small_recording, tmp_path):
+    from rosbags.interfaces import QosDurability, QosReliability
+
+    assert run("compute", small_recording, "-o", tmp_path, "--mcap").exit_code == 0
+    recording = tmp_path / "r.mcap"
+    assert run("record", "--steps", "5", "-o", recording).exit_code == 0
+    offered = {}
+    for path in (tmp_path / "small.map.mcap", recording):
+        with AnyReader([path], default_typestore=get_typestore(Stores.ROS2_HUMBLE)) as reader:
+            offered.update({c.topic: c.ext.offered_qos_profiles for c in reader.connections})
+    for topic in ("/map", "/path", "/tf_static"):
+        (profile,) = offered[topic]
+        assert profile.durability == QosDurability.TRANSIENT_LOCAL and profile.depth == 1, topic
+        assert profile.reliability == QosReliability.RELIABLE, topic
+    for topic in ("/sonar_base", "/mobile_base_controller/odom", "/joint_states"):
+        (profile,) = offered[topic]
+        assert profile.durability == QosDurability.VOLATILE and profile.reliability == QosReliability.RELIABLE

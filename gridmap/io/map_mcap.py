@@ -54,7 +54,9 @@ def map_mcap(mapped: Any) -> bytes:
     channels = {}
     for topic, typename in ((TOPIC_MAP, TYPE_GRID), (TOPIC_PATH, TYPE_PATH)):
         schema = writer.register_schema(typename, SchemaEncoding.ROS2, rosmsg.msgdef(typename).encode())
-        channels[topic] = writer.register_channel(topic, MessageEncoding.CDR, schema)
+        channels[topic] = writer.register_channel(
+            topic, MessageEncoding.CDR, schema, {"offered_qos_profiles": rosmsg.offered_qos(latched=True)}
+        )
 
     def add(topic: str, t: float, message: Any, typename: str) -> None:
         ns = rosmsg.stamp_ns(max(t, 0.0))

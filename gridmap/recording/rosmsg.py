@@ -8,6 +8,7 @@ from functools import lru_cache
 from typing import Any
 
 import numpy as np
+import yaml
 from numpy.typing import ArrayLike
 from rosbags.typesys import Stores, get_typestore
 from rosbags.typesys.store import Typestore
@@ -31,6 +32,31 @@ def msgdef(typename: str) -> str:
 
 def serialize(message: Any, typename: str) -> bytes:
     return bytes(typestore().serialize_cdr(message, typename))
+
+
+# rosbag2's QoS profile as it stores one per channel (``offered_qos_profiles``, Humble's numbers):
+# history 1 keep-last, reliability 1 reliable, durability 1 transient-local / 2 volatile, liveliness 1
+# automatic; durations of 0 s are "the default", which is infinite.
+_NO_DURATION = {"sec": 0, "nsec": 0}
+
+
+def offered_qos(*, latched: bool) -> str:
+    """The ``offered_qos_profiles`` a channel carries, so that ``ros2 bag play`` publishes it as the
+    original publisher did: latched topics (``/tf_static``, ``/map``) transient-local with one message
+    kept, so that RViz, tf's static listener and map subscribers that join late still get them;
+    streams reliable and volatile, ROS's default profile."""
+    profile = {
+        "history": 1,
+        "depth": 1 if latched else 10,
+        "reliability": 1,
+        "durability": 1 if latched else 2,
+        "deadline": dict(_NO_DURATION),
+        "lifespan": dict(_NO_DURATION),
+        "liveliness": 1,
+        "liveliness_lease_duration": dict(_NO_DURATION),
+        "avoid_ros_namespace_conventions": False,
+    }
+    return yaml.safe_dump([profile], sort_keys=False).strip()
 
 
 def stamp_ns(t: float) -> int:

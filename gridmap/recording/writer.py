@@ -22,7 +22,7 @@ from mcap.well_known import MessageEncoding, SchemaEncoding
 from mcap.writer import CompressionType, Writer
 
 from .. import __version__
-from ..constants import METADATA_NAME, WORLD_ATTACHMENT, WORLD_MEDIA_TYPE
+from ..constants import LATCHED_TOPICS, METADATA_NAME, WORLD_ATTACHMENT, WORLD_MEDIA_TYPE
 from ..errors import InputError
 from . import rosmsg
 
@@ -84,7 +84,12 @@ class RecordingWriter:
                     schemas[typename] = self._writer.register_schema(
                         typename, SchemaEncoding.ROS2, rosmsg.msgdef(typename).encode()
                     )
-                self._channels[topic] = self._writer.register_channel(topic, MessageEncoding.CDR, schemas[typename])
+                self._channels[topic] = self._writer.register_channel(
+                    topic,
+                    MessageEncoding.CDR,
+                    schemas[typename],
+                    {"offered_qos_profiles": rosmsg.offered_qos(latched=topic in LATCHED_TOPICS)},
+                )
             self._writer.add_metadata(METADATA_NAME, metadata)
             if world_text is not None:
                 self._writer.add_attachment(0, 0, WORLD_ATTACHMENT, WORLD_MEDIA_TYPE, world_text.encode())

@@ -136,7 +136,7 @@ def test_odometry_poses_smear_the_map(bundled, tmp_path):
         (["--resolution", "0.0005"], "use a coarser --resolution", 1),
         (["--layers", "nope"], "--layers: nope not made by p1/bayes", 1),
         (["--resolution", "0"], "Invalid value for '--resolution': 0 is not >= 0.0001", 2),
-        (["--size", "0", "5"], "Invalid value for '--size': 0 is not in the range x>=1", 2),
+        (["--size", "0", "5"], "Invalid value for '--size': 0 is not a number of cells", 2),
         (["--size", "200000", "200000"], "grid of 200000 x 200000 cells needs about 1220703 MB", 1),
         (["--origin", "2e7", "0"], "grid origin x must be a finite number of metres within 1e7", 1),
         (["--jobs", "0"], "Invalid value for '-j' / '--jobs'", 2),
@@ -286,3 +286,28 @@ def test_pose_choices_that_cannot_be_met_say_what_there_is(small_recording, tmp_
         assert not (tmp_path / "o").exists()
     by_topic = run("compute", small_recording, "--pose-topic", "/joint_states", "-o", tmp_path / "wheels")
     assert by_topic.exit_code == 0 and "pose /joint_states (encoders)" in by_topic.output, by_topic.output
+
+
+@pytest.mark.parametrize(
+    "args, message",
+    [
+        (
+            ["compute", "--size", "10", "-o", "x"],
+            "'-o' is not a number of cells (a whole number, 1 or more); --size takes",
+        ),
+        (["compute", "--size", "0", "5"], "0 is not a number of cells"),
+        (["record", "--seed", "-4", "-o", "x.mcap"], "-4 is not a seed (a whole number, 0 or more)"),
+        (["record", "--seed", "1.5", "-o", "x.mcap"], "'1.5' is not a seed"),
+    ],
+)
+def test_whole_number_options_say_what_they_take(args, message):
+    result = CliRunner().invoke(main, args)
+    assert result.exit_code == 2 and message in result.output
+
+
+def test_help_shows_bounds_and_defaults_in_words():
+    record_help = CliRunner().invoke(main, ["record", "--help"]).output
+    compute_help = " ".join(CliRunner().invoke(main, ["compute", "--help"]).output.split())
+    assert "<=x<=" not in record_help and "--seed INTEGER" in record_help
+    for option in ("--origin X Y", "--size ROWS COLS", "--clear-range NUMBER", "--range-cap NUMBER"):
+        assert re.search(re.escape(option) + r"[^\[]*\[default: ", compute_help), option

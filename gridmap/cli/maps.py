@@ -20,6 +20,7 @@ from .options import (
     SLAM_OPTION,
     Finite,
     RegistryChoice,
+    WholeNumber,
     compute_options,
     fusion_names,
     grid_options,
@@ -50,14 +51,14 @@ def _warn_options(options: Any) -> None:
 @_outputs
 @click.option(
     "--snapshot-every",
-    type=click.IntRange(min=0),
+    type=WholeNumber(0, what="a number of scans (a whole number, 0 or more)"),
     default=0,
     help="With --mcap: the map as it grew, every N scans, in the MCAP [default: 0, only the end].",
 )
 @click.option(
     "-j",
     "--jobs",
-    type=click.IntRange(min=1, max=256),
+    type=WholeNumber(1, 256, what="a number of jobs from 1 to 256"),
     help="Processes for a batch, threads for one large log [default: the number of cores].",
 )
 @truth_options
@@ -69,7 +70,9 @@ def _warn_options(options: Any) -> None:
 @click.option("--follow-symlinks", is_flag=True, help="In folders, also map links that lead out of the folder.")
 @click.option("--scheduler", help="Run on a Dask cluster: its address, or 'local' for a cluster on this machine.")
 @click.option(
-    "--split", type=click.IntRange(min=1, max=4096), help="With --scheduler: map one recording in N time slices."
+    "--split",
+    type=WholeNumber(1, 4096, what="a number of slices from 1 to 4096"),
+    help="With --scheduler: map one recording in N time slices.",
 )
 @click.option(
     "--shared-output", is_flag=True, help="With --scheduler: workers write into -o themselves (a shared filesystem)."
@@ -303,7 +306,7 @@ def evaluate(
 @click.option(
     "-j",
     "--jobs",
-    type=click.IntRange(min=1, max=256),
+    type=WholeNumber(1, 256, what="a number of jobs from 1 to 256"),
     help="Maps computed in parallel [default: the number of cores].",
 )
 @click.option("--scheduler", help="Run the combinations on a Dask cluster: its address, or 'local'.")

@@ -16,6 +16,28 @@ MAX_PERIOD = 60.0  # seconds per step: longer steps are a typo, and would hold o
 MAX_STEPS = 10_000_000
 
 
+class WholeNumber(click.ParamType):
+    """A whole number from ``lo`` to ``hi``, its bounds said in words (IntRange's help shows
+    ``0<=x<=9223372036854775807`` and calls a stray option "not a valid integer range")."""
+
+    name = "integer"
+
+    def __init__(self, lo: int, hi: int | None = None, *, what: str) -> None:
+        self.lo, self.hi, self.what = lo, hi, what
+
+    def convert(self, value: Any, param: click.Parameter | None, ctx: click.Context | None) -> int:
+        if isinstance(value, int) and not isinstance(value, bool):
+            number = value
+        else:
+            text = str(value).strip()
+            if not text.lstrip("-").isdigit():
+                self.fail(f"{text[:30]!r} is not {self.what}", param, ctx)
+            number = int(text)
+        if number < self.lo or (self.hi is not None and number > self.hi):
+            self.fail(f"{number} is not {self.what}", param, ctx)
+        return number
+
+
 class Finite(click.ParamType):
     """A finite number (click's FloatRange lets NaN through), optionally bounded."""
 
@@ -44,6 +66,7 @@ class Finite(click.ParamType):
 
 
 POSITIVE = Finite(0.0, lo_open=True)
+CELLS = WholeNumber(1, what="a number of cells (a whole number, 1 or more); --size takes ROWS COLS")
 
 
 class RegistryChoice(click.Choice):
@@ -184,7 +207,7 @@ def motion_options(f: Any) -> Any:
             ),
             click.option(
                 "--steps",
-                type=click.IntRange(min=1, max=MAX_STEPS),
+                type=WholeNumber(1, MAX_STEPS, what=f"a number of steps from 1 to {MAX_STEPS}"),
                 default=500,
                 show_default=True,
                 help="Steps; each fires every sonar once.",
@@ -198,7 +221,7 @@ def motion_options(f: Any) -> Any:
             ),
             click.option(
                 "--seed",
-                type=click.IntRange(min=0, max=2**63 - 1),
+                type=WholeNumber(0, 2**63 - 1, what="a seed (a whole number, 0 or more)"),
                 default=0,
                 show_default=True,
                 help="Seed of noise, slip and wander.",
@@ -267,14 +290,14 @@ GRID_OPTIONS = [
         type=(Finite(), Finite()),
         default=None,
         metavar="X Y",
-        help="Lower-left corner of the grid, metres.",
+        help="Lower-left corner of the grid, metres [default: fitted to the readings].",
     ),
     click.option(
         "--size",
-        type=(click.IntRange(1), click.IntRange(1)),
+        type=(CELLS, CELLS),
         default=None,
         metavar="ROWS COLS",
-        help="Grid size in cells.",
+        help="Grid size in cells [default: fitted to the readings].",
     ),
 ]
 POLICY_OPTIONS = [
@@ -286,8 +309,16 @@ POLICY_OPTIONS = [
         "them only clear (skip-occupied), or clear up to --clear-range [default: skip; use for --model forward, "
         "which explains them].",
     ),
-    click.option("--clear-range", type=POSITIVE, help="With --max-range clear: clear this far, metres."),
-    click.option("--range-cap", type=POSITIVE, help="Ranges beyond this (metres) are max-range readings at the cap."),
+    click.option(
+        "--clear-range",
+        type=POSITIVE,
+        help="With --max-range clear: clear this far, metres [default: the sensor's max range].",
+    ),
+    click.option(
+        "--range-cap",
+        type=POSITIVE,
+        help="Ranges beyond this (metres) are max-range readings at the cap [default: each sensor's own max range].",
+    ),
 ]
 
 

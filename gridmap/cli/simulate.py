@@ -17,6 +17,7 @@ from .options import (
     FORCE_OPTION,
     LAYERS_OPTION,
     MARGIN_OPTION,
+    WholeNumber,
     compute_options,
     mapping_options,
     motion_options,
@@ -142,7 +143,7 @@ add_alias(record, "save-data")
 )
 @click.option(
     "--snapshot-every",
-    type=click.IntRange(min=0),
+    type=WholeNumber(0, what="a number of steps (a whole number, 0 or more)"),
     default=0,
     help="Every N steps: rewrite the PNG preview, and with --mcap add the map so far to the MCAP.",
 )

@@ -321,3 +321,8 @@ def test_a_multi_layer_preview_labels_its_panels(monkeypatch):
         "unk (white = 1)",
         "conflict (white = 1)",
     ]
+
+
+def test_yaml_origins_are_written_as_a_person_would():
+    grid = GridSpec(0.1 - 0.4, -(0.1 + 0.2), 0.1, 5, 5)  # -0.30000000000000004 both
+    assert b"origin:\n- -0.3\n- -0.3\n- 0.0\n" in map_yaml("m.pgm", grid)

@@ -31,12 +31,18 @@ def map_yaml(
         "image": image,
         "mode": mode,
         "resolution": grid.resolution,
-        "origin": [grid.origin_x, grid.origin_y, 0.0],
+        "origin": [_decimal(grid.origin_x), _decimal(grid.origin_y), 0.0],
         "negate": negate,
         "occupied_thresh": occupied_thresh,
         "free_thresh": free_thresh,
     }
     return yaml.safe_dump(doc, sort_keys=False).encode()
+
+
+def _decimal(value: float) -> float:
+    """The number as a person would write it: -0.3, not -0.30000000000000004 (a grid's origin is the
+    sum of cells; 12 significant digits keep it to far below a nanometre)."""
+    return float(f"{value:.12g}") + 0.0
 
 
 def _number(doc: dict[str, Any], key: str, path: Path, default: float | None = None) -> float:

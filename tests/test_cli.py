@@ -311,3 +311,17 @@ def test_help_shows_bounds_and_defaults_in_words():
     assert "<=x<=" not in record_help and "--seed INTEGER" in record_help
     for option in ("--origin X Y", "--size ROWS COLS", "--clear-range NUMBER", "--range-cap NUMBER"):
         assert re.search(re.escape(option) + r"[^\[]*\[default: ", compute_help), option
+
+
+def test_default_recording_names_hold_the_world(tmp_path, monkeypatch):
+    monkeypatch.chdir(tmp_path)
+    runner = CliRunner()
+    for world in ("office", "random:7"):
+        result = runner.invoke(main, ["record", "--world", world, "--steps", "3"])
+        assert result.exit_code == 0, result.output
+    assert sorted(p.name for p in tmp_path.glob("*.mcap")) == [
+        "gridmap-office-tour-seed0.mcap",
+        "gridmap-random-7-tour-seed0.mcap",
+    ]
+    again = runner.invoke(main, ["record", "--world", "office", "--steps", "3"])
+    assert again.exit_code == 1 and "already exists" in again.output

@@ -8,7 +8,7 @@ import click
 
 from ..errors import InputError
 from . import main, warn
-from .options import FORCE_OPTION, POSE_TOPIC_OPTION, POSITIVE, RIG_OPTION, Finite
+from .options import POSE_TOPIC_OPTION, POSITIVE, REPLACE_OPTION, RIG_OPTION, Finite
 
 
 @main.command()
@@ -110,7 +110,7 @@ def _guess_format(src: Path) -> str:
     show_default=True,
     help="CARMEN FLASER/RLASER: the laser's max range, metres.",
 )
-@FORCE_OPTION
+@REPLACE_OPTION
 def import_(
     src: Path,
     output: Path,
@@ -182,7 +182,7 @@ def import_(
     required=True,
     help="The repaired recording to write.",
 )
-@FORCE_OPTION
+@REPLACE_OPTION
 def repair(src: Path, output: Path, force: bool) -> None:
     """Rewrite a cut or damaged MCAP file as a proper one: every complete chunk and message, a summary, a footer."""
     from ..recording.repair import repair as run_repair

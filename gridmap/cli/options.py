@@ -242,6 +242,7 @@ MARGIN_OPTION = click.option(
 ASCII_OPTION = click.option("--ascii", is_flag=True, help="Write PGM as ASCII (P2) instead of binary (P5).")
 LAYERS_OPTION = click.option("--layers", help="Comma list of layers to write [default: all of the theory's].")
 FORCE_OPTION = click.option("--force", is_flag=True, help="Replace existing outputs made with other settings.")
+REPLACE_OPTION = click.option("--force", is_flag=True, help="Replace the output file if it exists.")
 OUTPUT_OPTIONS = [
     click.option(
         "--format",

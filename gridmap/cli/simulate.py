@@ -17,6 +17,7 @@ from .options import (
     FORCE_OPTION,
     LAYERS_OPTION,
     MARGIN_OPTION,
+    REPLACE_OPTION,
     WholeNumber,
     compute_options,
     mapping_options,
@@ -61,7 +62,7 @@ def build_simulation(
 @click.option(
     "-o", "--output", type=click.Path(dir_okay=False, path_type=Path), help="World YAML to write [default: print it]."
 )
-@FORCE_OPTION
+@REPLACE_OPTION
 def world_command(seed: int, output: Path | None, force: bool) -> None:
     """The floor plan generated from SEED, as world YAML: what `--world random:SEED` drives through,
     kept to edit or to pass on."""
@@ -79,6 +80,13 @@ def world_command(seed: int, output: Path | None, force: bool) -> None:
     click.echo(f"random:{seed}: {text.splitlines()[0].split(': ', 1)[1].rstrip('.')} -> {output}")
 
 
+def world_stem(world: str) -> str:
+    """The world's name as a file name takes it: ``random:7`` -> ``random-7``, ``floors/a.yaml`` -> ``a``."""
+    label = world_label(world)
+    stem = Path(label).stem if label.endswith((".yaml", ".yml")) else label
+    return "".join(c if c.isalnum() or c in "-_." else "-" for c in stem) or "world"
+
+
 def world_label(world: str) -> str:
     return world if "/" not in world and not world.endswith((".yaml", ".yml")) else Path(world).name
 
@@ -89,9 +97,9 @@ def world_label(world: str) -> str:
     "-o",
     "--output",
     type=click.Path(dir_okay=False, path_type=Path),
-    help="Recording to write [default: gridmap-MOTION-seedSEED.mcap]; its folder is made if missing.",
+    help="Recording to write [default: gridmap-WORLD-MOTION-seedSEED.mcap]; its folder is made if missing.",
 )
-@FORCE_OPTION
+@REPLACE_OPTION
 def record(
     world: str,
     rig_path: Path | None,
@@ -109,7 +117,7 @@ def record(
 
     with ExitStack() as stack:
         sim, motion = build_simulation(world, rig_path, motion, script_path, period, seed, stack)
-        output = output or Path(f"gridmap-{motion}-seed{seed}.mcap")
+        output = output or Path(f"gridmap-{world_stem(world)}-{motion}-seed{seed}.mcap")
         check_output(output, force=force)
         with Progress(steps, "recording") as bar:
             summary = run_record(

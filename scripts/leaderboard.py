@@ -2,7 +2,7 @@
 policy, on three simulated worlds, under ground-truth, odometry and corrected (slam) poses, with
 every metric.
 
-    python scripts/leaderboard.py [--cache study/]
+    python scripts/leaderboard.py [--cache study/] [--generated 20]
 
 Worlds: the bundled apartment tour (500 steps), an office tour (3000 steps) and
 the corridor with an open door (600 steps), the last two recorded once into the
@@ -14,7 +14,10 @@ no map is blamed for a room the robot never looked into. Each theory runs with
 its defaults under every max-range policy; its best policy is the one with the
 highest F1 under ground-truth poses, averaged over the worlds, and the tables
 show that policy. Prints Markdown tables, one per world, sorted by F1 under
-ground truth, and F1 under each pose source.
+ground truth, and F1 under each pose source. Then every theory, with that policy and
+ground-truth poses, on generated floors (``random:SEED``, seeds from 9001, a tour of
+800 steps each, none used by any test or tuning): mean and worst F1, and on how
+many floors it is first.
 """
 
 from __future__ import annotations
@@ -35,9 +38,10 @@ from gridmap.models.registry import THEORIES
 from gridmap.world import load_world
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from simulated import recording  # noqa: E402
+from simulated import generated_recording, recording  # noqa: E402
 
 WORLDS = {"apartment": "apartment-tour-500", "office": "office-tour-3000", "corridor": "corridor-tour-600"}
+FIRST_GENERATED, GENERATED_STEPS = 9001, 800
 POSES = ("ground-truth", "odom", "slam")
 # The max-range policies tried (README, "Max-range readings"); clear reaches 1.5 m, as in the policy study.
 POLICIES = {
@@ -63,35 +67,78 @@ def pairs() -> list[tuple[str, str]]:
     return [(name, fuse) for name, spec in THEORIES.items() for fuse in spec.fusions]
 
 
+def world_truth(shape: object, path: Path) -> tuple[GridSpec, object]:
+    """The world's own grid (its bounds and half a metre) and its truth there, recall limited to what
+    the recording's sonars had in sight."""
+    x0, y0, x1, y1 = shape.bounds()  # type: ignore[attr-defined]
+    grid = GridSpec.around(x0 - 0.5, y0 - 0.5, x1 + 0.5, y1 + 0.5, 0.1)
+    seen_by = extract_readings(path, pose="ground-truth").readings
+    ok = valid_mask(seen_by)
+    truth = replace(
+        truth_from_world(shape, grid),
+        seen=within_sight(
+            shape, grid, seen_by.x[ok], seen_by.y[ok], seen_by.theta[ok], seen_by.fov[ok] / 2, seen_by.max_range[ok]
+        ),
+    )
+    return grid, truth
+
+
+def scored(readings: object, grid: GridSpec, truth: object, model: str, fuse: str, rule: ReadingPolicy) -> dict:
+    options = ComputeOptions(model=model, fuse=fuse, policy=rule)
+    theory = options.theory()
+    result = map_readings(readings, grid, theory, options)
+    return metrics(theory.score(result.layers), result.observed, truth, resolution=result.grid.resolution)
+
+
 def score_all(cache: Path) -> dict[tuple[str, str, str, str, str], dict[str, float]]:
     """metrics[(world, model, fuse, policy, pose)] for every combination."""
     table = {}
     for world, name in WORLDS.items():
         path = recording(name, cache)
-        shape = load_world(world)
-        x0, y0, x1, y1 = shape.bounds()
-        grid = GridSpec.around(x0 - 0.5, y0 - 0.5, x1 + 0.5, y1 + 0.5, 0.1)
-        seen_by = extract_readings(path, pose="ground-truth").readings
-        ok = valid_mask(seen_by)
-        truth = replace(
-            truth_from_world(shape, grid),
-            seen=within_sight(
-                shape, grid, seen_by.x[ok], seen_by.y[ok], seen_by.theta[ok], seen_by.fov[ok] / 2, seen_by.max_range[ok]
-            ),
-        )
+        grid, truth = world_truth(load_world(world), path)
         for pose in POSES:
             readings = extract_readings(path, pose=pose).readings
             for model, fuse in pairs():
                 for policy, rule in POLICIES.items():
-                    options = ComputeOptions(model=model, fuse=fuse, policy=rule)
-                    theory = options.theory()
-                    result = map_readings(readings, grid, theory, options)
-                    score = theory.score(result.layers)
-                    table[(world, model, fuse, policy, pose)] = metrics(
-                        score, result.observed, truth, resolution=result.grid.resolution
-                    )
+                    table[(world, model, fuse, policy, pose)] = scored(readings, grid, truth, model, fuse, rule)
                 print(f"{world} {pose}: {model}/{fuse}", file=sys.stderr)
     return table
+
+
+def score_generated(cache: Path, count: int, best: dict) -> dict[tuple[int, str, str], float]:
+    """F1[(seed, model, fuse)] on generated floors, ground-truth poses, each theory's policy."""
+    table = {}
+    for seed in range(FIRST_GENERATED, FIRST_GENERATED + count):
+        path = generated_recording(seed, GENERATED_STEPS, cache)
+        grid, truth = world_truth(load_world(f"random:{seed}"), path)
+        readings = extract_readings(path, pose="ground-truth").readings
+        for model, fuse in pairs():
+            rule = POLICIES[best[(model, fuse)]]
+            table[(seed, model, fuse)] = scored(readings, grid, truth, model, fuse, rule)["f1"]
+        print(f"random:{seed}", file=sys.stderr)
+    return table
+
+
+def print_generated(table: dict, generated: dict, best: dict, count: int) -> None:
+    groups = distinct(table)
+    seeds = range(FIRST_GENERATED, FIRST_GENERATED + count)
+    top = {seed: max(generated[(seed, *g[0])] for g in groups) for seed in seeds}
+    print(
+        f"\nF1 under ground-truth poses, each theory's policy: the three worlds above (mean) and {count} "
+        f"generated floors (random:{FIRST_GENERATED} to random:{FIRST_GENERATED + count - 1}, {GENERATED_STEPS}-step "
+        "tours):\n"
+    )
+    print("| model | max-range | three worlds, mean | generated, mean | generated, worst | first on |")
+    print("|---|---|---|---|---|---|")
+    rows = []
+    for group in groups:
+        model, fuse = group[0]
+        f1 = [generated[(seed, model, fuse)] for seed in seeds]
+        builtin = sum(table[(w, model, fuse, best[(model, fuse)], "ground-truth")]["f1"] for w in WORLDS) / len(WORLDS)
+        wins = sum(1 for seed, value in zip(seeds, f1, strict=True) if value >= top[seed])
+        rows.append((sum(f1) / len(f1), label(group), best[(model, fuse)], builtin, min(f1), wins))
+    for mean, name, policy, builtin, worst, wins in sorted(rows, key=lambda r: -r[0]):
+        print(f"| {name} | {policy} | {show(builtin, 3)} | {show(mean, 3)} | {show(worst, 3)} | {wins} of {count} |")
 
 
 def best_policies(table: dict) -> dict[tuple[str, str], str]:
@@ -166,9 +213,13 @@ def label(group: list[tuple[str, str]]) -> str:
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--cache", type=Path, default=Path("study"), help="folder for the recordings")
+    parser.add_argument("--generated", type=int, default=20, help="generated floors to rank the theories on too")
     args = parser.parse_args()
     table = score_all(args.cache)
-    print_tables(table, best_policies(table))
+    best = best_policies(table)
+    print_tables(table, best)
+    if args.generated > 0:
+        print_generated(table, score_generated(args.cache, args.generated, best), best, args.generated)
 
 
 if __name__ == "__main__":

@@ -10,7 +10,7 @@ from gridmap.app.compute import bundled_recording
 from gridmap.app.record import record
 from gridmap.rig import default_rig
 from gridmap.sim.motion import Tour, Wander
-from gridmap.sim.simulator import BODY_RADIUS, SimConfig, Simulator, world_start
+from gridmap.sim.simulator import BODY_RADIUS, TOUR_CLEARANCE, SimConfig, Simulator, world_start
 from gridmap.world import load_world
 
 # name: (world, motion, steps, seed)
@@ -34,13 +34,23 @@ def recording(name: str, cache: Path) -> Path:
     if path.exists():
         return path
     world_name, motion, steps, seed = spec
+    return _recorded(path, world_name, motion, steps, seed)
+
+
+def generated_recording(seed: int, steps: int, cache: Path) -> Path:
+    """A tour of the generated floor ``random:SEED``, recorded with the same seed."""
+    path = cache / f"random-{seed}-tour-{steps}.mcap"
+    return path if path.exists() else _recorded(path, f"random:{seed}", "tour", steps, seed)
+
+
+def _recorded(path: Path, world_name: str, motion: str, steps: int, seed: int) -> Path:
     world = load_world(world_name)
     start = world_start(world, BODY_RADIUS)
     if motion == "tour":
-        mover = Tour(world, start[:2], clearance=BODY_RADIUS + 0.13)
+        mover = Tour(world, start[:2], clearance=TOUR_CLEARANCE)
     else:
         mover = Wander(np.random.default_rng(np.random.SeedSequence(seed).spawn(3)[2]))
     sim = Simulator(world, default_rig(), mover, SimConfig(seed=seed), start=start)
-    cache.mkdir(parents=True, exist_ok=True)
+    path.parent.mkdir(parents=True, exist_ok=True)
     record(path, sim, steps, world_name=world_name, motion=motion)
     return path

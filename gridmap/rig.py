@@ -24,7 +24,7 @@ import yaml
 
 from .constants import sonar_frame
 from .errors import InputError, shown
-from .yamltext import safe_load
+from .yamltext import AliasError, safe_load
 
 RING_RADIUS = 0.26
 RING_COUNT = 12
@@ -83,6 +83,8 @@ def _value(entry: dict[str, Any], defaults: dict[str, Any], key: str, where: str
 def parse_rig(text: str, source: str = "rig") -> SonarRig:
     try:
         doc = safe_load(text)
+    except AliasError as exc:
+        raise InputError(f"{source}: {exc}") from None
     except yaml.YAMLError:
         raise InputError(f"{source}: not valid YAML") from None
     if not isinstance(doc, dict) or not isinstance(doc.get("sonars"), list) or not doc["sonars"]:

@@ -27,7 +27,7 @@ import yaml
 
 from .errors import InputError, shown
 from .grid import GridSpec
-from .yamltext import safe_load
+from .yamltext import AliasError, safe_load
 
 DEFAULT_WALL_THICKNESS = 0.12
 
@@ -241,6 +241,8 @@ def parse_world(text: str, source: str = "world") -> World:
         raise InputError(f"{source}: over 1 MB, not a world file")
     try:
         doc = safe_load(text)
+    except AliasError as exc:
+        raise InputError(f"{source}: {exc}") from None
     except yaml.YAMLError as exc:
         mark = getattr(exc, "problem_mark", None)
         line = f" at line {mark.line + 1}" if mark is not None else ""

@@ -204,6 +204,31 @@ def bad_world(tmp: Path, text: str, name: str = "w.yaml") -> Path:
     return path
 
 
+def _nested_aliases(levels: int = 9) -> str:
+    """A flow list whose items stand, by nested aliases, for 9 ** levels strings."""
+    parts = ['&l0 ["lol","lol","lol","lol","lol","lol","lol","lol","lol"]']
+    parts += [f"&l{k} [" + ",".join([f"*l{k - 1}"] * 9) + "]" for k in range(1, levels)]
+    return "[" + ", ".join(parts) + "]"
+
+
+# Valid files but for a name that is a billion strings by alias: anything printing it would hang.
+ALIAS_NAME_WORLD = (
+    f"name: {_nested_aliases()}\nwalls:\n  - {{from: [0, 0], to: [4, 0]}}\n  - {{from: [4, 0], to: [4, 4]}}\n"
+)
+ALIAS_NAME_RIG = f"sonars:\n  - {{name: {_nested_aliases()}, x: 0.2, y: 0.0, yaw_deg: 0}}\n"
+
+
+def test_a_recording_whose_attached_world_is_an_alias_bomb_is_read_in_moments(tmp_path, small_recording):
+    bombed = tmp_path / "bombed.mcap"
+    rewrite_recording(small_recording, bombed, attachments=[("world.yaml", ALIAS_NAME_WORLD.encode())])
+    started = time.monotonic()
+    info = run("info", bombed)
+    assert info.exit_code == 0 and "unreadable" in info.output
+    evaluated = run("compute", bombed, "--evaluate", "-o", tmp_path / "maps")
+    assert evaluated.exit_code == 1 and "by YAML alias" in one_error(evaluated)
+    assert time.monotonic() - started < 20 and not (tmp_path / "maps").exists()
+
+
 def test_bad_options_and_worlds_are_one_line_each(tmp_path):
     many_walls = "walls:\n" + "".join(f"  - {{from: [0, {i}], to: [1, {i}]}}\n" for i in range(5001))
     cases = [
@@ -215,12 +240,14 @@ def test_bad_options_and_worlds_are_one_line_each(tmp_path):
             "lies outside its walls",
         ),
         (["record", "--world", bad_world(tmp_path, many_walls, "many.yaml")], "at most 5000"),
-        (["record", "--world", bad_world(tmp_path, BOMB, "bomb.yaml")], "unknown key"),
+        (["record", "--world", bad_world(tmp_path, BOMB, "bomb.yaml")], "by YAML alias"),
         (
             ["record", "--world", bad_world(tmp_path, "walls: " + BOMB.replace("\n", "\n  "), "bomb2.yaml")],
             "not valid YAML",
         ),
         (["record", "--rig", bad_world(tmp_path, "sonars: *x\n" + BOMB, "rig.yaml")], "not valid YAML"),
+        (["record", "--world", bad_world(tmp_path, ALIAS_NAME_WORLD, "bomb3.yaml")], "by YAML alias"),
+        (["record", "--rig", bad_world(tmp_path, ALIAS_NAME_RIG, "rig2.yaml")], "by YAML alias"),
         (["compute", "--origin", "-inf", "0"], "Invalid value for '--origin'"),
         (["compute", "--resolution", "1e-300"], "Invalid value for '--resolution'"),
         (["run", "--name", "../../x", "--steps", "2"], "--name must be a file name"),

@@ -10,7 +10,7 @@ import yaml
 
 from ..errors import InputError
 from ..grid import GridSpec
-from ..yamltext import safe_load
+from ..yamltext import AliasError, safe_load
 
 OCCUPIED_THRESH = 0.65
 FREE_THRESH = 0.196
@@ -61,6 +61,8 @@ def read_map_yaml(path: str | Path) -> dict[str, Any]:
         doc = safe_load(path.read_text(encoding="utf-8"))
     except FileNotFoundError:
         raise InputError(f"map YAML not found: {path}") from None
+    except AliasError as exc:
+        raise InputError(f"{path}: {exc}") from None
     except (OSError, UnicodeDecodeError, yaml.YAMLError, RecursionError):
         raise InputError(f"{path}: not a readable map YAML") from None
     if not isinstance(doc, dict) or not {"image", "resolution", "origin"} <= set(doc):

@@ -316,6 +316,24 @@ def test_batch_does_not_follow_links_out_of_the_tree(tmp_path, small_recording):
     assert (tmp_path / "o2" / "outside.yaml").exists()
 
 
+@pytest.mark.parametrize("follow", [[], ["--follow-symlinks"]])
+def test_links_in_loops_are_skipped_with_a_note(tmp_path, small_recording, follow):
+    tree = tmp_path / "tree"
+    (tree / "sub").mkdir(parents=True)
+    (tree / "r.mcap").write_bytes(small_recording.read_bytes())
+    os.symlink("self", tree / "self")  # a link to itself
+    os.symlink("b", tree / "a")  # two links to each other
+    os.symlink("a", tree / "b")
+    os.symlink("..", tree / "sub" / "up")  # a folder link back up the tree
+    started = time.monotonic()
+    result = run("compute", tree, "-o", tmp_path / "out", "--jobs", "1", *follow)
+    assert result.exit_code == 0, result.output
+    assert "Traceback" not in result.output and time.monotonic() - started < 30
+    for name in ("a", "b", "self"):
+        assert f"{tree / name}: a link that leads nowhere (broken, or round in a loop)" in result.output
+    assert sorted(p.name for p in (tmp_path / "out").rglob("*.yaml")) == ["r.yaml"]
+
+
 # ---- damaged files ----------------------------------------------------------------------------
 
 

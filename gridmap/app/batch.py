@@ -41,23 +41,32 @@ def is_recording(path: Path) -> bool:
 
 
 def _walk(folder: Path, follow: bool) -> Iterator[Path]:
-    """Files under ``folder``, and rosbag2 folders as one item each (their insides are the bag's)."""
+    """Files under ``folder``, and rosbag2 folders as one item each (their insides are the bag's).
+    Followed links never lead into a folder already walked (a link to a parent would never end)."""
+    walked: set[str] = set()
     for root, dirs, files in os.walk(folder, followlinks=follow):
         here = Path(root)
+        walked.add(os.path.realpath(root))
         bags = [d for d in dirs if is_rosbag2(here / d)]
         for d in sorted(bags):
             yield here / d
-        dirs[:] = sorted(d for d in dirs if d not in bags and not d.startswith("."))
+        dirs[:] = sorted(
+            d for d in dirs if d not in bags and not d.startswith(".") and os.path.realpath(here / d) not in walked
+        )
         for name in sorted(files):
             yield here / name
 
 
-def _outside(path: Path, tree: Path) -> bool:
+def _target(link: Path) -> Path | None:
+    """Where a link leads; None when it leads nowhere (broken, or round in a loop)."""
     try:
-        resolved = path.resolve()
-    except OSError:
-        return True
-    return resolved != tree and tree not in resolved.parents
+        return link.resolve(strict=True)
+    except (OSError, RuntimeError):  # RuntimeError: a loop, before Python 3.13
+        return None
+
+
+def _outside(target: Path, tree: Path) -> bool:
+    return target != tree and tree not in target.parents
 
 
 def plan(paths: list[Path], outdir: Path, *, follow_symlinks: bool = False) -> tuple[list[Job], list[str]]:
@@ -78,9 +87,14 @@ def plan(paths: list[Path], outdir: Path, *, follow_symlinks: bool = False) -> t
                 rel = file.relative_to(path)
                 if any(part.startswith(".") for part in rel.parts):
                     continue  # hidden files: editor and OS leftovers
-                if not follow_symlinks and file.is_symlink() and _outside(file, tree):
-                    notes.append(f"skipping {path / rel}: a link out of {path} (give --follow-symlinks to map it)")
-                    continue
+                if file.is_symlink():
+                    target = _target(file)
+                    if target is None:
+                        notes.append(f"skipping {path / rel}: a link that leads nowhere (broken, or round in a loop)")
+                        continue
+                    if not follow_symlinks and _outside(target, tree):
+                        notes.append(f"skipping {path / rel}: a link out of {path} (give --follow-symlinks to map it)")
+                        continue
                 if is_recording(file):
                     jobs.append(Job(file, base / rel.parent, str(path / rel)))
                     found += 1

@@ -597,3 +597,33 @@ def test_each_kind_of_damaged_chunk_header_costs_only_that_chunk(small_recording
     assert 0 < lost < 100  # one chunk's worth (a step), the rest read
     result = run("compute", damaged, "-o", tmp_path / "m")
     assert result.exit_code == 0 and "gridmap: warning:" in result.output, result.output
+
+
+def test_run_with_previews_into_a_folder_it_cannot_write_is_one_line_before_the_drive(tmp_path):
+    blocker = tmp_path / "a-file"
+    blocker.write_text("not a folder")
+    started = time.monotonic()
+    result = run("run", "--steps", "2000", "--snapshot-every", "5", "-o", blocker / "maps")
+    assert "cannot write to" in one_error(result) and time.monotonic() - started < 10
+
+
+def test_a_preview_that_cannot_be_written_mid_run_is_a_warning_and_the_run_goes_on(tmp_path, monkeypatch):
+    import errno
+
+    import gridmap.io.atomic as atomic
+
+    real = atomic.write_atomic
+
+    def full_disk(path, data):
+        if path.suffix == ".png":
+            raise OSError(errno.ENOSPC, "No space left on device")
+        real(path, data)
+
+    monkeypatch.setattr(atomic, "write_atomic", full_disk)
+    result = run(
+        "run", "--steps", "30", "--snapshot-every", "5", "-o", tmp_path / "maps", "--record", tmp_path / "r.mcap"
+    )
+    assert result.exit_code == 0, result.output
+    assert result.output.count("cannot write the preview") == 1 and "No space left on device" in result.output
+    assert (tmp_path / "maps" / "r.yaml").exists() and (tmp_path / "maps" / "r.png").exists()
+    assert ReadBack(tmp_path / "r.mcap").complete

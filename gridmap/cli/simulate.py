@@ -80,6 +80,16 @@ def world_command(seed: int, output: Path | None, force: bool) -> None:
     click.echo(f"random:{seed}: {text.splitlines()[0].split(': ', 1)[1].rstrip('.')} -> {output}")
 
 
+def writable_folder(folder: Path) -> None:
+    """Make ``folder`` if missing and check a file can be written there; one line if not."""
+    try:
+        folder.mkdir(parents=True, exist_ok=True)
+        with tempfile.NamedTemporaryFile(dir=folder, prefix=".gridmap-check-"):
+            pass
+    except OSError as exc:
+        raise InputError(f"cannot write to {folder}: {exc.strerror or exc}") from None
+
+
 def world_stem(world: str) -> str:
     """The world's name as a file name takes it: ``random:7`` -> ``random-7``, ``floors/a.yaml`` -> ``a``."""
     label = world_label(world)
@@ -209,11 +219,21 @@ def run(
     replaced = check_overwrite(outdir, stem, options.theory(), options)  # before snapshots write the PNG
     snapshots: list[Any] = []
 
+    if snapshot_every:
+        writable_folder(outdir)  # before the drive, not at its first snapshot
+    preview_failed: list[str] = []
+
     def snapshot(mapper: OnlineMapper, _done: int) -> None:
         result = mapper.result()
         if mcap:
             snapshots.append((mapper.last_time, result))
-        write_atomic(outdir / f"{stem}.png", map_png(mapper.theory, result.layers, result.observed))
+        if preview_failed:
+            return
+        try:
+            write_atomic(outdir / f"{stem}.png", map_png(mapper.theory, result.layers, result.observed))
+        except OSError as exc:  # a full disk mid-run: the drive and its recording go on
+            preview_failed.append(f"{outdir / stem}.png: {exc.strerror or exc}")
+            warn(f"cannot write the preview {preview_failed[0]}; no more previews this run")
 
     with ExitStack() as stack:
         sim, motion = build_simulation(world, rig_path, motion, script_path, period, seed, stack)

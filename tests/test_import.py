@@ -104,6 +104,7 @@ def test_text_log_one_file_with_units_and_comments(tmp_path):
     )
     assert result.exit_code == 0, result.output
     assert "2 poses, 2 range rows of 2 sonars (1 no echo or at max range)" in result.output
+    assert "went backwards" not in result.output  # a log in time order raises no alarm
     r = extract_readings(tmp_path / "t.mcap", pose=None).readings
     assert len(r) == 4
     np.testing.assert_allclose(r.range, [1.5, 3.0, 1.2, 0.9], atol=1e-6)  # 400 cm is beyond 3 m: max range

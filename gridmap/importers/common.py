@@ -85,7 +85,14 @@ def settle_stamps(converted: Converted) -> None:
             for topic, t, m in converted.messages
         ]
         converted.notes.append(f"stamps shifted by +{shift:.3f} s: the log has negative stamps")
-    backwards = sum(1 for a, b in zip(stamps, stamps[1:], strict=False) if b < a)
+    # Within each topic, in the log's own order: importers list one topic's messages after another's.
+    last: dict[str, float] = {}
+    backwards = 0
+    for topic, t, _ in converted.messages:
+        if topic.endswith("tf_static"):
+            continue
+        backwards += topic in last and t < last[topic]
+        last[topic] = t
     if backwards:
         converted.notes.append(f"{backwards} stamps went backwards; messages are written in time order")
     converted.messages.sort(key=lambda m: m[1])

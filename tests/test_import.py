@@ -49,6 +49,9 @@ def test_carmen_log_imports_and_maps(tmp_path):
     recording = ReadBack(tmp_path / "c.mcap")
     assert {"/scan", "/corrected_odom", "/mobile_base_controller/odom", "/ground_truth_odom"} <= set(recording.raw)
     corrected = extract_readings(tmp_path / "c.mcap", pose=None, pose_topic="/corrected_odom")
+    info = run("info", tmp_path / "c.mcap").output
+    assert "/corrected_odom (nav_msgs/msg/Odometry" in info and "a dataset's corrected poses" in info
+    assert "/ground_truth_odom (nav_msgs/msg/Odometry" in info and "named like ground truth" in info
     r = corrected.readings
     # FLASER: 180 deg right to left, the laser's own pose; the 81.83 m "no return" is a max-range reading.
     first = r.t == 1.0

@@ -115,7 +115,15 @@ class GroundTruth:
         )
 
     def reason(self, channel: Channel) -> str:
-        return "named like ground truth"
+        return truth_kind(channel)
+
+
+def truth_kind(channel: Channel) -> str:
+    """Why a topic is taken for ground truth, in its own words: a dataset's corrected poses (CARMEN's
+    /corrected_odom) are not a simulator's ground truth, though both stand for the true path."""
+    if "corrected" in channel.topic.lower() and "truth" not in channel.topic.lower():
+        return "a dataset's corrected poses"
+    return "named like ground truth"
 
 
 @dataclass(frozen=True)
@@ -243,7 +251,7 @@ def _by_topic(pose: str | None, pose_topic: str, catalog: Catalog, source: str) 
 
 def _default(catalog: Catalog, source: str) -> PoseChoice:
     if catalog.truth:
-        return PoseChoice("ground-truth", catalog.truth[0], "named like ground truth (the default)")
+        return PoseChoice("ground-truth", catalog.truth[0], f"{truth_kind(catalog.truth[0])} (the default)")
     if catalog.odometry:
         return PoseChoice(
             CORRECTING, catalog.odometry[0], "odometry corrected (the default: odometry is the only pose source)"
@@ -289,7 +297,7 @@ def _candidates(catalog: Catalog, chosen: PoseChoice) -> list[tuple[str, str]]:
         if c is chosen.channel:
             verdict = f"chosen: {chosen.reason}"
         elif c in catalog.truth:
-            verdict = "named like ground truth; --pose ground-truth" + (
+            verdict = f"{truth_kind(c)}; --pose ground-truth" + (
                 f" or --pose-topic {c.topic}" if catalog.truth[0] is not c else ""
             )
         elif c in catalog.odometry:

@@ -325,3 +325,9 @@ def test_default_recording_names_hold_the_world(tmp_path, monkeypatch):
     ]
     again = runner.invoke(main, ["record", "--world", "office", "--steps", "3"])
     assert again.exit_code == 1 and "already exists" in again.output
+
+
+def test_the_command_list_is_not_cut_short():
+    listing = CliRunner().invoke(main, ["--help"]).output.split("Commands:")[1]
+    lines = [line for line in listing.splitlines() if line.strip()]
+    assert len(lines) >= 13 and not any(line.rstrip().endswith("...") for line in lines)

@@ -11,7 +11,7 @@ from . import main, warn
 from .options import POSE_TOPIC_OPTION, POSITIVE, REPLACE_OPTION, RIG_OPTION, Finite
 
 
-@main.command()
+@main.command(short_help="Describe a recording: topics, rig, poses, what is missing.")
 @click.argument("path", type=click.Path(path_type=Path))
 @POSE_TOPIC_OPTION
 @RIG_OPTION
@@ -48,7 +48,7 @@ def _guess_format(src: Path) -> str:
     return "text"
 
 
-@main.command(name="import")
+@main.command(name="import", short_help="Convert a ROS bag, rosbag2, MCAP, CARMEN or text log.")
 @click.argument("src", type=click.Path(path_type=Path))
 @click.option(
     "-o", "--output", type=click.Path(dir_okay=False, path_type=Path), required=True, help="Recording to write (.mcap)."
@@ -173,7 +173,7 @@ def import_(
 # ---- repair -------------------------------------------------------------------
 
 
-@main.command()
+@main.command(short_help="Rewrite a cut or damaged MCAP file as a whole one.")
 @click.argument("src", type=click.Path(path_type=Path))
 @click.option(
     "-o",

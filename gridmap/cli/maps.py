@@ -44,7 +44,7 @@ def _warn_options(options: Any) -> None:
         warn(text)
 
 
-@main.command()
+@main.command(short_help="Map recordings, files or folders (COMP_GRID_FROM_DATA).")
 @click.argument("paths", nargs=-1, type=click.Path(path_type=Path))
 @model_options
 @outdir_option("maps")
@@ -221,7 +221,7 @@ add_alias(compute, "compute-grid")
 # ---- evaluate -----------------------------------------------------------------
 
 
-@main.command()
+@main.command(short_help="Score written maps, or corrected paths, against the truth.")
 @click.argument("maps", nargs=-1, required=True, type=click.Path(path_type=Path))
 @truth_options
 @click.option("--model", type=RegistryChoice(model_names), help="How to read a map that has no manifest.")
@@ -278,7 +278,7 @@ def evaluate(
 # ---- sweep --------------------------------------------------------------------
 
 
-@main.command()
+@main.command(short_help="Map one recording with every combination of parameters.")
 @click.argument("recording", type=click.Path(path_type=Path))
 @click.option("--model", "models", default="p1", show_default=True, help="Comma list of models.")
 @click.option("--fuse", "fuses", help="Comma list of fusions [default: each model's].")
@@ -417,7 +417,7 @@ def sweep(
 # ---- models -----------------------------------------------------------------------
 
 
-@main.command()
+@main.command(short_help="List every theory and fusion with its parameters.")
 def models() -> None:
     """List every theory and fusion, their parameters with defaults and bounds, layers and sources."""
     from ..app.models import describe_theories

@@ -57,7 +57,7 @@ def build_simulation(
     return sim, motion
 
 
-@main.command(name="world")
+@main.command(name="world", short_help="Write the floor plan generated from a seed as world YAML.")
 @click.argument("seed", type=int)
 @click.option(
     "-o", "--output", type=click.Path(dir_okay=False, path_type=Path), help="World YAML to write [default: print it]."
@@ -101,7 +101,7 @@ def world_label(world: str) -> str:
     return world if "/" not in world and not world.endswith((".yaml", ".yml")) else Path(world).name
 
 
-@main.command()
+@main.command(short_help="Drive the simulated robot and record to MCAP (SAVE_DATA).")
 @motion_options
 @click.option(
     "-o",
@@ -152,7 +152,7 @@ def record(
 add_alias(record, "save-data")
 
 
-@main.command()
+@main.command(short_help="Drive the simulated robot and map online (DEFAULT).")
 @motion_options
 @mapping_options
 @outdir_option("maps")

@@ -272,3 +272,23 @@ def test_time_slices_merged_are_the_one_pass_map(small_recording, model, fusion,
     assert vars(merged.counts) == vars(whole.counts) and merged.counts.used > 100
     assert merged.cell_updates == whole.cell_updates
     assert merged.seconds == pytest.approx(sum(s.state["seconds"] for s in slices)) and merged.seconds > 0
+
+
+def test_a_batch_never_reads_gridmaps_own_outputs_and_maps_a_path_once(tmp_path, small_recording):
+    recs = tmp_path / "recs"
+    recs.mkdir()
+    (recs / "a.mcap").write_bytes(small_recording.read_bytes())
+    first = CliRunner().invoke(main, ["compute", str(recs), "-o", str(recs / "out"), "--mcap", "--jobs", "1"])
+    assert first.exit_code == 0, first.output
+    assert (recs / "out" / "a.map.mcap").exists()
+    again = CliRunner().invoke(main, ["compute", str(recs), "-o", str(tmp_path / "next"), "--jobs", "1"])
+    assert again.exit_code == 0, again.output
+    assert "a map set gridmap wrote" in again.output and "not a recording" not in again.output
+    assert sorted(p.relative_to(tmp_path / "next").as_posix() for p in (tmp_path / "next").rglob("*.yaml")) == [
+        "a.yaml"
+    ]
+    twice = CliRunner().invoke(
+        main, ["compute", str(recs / "a.mcap"), str(recs / "." / "a.mcap"), "-o", str(tmp_path / "t"), "--jobs", "1"]
+    )
+    assert twice.exit_code == 0, twice.output
+    assert "given more than once, mapped once" in twice.output and twice.output.count(" ok ") == 1

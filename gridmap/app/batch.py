@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import json
 import multiprocessing
 import os
 from collections.abc import Callable, Iterator
@@ -69,6 +70,25 @@ def _outside(target: Path, tree: Path) -> bool:
     return target != tree and tree not in target.parents
 
 
+MANIFEST_BYTES = 4 << 20  # a map set's manifest is a few kilobytes; anything larger is not one
+
+
+def _map_sets(folder: Path) -> dict[str, set[str]]:
+    """The files of each map set gridmap wrote in ``folder``, by stem, as their manifests list them."""
+    sets: dict[str, set[str]] = {}
+    for manifest in folder.glob("*.json"):
+        try:
+            if manifest.stat().st_size > MANIFEST_BYTES:
+                continue
+            doc = json.loads(manifest.read_text(encoding="utf-8"))
+        except (OSError, UnicodeDecodeError, ValueError):
+            continue
+        files = doc.get("files") if isinstance(doc, dict) else None
+        if str(doc.get("generator", "")).startswith("gridmap") and isinstance(files, dict):
+            sets[manifest.stem] = {str(name) for name in files.values()} | {manifest.name}
+    return sets
+
+
 def plan(paths: list[Path], outdir: Path, *, follow_symlinks: bool = False) -> tuple[list[Job], list[str]]:
     """Jobs for every recording named or found in folders, and a note for each file skipped.
 
@@ -78,15 +98,23 @@ def plan(paths: list[Path], outdir: Path, *, follow_symlinks: bool = False) -> t
     """
     jobs: list[Job] = []
     notes: list[str] = []
+    taken: set[Path] = set()
     for path in paths:
         if path.is_dir() and not is_rosbag2(path):
             base = outdir if len(paths) == 1 else outdir / path.resolve().name
             tree = path.resolve()
             found = 0
+            sets: dict[Path, dict[str, set[str]]] = {}
             for file in sorted(_walk(path, follow_symlinks)):
                 rel = file.relative_to(path)
                 if any(part.startswith(".") for part in rel.parts):
                     continue  # hidden files: editor and OS leftovers
+                own = sets.setdefault(file.parent, _map_sets(file.parent))
+                stem = next((s for s, names in own.items() if file.name in names), None)
+                if stem is not None:  # gridmap's own output, never an input (a map MCAP holds no sonar)
+                    if file.name == f"{stem}.json":
+                        notes.append(f"skipping {path / rel.parent / stem}.*: a map set gridmap wrote")
+                    continue
                 if file.is_symlink():
                     target = _target(file)
                     if target is None:
@@ -96,17 +124,33 @@ def plan(paths: list[Path], outdir: Path, *, follow_symlinks: bool = False) -> t
                         notes.append(f"skipping {path / rel}: a link out of {path} (give --follow-symlinks to map it)")
                         continue
                 if is_recording(file):
-                    jobs.append(Job(file, base / rel.parent, str(path / rel)))
+                    if _first(file, taken, notes, str(path / rel)):
+                        jobs.append(Job(file, base / rel.parent, str(path / rel)))
                     found += 1
                 else:
                     notes.append(f"skipping {path / rel}: not a recording")
             if not found:
                 raise InputError(f"no recordings (*.mcap, *.bag, rosbag2 folders) in folder {path}")
         elif path.exists():
-            jobs.append(Job(path, outdir, str(path)))  # a file, or a rosbag2 folder
+            if _first(path, taken, notes, str(path)):
+                jobs.append(Job(path, outdir, str(path)))  # a file, or a rosbag2 folder
         else:
             raise InputError(f"recording not found: {path}")
     return jobs, notes
+
+
+def _first(path: Path, taken: set[Path], notes: list[str], shown: str) -> bool:
+    """Whether ``path`` is named for the first time (the same file twice would be mapped twice at
+    once into the same files); a note when it is not."""
+    try:
+        key = path.resolve()
+    except (OSError, RuntimeError):
+        key = path.absolute()
+    if key in taken:
+        notes.append(f"skipping {shown}: given more than once, mapped once")
+        return False
+    taken.add(key)
+    return True
 
 
 def run_job(job: Job, options: ComputeOptions) -> Outcome:

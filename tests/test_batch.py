@@ -292,3 +292,20 @@ def test_a_batch_never_reads_gridmaps_own_outputs_and_maps_a_path_once(tmp_path,
     )
     assert twice.exit_code == 0, twice.output
     assert "given more than once, mapped once" in twice.output and twice.output.count(" ok ") == 1
+
+
+def test_a_sweep_does_not_write_its_table_over_a_sweep_of_other_maps(tmp_path, small_recording):
+    runner = CliRunner()
+    out = tmp_path / "sw"
+    first = runner.invoke(main, ["sweep", str(small_recording), "--eps", "0.1,0.2", "-o", str(out), "--jobs", "1"])
+    assert first.exit_code == 0, first.output
+    table = (out / "sweep.csv").read_bytes()
+    other = runner.invoke(main, ["sweep", str(small_recording), "--eps", "0.3", "-o", str(out), "--jobs", "1"])
+    assert other.exit_code == 1 and "holds a sweep of other maps (2 in its sweep.csv)" in other.output
+    assert (out / "sweep.csv").read_bytes() == table and not list(out.glob("*eps0.3*"))
+    same = runner.invoke(main, ["sweep", str(small_recording), "--eps", "0.2,0.1", "-o", str(out), "--jobs", "1"])
+    assert same.exit_code == 0, same.output
+    forced = runner.invoke(
+        main, ["sweep", str(small_recording), "--eps", "0.3", "-o", str(out), "--force", "--jobs", "1"]
+    )
+    assert forced.exit_code == 0 and "1 map -> " in forced.output

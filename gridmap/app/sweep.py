@@ -22,7 +22,7 @@ import numpy as np
 
 from ..engine import build_map, fitted_grid, prepare
 from ..engine.accumulate import cone_extent, reach_of
-from ..errors import GridmapError, ParameterError
+from ..errors import GridmapError, InputError, ParameterError
 from ..evaluate import HEADLINE, METRIC_NAMES, Truth, metrics
 from ..grid import GridSpec
 from ..inputs.extract import Extraction, extract_readings
@@ -251,6 +251,25 @@ def sweep_state(path: Path, combos: list[Combination], base: ComputeOptions, out
         truth=truth,
         world_text=world_text,
     )
+
+
+def check_earlier_sweep(outdir: Path, recording: Path, combos: list[Combination], *, force: bool) -> None:
+    """Refuse, before any work, to write a sweep's table and contact sheet over those of a sweep of
+    other maps: its map sets would stay beside a table that no longer lists them."""
+    table = outdir / "sweep.csv"
+    if force or not table.is_file():
+        return
+    try:
+        with open(table, newline="", encoding="utf-8") as f:
+            earlier = {row.get("stem", "") for row in csv.DictReader(f)}
+    except (OSError, UnicodeDecodeError, csv.Error):
+        earlier = {"?"}
+    wanted = {f"{recording.stem}.{combo.label()}" for combo in combos}
+    if earlier != wanted:
+        raise InputError(
+            f"{outdir} holds a sweep of other maps ({len(earlier)} in its sweep.csv); give --force to replace "
+            "its table and contact sheet, or choose another -o"
+        )
 
 
 def run_sweep(

@@ -344,7 +344,7 @@ def sweep(
     """
     from ..app.batch import default_jobs
     from ..app.options import ComputeOptions, GridOptions
-    from ..app.sweep import combinations, parse_list, run_sweep
+    from ..app.sweep import check_earlier_sweep, combinations, parse_list, run_sweep
     from ..engine.policy import ReadingPolicy
     from ..rig import load_rig
 
@@ -387,6 +387,7 @@ def sweep(
         margin=margin,
         force=force,
     )
+    check_earlier_sweep(outdir, recording, combos, force=force)
     with Progress(len(combos), "sweeping") as bar:
         if scheduler is not None:
             from ..app.cluster import sweep_on_cluster
@@ -411,7 +412,8 @@ def sweep(
             f"{row['stem']}: {row['readings_used']} readings used, {row['cells_touched']} cells touched, "
             f"{row['seconds']:.2f} s{scored}"
         )
-    click.echo(f"{len(result.rows)} maps -> {outdir}; contact sheet {result.sheet}; table {result.table}")
+    count = f"{len(result.rows)} map{'' if len(result.rows) == 1 else 's'}"
+    click.echo(f"{count} -> {outdir}; contact sheet {result.sheet}; table {result.table}")
 
 
 # ---- models -----------------------------------------------------------------------

@@ -154,7 +154,7 @@ def show(value: float | None, digits: int) -> str:
 
 
 def distinct(table: dict) -> list[list[tuple[str, str]]]:
-    """The pairs grouped by identical maps (p2/product is fuzzy/product by design, DESIGN section 6)."""
+    """The pairs grouped by identical maps (p2/product is fuzzy/product by design, docs/theories.md)."""
     groups: dict[str, list[tuple[str, str]]] = {}
     for model, fuse in pairs():
         key = repr([table[k] for k in sorted(table) if k[1:3] == (model, fuse)])

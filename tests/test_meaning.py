@@ -26,7 +26,7 @@ from gridmap.world import load_world
 from .conftest import simulate
 
 PAIRS = [(name, fuse) for name, spec in THEORIES.items() for fuse in spec.fusions]
-FUZZY = {"min", "product"}  # the t-norm fusions: memberships that fall with evidence (DESIGN.md)
+FUZZY = {"min", "product"}  # the t-norm fusions: memberships that fall with evidence (docs/theories.md)
 # Floors from measurement on this 150-step tour, with room below what each pair scored when
 # they were set (in brackets). A map that mixed up walls and free space sits at or below 0.5.
 SCORE_AUC_FLOOR = 0.8  # lowest then: p1/product and p2-literal/min 0.84-0.89
@@ -125,7 +125,7 @@ def test_map_server_sees_the_walls_occupied_and_the_free_space_free(written, mod
     false_walls = occupied[open_space].mean()
     assert false_walls < 0.05 and free[open_space].mean() > 0.5, (model, fuse, false_walls)
     if (model, fuse) == ("p2-literal", "bayes"):
-        assert drawn < 0.05  # as DESIGN.md says of the report's typed P2: almost no walls
+        assert drawn < 0.05  # as docs/theories.md says of the report's typed P2: almost no walls
     elif fuse in FUZZY:
         # The fuzzy score rarely passes map_server's 0.65 (p2/product draws 5% of the wall
         # faces): weak walls, but still far more often dark at a wall than in the open.

@@ -2,6 +2,7 @@
 
 import json
 import math
+import re
 
 import numpy as np
 import pytest
@@ -320,7 +321,7 @@ def test_models_lists_every_theory_with_parameters_and_sources():
     assert result.output.startswith(
         "p1: probability P1: uniform supports in the free region and the echo band\n"
         "  equations: free eps, echo 1 - eps (fuzzy: g = 1 - eps)\n"
-        "  source: the AI & Robotics occupancy-grid lab report (DESIGN section 6)\n"
+        "  source: the AI & Robotics occupancy-grid lab report (docs/theories.md)\n"
         "  --fuse bayes (default): Bayes' rule on P(occ), from 0.5: sums of log-odds, order-free\n"
         "      eps = 0.1  in (0, 1): support uncertainty\n"
         "      delta = 0.05 m  in [0, inf): half thickness of the echo band\n"
@@ -362,3 +363,19 @@ def test_the_logodds_fusion_is_named_and_told_with_its_clamp():
     fusion = build_model("logodds").fusion
     assert fusion.name == "clamped"  # the manifest's fuse, read back by evaluate
     assert fusion.summary == "log-odds added and clamped to [0.12, 0.97] after every scan, in time order"
+
+
+def test_no_output_or_help_cites_a_file_the_repository_does_not_hold():
+    from pathlib import Path
+
+    root = Path(__file__).resolve().parent.parent
+    texts = [CliRunner().invoke(main, ["models"]).output]
+    texts += [CliRunner().invoke(main, [c, "--help"]).output for c in ("compute", "record", "run", "sweep", "evaluate")]
+    texts.append((root / "README.md").read_text())
+    for text in texts:
+        assert "DESIGN" not in text
+        for cited in re.findall(r"docs/[\w./-]+\.(?:md|png)", text):
+            assert (root / cited).is_file(), cited
+    reference = (root / "docs" / "theories.md").read_text()
+    for model in ("p1", "p2", "p2-literal", "fuzzy", "ds", "rsl", "logodds", "ray", "forward"):
+        assert f"`{model}`" in reference, model

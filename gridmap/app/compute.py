@@ -1,4 +1,4 @@
-"""COMP_GRID_FROM_DATA: a recording in, a map set out (DESIGN section 8).
+"""COMP_GRID_FROM_DATA: a recording in, a map set out.
 
 A recording is mapped as it is decoded (:class:`~gridmap.inputs.extract.InputStream`
 into a growing :class:`~gridmap.engine.MapAccumulator`), so memory stays at

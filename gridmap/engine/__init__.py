@@ -1,4 +1,4 @@
-"""The mapping engine: readings sorted by a policy, folded into layers by a theory (DESIGN section 7).
+"""The mapping engine: readings sorted by a policy, folded into layers by a theory.
 
 Names are loaded when first used, so that importing a compiled kernel or the policy constants
 does not pull in the whole engine (the command line starts faster).

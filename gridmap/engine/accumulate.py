@@ -1,4 +1,4 @@
-"""The mapping engine: prepared readings + theory -> layers (DESIGN section 7).
+"""The mapping engine: prepared readings + theory -> layers.
 
 The compiled kernels list, chunk by chunk, the cells of each reading's cone
 (or, for ray theories, of its axis) split into free region and echo band;

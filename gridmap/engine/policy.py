@@ -2,7 +2,7 @@
 
 As Cartographer's ``RangeData`` keeps returns and misses apart, a reading
 knows before the engine sees it whether it is an echo, a max-range reading
-that only clears space, or nothing to use (DESIGN section 6, max-range readings).
+that only clears space, or nothing to use (docs/theories.md, max-range readings).
 """
 
 from __future__ import annotations

@@ -1,4 +1,4 @@
-"""A recording read as a stream of readings (DESIGN section 3).
+"""A recording read as a stream of readings.
 
 :class:`InputStream` decides what to read (sensor topics, the pose source,
 TF), then walks the recording once, decoding only those channels, batch by

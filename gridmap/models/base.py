@@ -219,7 +219,7 @@ MINIMUM = Fusion(
 
 
 def confidence(rho: Value, phi: Value, r: Value, half: Value) -> Value:
-    """The report's weight ``f`` (DESIGN section 6): high on the axis far before the echo."""
+    """The report's weight ``f`` (docs/theories.md): high on the axis far before the echo."""
     if np.ndim(rho) == 0:
         return min(max((abs(r - rho) / r + (half - phi) / half) / 2, 0.0), 1.0)
     f = np.abs(r - rho)

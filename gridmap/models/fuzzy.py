@@ -2,7 +2,7 @@
 
 With ``g = 1 - eps`` for ``p1`` and ``g = f (1 - eps)`` for the other shapes,
 the echo band lowers mu(occ) to ``1 - g`` and the free region lowers mu(ept)
-to ``1 - g`` (DESIGN section 6). ``fuzzy`` is the report's fuzzy model: the p2
+to ``1 - g`` (docs/theories.md). ``fuzzy`` is the report's fuzzy model: the p2
 shape under a t-norm.
 """
 

@@ -2,7 +2,7 @@
 
 ``p1`` gives uniform supports in each region; ``p2`` scales them away from 0.5
 by the confidence ``f``; ``p2-literal`` is P2 as the report typed it, ``f``
-times eps and 1 - eps (DESIGN section 6). Under min or product the same
+times eps and 1 - eps (docs/theories.md). Under min or product the same
 shapes give fuzzy memberships (:mod:`gridmap.models.fuzzy`).
 """
 

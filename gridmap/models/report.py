@@ -46,7 +46,7 @@ class FuzzyOptions(Options):
 
 
 def report_defaults(shape: str, fuse: str) -> dict[str, Any]:
-    """The report's eps and delta for a support shape under a fusion (DESIGN section 6)."""
+    """The report's eps and delta for a support shape under a fusion (docs/theories.md)."""
     if fuse == "bayes":
         return {"eps": 0.10, "delta": 0.05 if shape == "p1" else 0.15}
     return {"eps": 0.02, "delta": 0.02} if fuse == "min" else {"eps": 0.80, "delta": 0.02}
@@ -75,7 +75,7 @@ def _spec(name: str, fusions: tuple[str, ...], summary: str, equation: str) -> T
     return TheorySpec(
         name=name,
         summary=summary,
-        source="the AI & Robotics occupancy-grid lab report (DESIGN section 6)",
+        source="the AI & Robotics occupancy-grid lab report (docs/theories.md)",
         equation=equation,
         fusions=fusions,
         options=_options,

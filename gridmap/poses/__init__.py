@@ -1,4 +1,4 @@
-"""Robot poses: timed tracks and their arithmetic, and the registry of pose sources (DESIGN section 5a)."""
+"""Robot poses: timed tracks and their arithmetic, and the registry of pose sources."""
 
 from .track import Pose, PoseTrack, WheelOdometry, between, compose, inverse, wrap
 

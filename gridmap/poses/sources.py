@@ -1,4 +1,4 @@
-"""Pose sources: where the robot poses of a job come from, and why (DESIGN section 5a).
+"""Pose sources: where the robot poses of a job come from, and why.
 
 Every source is one entry of :data:`POSE_SOURCES`, typed against
 :class:`PoseSource`: it looks through a recording's pose channels, sorted once

@@ -1,5 +1,5 @@
 """Pose correction from odometry: windows, correlative matching, local maps, loop closure, a pose graph
-(DESIGN section 5a). :func:`correct_log` runs the passes a log needs; the readings builder then applies
+(README, "Maps from odometry alone"). :func:`correct_log` runs the passes a log needs; the readings builder then applies
 the :class:`Correction` to the odometry samples as they are decoded.
 
 Names are loaded when first used: the matcher's compiled loops and gtsam are only loaded by a job

@@ -104,8 +104,41 @@ def test_evaluate_written_maps_and_a_smaller_grid(small_recording, tmp_path):
     result = CliRunner().invoke(main, ["evaluate", str(tmp_path / "small.json")])
     assert result.exit_code == 0, result.output
     line = result.output.splitlines()[1]
-    assert line.startswith(str(tmp_path / "small")) and "p1/bayes eps 0.1 delta 0.05 max-range skip" in line
+    assert line.startswith(str(tmp_path / "small")) and " p1/bayes " in line
     assert "n/a" not in line
+
+
+def test_the_evaluate_table_in_every_format_with_full_names_sorted_best_first(small_recording, tmp_path):
+    import csv
+    import io
+
+    runner = CliRunner()
+    for model in ("p1", "ray", "p2"):
+        out = tmp_path / model
+        assert runner.invoke(main, ["compute", str(small_recording), "-o", str(out), "--model", model]).exit_code == 0
+    maps = [str(tmp_path / m) for m in ("p1", "ray", "p2")]
+    table = runner.invoke(main, ["evaluate", *maps]).output.splitlines()
+    header = table[0].split()
+    assert header[:3] == ["map", "theory", "f1"]
+    for title in ("free_accuracy", "continuity", "bits_per_cell", "wall_distance_mean", "wall_distance_p95"):
+        assert title in header
+    rows = list(csv.DictReader(io.StringIO(runner.invoke(main, ["evaluate", *maps, "--format", "csv"]).output)))
+    f1 = [float(r["f1"]) for r in rows]
+    assert len(rows) == 3 and f1 == sorted(f1, reverse=True)  # best first
+    assert {r["theory"].split()[0] for r in rows} == {"p1/bayes", "ray/clamped", "p2/bayes"}
+    assert "eps 0.1 delta 0.05" in next(r["theory"] for r in rows if r["theory"].startswith("p1/"))
+    assert -5 < float(rows[0]["bits_per_cell"]) < 5  # per cell, not the map's total
+    by_brier = list(
+        csv.DictReader(
+            io.StringIO(runner.invoke(main, ["evaluate", *maps, "--format", "csv", "--sort", "brier"]).output)
+        )
+    )
+    brier = [float(r["brier"]) for r in by_brier]
+    assert brier == sorted(brier)  # smaller is better
+    by_name = json.loads(runner.invoke(main, ["evaluate", *maps, "--format", "json", "--sort", "map"]).output)
+    assert [r["map"] for r in by_name] == sorted(r["map"] for r in by_name) and "wall_distance_p95" in by_name[0]
+    markdown = runner.invoke(main, ["evaluate", *maps, "--format", "markdown"]).output.splitlines()
+    assert markdown[0].startswith("| map | theory | f1 |") and markdown[1].startswith("|---|") and len(markdown) == 5
 
 
 def test_evaluate_a_map_without_manifest_needs_model(small_recording, tmp_path):

@@ -9,25 +9,12 @@ from pathlib import Path
 import numpy as np
 
 from ..errors import InputError
-from ..evaluate import metrics
+from ..evaluate import LOWER_IS_BETTER, metrics
 from ..evaluate.trajectory import TrajectoryErrors, trajectory_errors
 from ..io.maps import LoadedMap, load_map
+from .columns import COLUMNS
 from .compute import truth_for
 from .options import ComputeOptions
-
-SHOWN = (
-    "auc",
-    "precision",
-    "recall",
-    "f1",
-    "f1_strict",
-    "free_accuracy",
-    "coverage",
-    "brier",
-    "map_score",
-    "speckle",
-    "continuity",
-)
 
 
 @dataclass
@@ -86,17 +73,64 @@ def evaluate_maps(
     return rows
 
 
-def table(rows: list[Row]) -> list[str]:
-    name_w = max([len(r.name) for r in rows] + [3])
-    label_w = max([len(r.label) for r in rows] + [5])
-    lines = [f"{'map':{name_w}s}  {'model':{label_w}s} " + " ".join(f"{m[:9]:>9s}" for m in SHOWN)]
-    for row in rows:
-        cells = []
-        for m in SHOWN:
-            v = row.values[m]
-            cells.append("      n/a" if math.isnan(v) else (f"{v:9.0f}" if m == "map_score" else f"{v:9.3f}"))
-        lines.append(f"{row.name:{name_w}s}  {row.label:{label_w}s} " + " ".join(cells))
-    return lines
+def sort_rows(rows: list[Row], key: str) -> list[Row]:
+    """Best first by ``key`` (a metric; ``map`` sorts by name); maps with no value for it last."""
+    if key == "map":
+        return sorted(rows, key=lambda r: r.name)
+    sign = 1.0 if key in LOWER_IS_BETTER else -1.0
+
+    def order(row: Row) -> tuple[bool, float, str]:
+        value = row.values.get(key, math.nan)
+        missing = value is None or math.isnan(value)
+        return missing, 0.0 if missing else sign * value, row.name
+
+    return sorted(rows, key=order)
+
+
+def _cell(value: float | None, digits: int) -> str:
+    return "n/a" if value is None or math.isnan(value) else f"{value:.{digits}f}"
+
+
+def render(rows: list[Row], fmt: str = "table") -> str:
+    """The rows as a fixed-width table (the theory as model/fusion), CSV, JSON or Markdown (both with
+    the full theory label and every metric)."""
+    if fmt == "json":
+        import json
+
+        out = [
+            {"map": r.name, "theory": r.label, **{k: (None if math.isnan(v) else v) for k, v in r.values.items()}}
+            for r in rows
+        ]
+        return json.dumps(out, indent=2)
+    if fmt == "csv":
+        import csv
+        import io
+
+        buffer = io.StringIO()
+        writer = csv.writer(buffer, lineterminator="\n")
+        writer.writerow(["map", "theory", *(title for _, title, _ in COLUMNS)])
+        for r in rows:
+            writer.writerow([r.name, r.label, *(_cell(r.values.get(k), d) for k, _, d in COLUMNS)])
+        return buffer.getvalue().rstrip("\n")
+    if fmt == "markdown":
+        head = "| map | theory | " + " | ".join(title for _, title, _ in COLUMNS) + " |"
+        lines = [head, "|" + "---|" * (len(COLUMNS) + 2)]
+        for r in rows:
+            lines.append(
+                f"| {r.name} | {r.label} | " + " | ".join(_cell(r.values.get(k), d) for k, _, d in COLUMNS) + " |"
+            )
+        return "\n".join(lines)
+    names = ["map", "theory", *(title for _, title, _ in COLUMNS)]
+    body = [[r.name, r.label.split(" ")[0], *(_cell(r.values.get(k), d) for k, _, d in COLUMNS)] for r in rows]
+    widths = [max(len(name), *(len(line[c]) for line in body)) for c, name in enumerate(names)]
+    lines = [
+        "  ".join(f"{n:{w}s}" if c < 2 else f"{n:>{w}s}" for c, (n, w) in enumerate(zip(names, widths, strict=True)))
+    ]
+    for line in body:
+        lines.append(
+            "  ".join(f"{v:{w}s}" if c < 2 else f"{v:>{w}s}" for c, (v, w) in enumerate(zip(line, widths, strict=True)))
+        )
+    return "\n".join(lines)
 
 
 # ---- trajectories -------------------------------------------------------------------

@@ -8,6 +8,8 @@ from typing import Any
 
 import click
 
+from ..app.columns import FORMATS as EVALUATE_FORMATS
+from ..app.columns import SORT_KEYS as EVALUATE_SORT_KEYS
 from ..constants import MAX_RANGE_MODES
 from ..errors import InputError, ParameterError
 from . import Progress, _error, add_alias, main, note, sensor_messages, warn
@@ -243,6 +245,22 @@ add_alias(compute, "compute-grid")
     show_default=True,
     help="With --trajectory: metres of reference path between the poses the RPE compares.",
 )
+@click.option(
+    "--sort",
+    "sort_key",
+    type=click.Choice(EVALUATE_SORT_KEYS),
+    default="f1",
+    show_default=True,
+    help="The metric the maps are sorted by, best first ('map': by name).",
+)
+@click.option(
+    "--format",
+    "table_format",
+    type=click.Choice(EVALUATE_FORMATS),
+    default="table",
+    show_default=True,
+    help="How the metrics are printed: a table (theories as model/fusion), or CSV, JSON, Markdown (full theories).",
+)
 def evaluate(
     maps: tuple[Path, ...],
     truth_world: str | None,
@@ -253,6 +271,8 @@ def evaluate(
     trajectory: bool,
     reference: Path | None,
     delta: float,
+    sort_key: str,
+    table_format: str,
 ) -> None:
     """Score maps already written against ground truth: a metrics table.
 
@@ -262,7 +282,7 @@ def evaluate(
     --pose slam (their STEM.tum, and the odometry it corrected) or TUM files,
     scored against --reference or the recording's ground-truth topic.
     """
-    from ..app.evaluate import evaluate_maps, evaluate_trajectories, table, track_table
+    from ..app.evaluate import evaluate_maps, evaluate_trajectories, render, sort_rows, track_table
     from ..app.options import ComputeOptions
 
     if trajectory:
@@ -272,7 +292,7 @@ def evaluate(
         raise ParameterError("--reference goes with --trajectory")
     options = ComputeOptions(truth_world=truth_world, truth_map=truth_map, margin=margin)
     rows = evaluate_maps(maps, options, model=model, fuse=fuse)
-    click.echo("\n".join(table(rows)))
+    click.echo(render(sort_rows(rows, sort_key), table_format))
 
 
 # ---- sweep --------------------------------------------------------------------

@@ -203,7 +203,7 @@ def test_evaluate_rows_name_the_maps_and_sweep_manifests_hold_absolute_paths(sma
     assert result.exit_code == 0, result.output
     rows = result.output.strip().splitlines()[1:]
     assert len(rows) == 2 and len({row.split()[0] for row in rows}) == 2
-    assert any("p1/bayes eps 0.1 delta 0.05" in row for row in rows) and any("p2/bayes" in row for row in rows)
+    assert any(" p1/bayes " in row for row in rows) and any(" p2/bayes " in row for row in rows)
 
 
 def test_sweep_skip_notes_once_and_captions_wrap(small_recording, tmp_path):

@@ -13,6 +13,7 @@ from gridmap.evaluate import Truth, metrics, roc_auc, truth_from_map, truth_from
 from gridmap.grid import GridSpec
 from gridmap.io.mapyaml import map_yaml
 from gridmap.io.pgm import encode_pgm
+from gridmap.models.registry import THEORIES
 from gridmap.world import parse_world
 
 ROOM = (
@@ -550,3 +551,20 @@ def test_wall_surface_is_the_wall_cells_beside_free_ones_across_an_edge_not_a_co
     expected = np.zeros((5, 5), dtype=bool)
     expected[[1, 3, 2, 2], [2, 2, 1, 3]] = True
     assert np.array_equal(surface, expected)
+
+
+@pytest.mark.parametrize(
+    "model, fuse",
+    [(name, fuse) for name, spec in THEORIES.items() for fuse in spec.fusions],
+)
+def test_compute_and_evaluate_give_one_score_per_map(small_recording, tmp_path, model, fuse):
+    out = tmp_path / "maps"
+    made = CliRunner().invoke(
+        main, ["compute", str(small_recording), "-o", str(out), "--model", model, "--fuse", fuse, "--evaluate"]
+    )
+    assert made.exit_code == 0, made.output
+    manifest = json.loads((out / "small.json").read_text())["metrics"]
+    read = json.loads(CliRunner().invoke(main, ["evaluate", str(out), "--format", "json"]).output)[0]
+    for key in ("auc", "f1", "precision", "recall", "brier", "map_score_per_cell", "free_accuracy", "coverage"):
+        mine, theirs = manifest[key], read[key]
+        assert (mine is None or math.isnan(mine)) if theirs is None else round(mine, 3) == round(theirs, 3), key

@@ -338,10 +338,24 @@ def evaluation(mapped: Mapped, options: ComputeOptions) -> tuple[dict[str, float
     from ..evaluate import difference_rgb, metrics
 
     truth = truth_for(result.grid, options, mapped.world_text, str(mapped.path))
-    score = mapped.theory.score(result.layers)
-    values = metrics(score, result.observed, truth, margin=options.margin, resolution=result.grid.resolution)
-    picture = encode_png(difference_rgb(score, result.observed, truth, margin=options.margin))
+    score, observed = scored_as_written(mapped)
+    values = metrics(score, observed, truth, margin=options.margin, resolution=result.grid.resolution)
+    picture = encode_png(difference_rgb(score, observed, truth, margin=options.margin))
     return values, picture
+
+
+def scored_as_written(mapped: Mapped) -> tuple[np.ndarray, np.ndarray]:
+    """The score and observed cells of the map as its files hold it (each layer in 100 levels), so
+    that ``compute --evaluate`` and ``gridmap evaluate`` of the written set give the same figures; the
+    unrounded map when the layers written (``--layers``) do not hold all the score needs."""
+    from ..io.maps import as_written, written_view
+
+    theory, result = mapped.theory, mapped.result
+    names = [*(mapped.options.layers or tuple(result.layers)), theory.map_layer]
+    try:
+        return written_view(theory, {n: as_written(result.layers[n]) for n in names if n in result.layers})
+    except KeyError:
+        return np.asarray(theory.score(result.layers), dtype=np.float64), result.observed
 
 
 # ---- the map set -----------------------------------------------------------------------

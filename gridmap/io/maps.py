@@ -13,7 +13,7 @@ from ..errors import GridmapError, InputError
 from ..grid import GridSpec
 from ..models.registry import build_model
 from .mapyaml import inside, map_image_path, read_map_yaml
-from .pgm import read_pgm
+from .pgm import MAXVAL, read_pgm, to_levels
 
 SUFFIXES = (".json", ".yaml", ".png", ".diff.png", ".map.mcap", ".saver.yaml", ".saver.pgm")
 MAX_MANIFEST_BYTES = 4 << 20
@@ -85,6 +85,28 @@ def _layer(folder: Path, file: Any, name: str, grid: GridSpec, source: Path) -> 
     return levels[::-1].astype(np.float64) / maxval
 
 
+def as_written(values: np.ndarray) -> np.ndarray:
+    """A layer as its PGM holds it and gives it back: ``MAXVAL`` levels."""
+    return to_levels(values)[::-1].astype(np.float64) / MAXVAL
+
+
+def written_view(theory: Any, layers: dict[str, np.ndarray]) -> tuple[np.ndarray, np.ndarray]:
+    """The score and the observed cells of a map as its written layers tell them (layers read back
+    from their PGMs, or passed through :func:`as_written`): what ``gridmap evaluate`` scores, and so
+    what ``compute --evaluate`` scores too. Raises KeyError when the score needs a layer not given."""
+    score = np.asarray(theory.score(layers), dtype=np.float64)
+    fusion = theory.fusion
+    prior = theory.outputs(
+        {name: np.full((1, 1), fusion.decode(np.float64(fusion.identity(name)))) for name in theory.layers}
+    )
+    # Cells still at the prior in every layer written are the ones no reading changed.
+    observed = np.zeros(score.shape, dtype=bool)
+    for name, values in layers.items():
+        if name in prior:
+            observed |= np.abs(values - np.round(float(prior[name].ravel()[0]) * 100) / 100) > 1e-9
+    return score, observed
+
+
 def load_map(path: str | Path, *, model: str | None = None, fuse: str | None = None) -> LoadedMap:
     """A map written by `gridmap compute` (found by its manifest), or with ``model`` a map_server map."""
     path = Path(path)
@@ -100,22 +122,11 @@ def load_map(path: str | Path, *, model: str | None = None, fuse: str | None = N
             if isinstance(manifest.get("files"), dict) and name in manifest["files"]:
                 layers[name] = _layer(folder, manifest["files"][name], name, grid, manifest_path)
         try:
-            score = np.asarray(theory.score(layers), dtype=np.float64)
+            score, observed = written_view(theory, layers)
         except KeyError as exc:
             raise InputError(
                 f"{manifest_path}: the layers written do not include {exc}, which the score needs"
             ) from None
-        prior = theory.outputs(
-            {
-                name: np.full((1, 1), theory.fusion.decode(np.float64(theory.fusion.identity(name))))
-                for name in theory.layers
-            }
-        )
-        # Cells still at the prior in every layer written are the ones no reading changed.
-        observed = np.zeros(grid.shape, dtype=bool)
-        for name, values in layers.items():
-            if name in prior:
-                observed |= np.abs(values - np.round(float(prior[name].ravel()[0]) * 100) / 100) > 1e-9
         from ..app.compute import options_text
 
         label = f"{theory.name}/{theory.fusion.name} {options_text(theory)}"

@@ -34,6 +34,7 @@ from gridmap.engine.policy import ReadingPolicy, valid_mask
 from gridmap.evaluate import metrics, truth_from_world, within_sight
 from gridmap.grid import GridSpec
 from gridmap.inputs.extract import extract_readings
+from gridmap.io.maps import as_written, written_view
 from gridmap.models.registry import THEORIES
 from gridmap.world import load_world
 
@@ -84,10 +85,13 @@ def world_truth(shape: object, path: Path) -> tuple[GridSpec, object]:
 
 
 def scored(readings: object, grid: GridSpec, truth: object, model: str, fuse: str, rule: ReadingPolicy) -> dict:
+    """The metrics of the map as its files would hold it (as `compute --evaluate` scores it)."""
     options = ComputeOptions(model=model, fuse=fuse, policy=rule)
     theory = options.theory()
     result = map_readings(readings, grid, theory, options)
-    return metrics(theory.score(result.layers), result.observed, truth, resolution=result.grid.resolution)
+    names = [*result.layers, theory.map_layer]
+    score, observed = written_view(theory, {n: as_written(result.layers[n]) for n in names if n in result.layers})
+    return metrics(score, observed, truth, resolution=result.grid.resolution)
 
 
 def score_all(cache: Path) -> dict[tuple[str, str, str, str, str], dict[str, float]]:

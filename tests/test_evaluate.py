@@ -568,3 +568,19 @@ def test_compute_and_evaluate_give_one_score_per_map(small_recording, tmp_path, 
     for key in ("auc", "f1", "precision", "recall", "brier", "map_score_per_cell", "free_accuracy", "coverage"):
         mine, theirs = manifest[key], read[key]
         assert (mine is None or math.isnan(mine)) if theirs is None else round(mine, 3) == round(theirs, 3), key
+
+
+def test_the_difference_picture_carries_its_legend_below_the_map(small_recording, tmp_path):
+    from PIL import Image
+
+    from gridmap.evaluate.difference import LEGEND
+    from gridmap.io.png import scale_for
+
+    assert CliRunner().invoke(main, ["compute", str(small_recording), "-o", str(tmp_path), "--evaluate"]).exit_code == 0
+    grid = json.loads((tmp_path / "small.json").read_text())["grid"]
+    picture = np.asarray(Image.open(tmp_path / "small.diff.png").convert("RGB"))
+    factor = scale_for((grid["rows"], grid["cols"]))
+    map_rows = grid["rows"] * factor
+    assert picture.shape[0] > map_rows + 20  # a legend strip under the map
+    strip = {tuple(c) for c in picture[map_rows:].reshape(-1, 3).tolist()}
+    assert all(colour in strip for colour, _ in LEGEND)  # every colour has its swatch

@@ -31,7 +31,7 @@ from ..inputs.extract import Extraction, InputStream
 from ..io.atomic import write_set
 from ..io.mapyaml import map_yaml
 from ..io.pgm import encode_pgm
-from ..io.png import encode_png, map_png
+from ..io.png import legend_png, map_png
 from ..readings import Readings
 from ..world import load_world, parse_world
 from .options import ComputeOptions
@@ -340,7 +340,9 @@ def evaluation(mapped: Mapped, options: ComputeOptions) -> tuple[dict[str, float
     truth = truth_for(result.grid, options, mapped.world_text, str(mapped.path))
     score, observed = scored_as_written(mapped)
     values = metrics(score, observed, truth, margin=options.margin, resolution=result.grid.resolution)
-    picture = encode_png(difference_rgb(score, observed, truth, margin=options.margin))
+    from ..evaluate.difference import LEGEND
+
+    picture = legend_png(difference_rgb(score, observed, truth, margin=options.margin), LEGEND)
     return values, picture
 
 

@@ -13,6 +13,14 @@ MISSED_RGB = (220, 30, 30)
 FALSE_RGB = (40, 80, 230)
 FREE_RGB = (255, 255, 255)
 OUTSIDE_RGB = (235, 235, 235)
+LEGEND = (
+    (FOUND_RGB, "wall found"),
+    (MISSED_RGB, "wall face missed"),
+    (FALSE_RGB, "wall where there is none"),
+    (TRUE_WALL_RGB, "true wall"),
+    (FREE_RGB, "free"),
+    (OUTSIDE_RGB, "outside"),
+)
 
 
 def difference_rgb(

@@ -45,6 +45,41 @@ def encode_png(rgb: np.ndarray, *, scale: int | None = None) -> bytes:
     return out.getvalue()
 
 
+def legend_png(rgb: np.ndarray, entries: Sequence[tuple[tuple[int, int, int], str]]) -> bytes:
+    """A picture (scaled as :func:`encode_png` scales it) with a legend below it, not over it: a
+    swatch and a name for each colour, as many to a line as the picture is wide."""
+    from PIL import Image, ImageDraw, ImageFont
+
+    factor = scale_for(rgb.shape)
+    picture = Image.fromarray(np.ascontiguousarray(rgb), mode="RGB")
+    picture = picture.resize((picture.width * factor, picture.height * factor), Image.Resampling.NEAREST)
+    font = ImageFont.load_default(size=13)
+    measure = ImageDraw.Draw(picture)
+    widths = [int(measure.textlength(name, font=font)) + 34 for _, name in entries]
+    width = max(picture.width, max(widths, default=0) + 8)
+    lines: list[list[int]] = [[]]
+    used = 4
+    for k, w in enumerate(widths):
+        if lines[-1] and used + w > width:
+            lines.append([])
+            used = 4
+        lines[-1].append(k)
+        used += w
+    sheet = Image.new("RGB", (width, picture.height + 8 + 20 * len(lines)), "white")
+    sheet.paste(picture, (0, 0))
+    draw = ImageDraw.Draw(sheet)
+    for row, members in enumerate(lines):
+        x, y = 4, picture.height + 5 + 20 * row
+        for k in members:
+            colour, name = entries[k]
+            draw.rectangle((x, y + 2, x + 16, y + 14), fill=colour, outline=(120, 120, 120))
+            draw.text((x + 21, y), name, fill="black", font=font)
+            x += widths[k]
+    out = io.BytesIO()
+    sheet.save(out, format="PNG", compress_level=6)
+    return out.getvalue()
+
+
 def panels_png(panels: Sequence[tuple[str, np.ndarray]], *, scale: int | None = None) -> bytes:
     """Panels side by side, each with its label above it."""
     from PIL import Image, ImageDraw, ImageFont

@@ -6,7 +6,7 @@ from click.testing import CliRunner
 
 import gridmap.app.sweep as sweep_module
 from gridmap.app.options import ComputeOptions
-from gridmap.app.sweep import combinations, run_sweep
+from gridmap.app.sweep import Combination, combinations, run_sweep
 from gridmap.cli import main
 
 MAP_FILES = ("occ.pgm", "ept.pgm", "yaml", "png")
@@ -309,3 +309,10 @@ def test_a_sweep_does_not_write_its_table_over_a_sweep_of_other_maps(tmp_path, s
         main, ["sweep", str(small_recording), "--eps", "0.3", "-o", str(out), "--force", "--jobs", "1"]
     )
     assert forced.exit_code == 0 and "1 map -> " in forced.output
+
+
+def test_captions_say_how_far_clear_clears():
+    clear = Combination("p1", "bayes", None, None, "clear", "auto")
+    assert "max-range clear to 1.5 m" in clear.caption(("max_range",), 1.5)
+    assert "max-range clear to the max range" in clear.caption(("max_range",), None)
+    assert "max-range skip" in Combination("p1", "bayes", None, None, "skip", "auto").caption(("max_range",), 1.5)

@@ -52,14 +52,17 @@ class Combination:
         parts += [f"delta{self.delta:g}"] if self.delta is not None else []
         return "-".join([*parts, self.max_range, self.pose])
 
-    def caption(self, varying: tuple[str, ...]) -> str:
+    def caption(self, varying: tuple[str, ...], clear_range: float | None = None) -> str:
         parts = [f"{self.model}/{self.fuse}"]
         if self.eps is not None:
             parts.append(f"eps {self.eps:g}")
         if self.delta is not None:
             parts.append(f"delta {self.delta:g}")
         if "max_range" in varying or self.max_range != "skip":
-            parts.append(f"max-range {self.max_range}")
+            reach = ""
+            if self.max_range == "clear":
+                reach = f" to {clear_range:g} m" if clear_range is not None else " to the max range"
+            parts.append(f"max-range {self.max_range}{reach}")
         if "pose" in varying or self.pose not in ("ground-truth", "auto"):
             parts.append(f"pose {self.pose}")
         return ", ".join(parts)
@@ -177,7 +180,12 @@ def run_combination(combo: Combination, s: dict[str, Any], *, write: bool = True
     if truth is not None:
         values = metrics(score, result.observed, truth, margin=options.margin, resolution=result.grid.resolution)
         row.update({name: round(values[name], 6) for name in METRIC_NAMES})
-    out = {"combo": combo, "row": row, "tile": preview_rgb(score, result.observed)}
+    out = {
+        "combo": combo,
+        "row": row,
+        "tile": preview_rgb(score, result.observed),
+        "clear_range": options.policy.clear_range,
+    }
     if files is not None:
         out["files"] = files
     return out
@@ -320,7 +328,8 @@ def finish_sweep(
         for rank, i in enumerate(ranked, start=1):
             value = rows[i][HEADLINE]
             results[i]["caption"] = (
-                results[i]["combo"].caption(varying(combos)) + f", {HEADLINE.upper()} {value:.3f} (#{rank})"
+                results[i]["combo"].caption(varying(combos), results[i].get("clear_range"))
+                + f", {HEADLINE.upper()} {value:.3f} (#{rank})"
             )
         rows = sorted(rows, key=lambda row: -_sortable(row[HEADLINE]))  # best map first
     table = outdir / "sweep.csv"
@@ -363,7 +372,9 @@ def contact_sheet(results: list[dict[str, Any]], vary: tuple[str, ...], *, title
     font, small = ImageFont.load_default(size=18), ImageFont.load_default(size=13)
     probe = ImageDraw.Draw(Image.new("RGB", (1, 1)))
     chars = max(12, int(tw / max(probe.textlength("n", font=small), 1)))
-    captions = {id(r): textwrap.wrap(r.get("caption") or r["combo"].caption(vary), chars) for r in results}
+    captions = {
+        id(r): textwrap.wrap(r.get("caption") or r["combo"].caption(vary, r.get("clear_range")), chars) for r in results
+    }
     caption_h = 16 * max(len(c) for c in captions.values()) + 6
     row_labels = ["\n".join(_value_text(k, v) for k, v in zip(row_keys, values, strict=True)) for values in row_values]
     row_label_w = (

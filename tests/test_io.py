@@ -316,11 +316,15 @@ def test_a_multi_layer_preview_labels_its_panels(monkeypatch):
     png.map_png(theory, layers, np.ones((2, 2), dtype=bool))
     assert labels == [
         "score (black = occupied)",
-        "occ (white = 1)",
+        "occ (black = 1)",
         "ept (white = 1)",
         "unk (white = 1)",
         "conflict (white = 1)",
     ]
+    labels.clear()
+    fuzzy = build_model("fuzzy", "product")
+    png.map_png(fuzzy, fuzzy.outputs({n: np.zeros((2, 2)) for n in fuzzy.layers}), np.ones((2, 2), dtype=bool))
+    assert labels == ["score (black = occupied)", "ept (black = 1)", "occ (white = 1)"]
 
 
 def test_yaml_origins_are_written_as_a_person_would():

@@ -1,5 +1,7 @@
 """PNG previews: the occupancy score in grey (black = occupied), never-observed cells pale blue;
-theories with several layers get one labelled panel per layer beside the score."""
+theories with several layers get one labelled panel per layer beside the score, drawn so that walls
+are dark in every panel: a layer that is high at walls (m(occ), or a fuzzy mu(ept), which falls only
+in free space) with black = 1, any other (free space, unknown, conflict) with white = 1."""
 
 from __future__ import annotations
 
@@ -106,6 +108,12 @@ def map_png(theory: object, layers: Mapping[str, np.ndarray], observed: np.ndarr
     preview: tuple[str, ...] = theory.preview  # type: ignore[attr-defined]
     if not preview:
         return encode_png(preview_rgb(score, observed))
+    wall_high = set(getattr(theory, "preview_high_at_walls", ()))
     panels = [("score (black = occupied)", preview_rgb(score, observed))]
-    panels += [(f"{name} (white = 1)", brightness_rgb(layers[name], observed)) for name in preview]
+    for name in preview:
+        if name in wall_high:
+            dark_high = 1.0 - np.asarray(layers[name], dtype=np.float64)
+            panels.append((f"{name} (black = 1)", brightness_rgb(dark_high, observed)))
+        else:
+            panels.append((f"{name} (white = 1)", brightness_rgb(layers[name], observed)))
     return panels_png(panels)

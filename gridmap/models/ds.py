@@ -121,6 +121,7 @@ class DsModel:
     geometry: str = "cone"
     map_layer: str = "score"
     preview: tuple[str, ...] = ("occ", "ept", "unk", "conflict")
+    preview_high_at_walls: tuple[str, ...] = ("occ",)
 
     @property
     def layers(self) -> tuple[str, ...]:

@@ -28,6 +28,7 @@ class FuzzyModel:
     geometry: str = "cone"
     map_layer: str = "score"
     preview: tuple[str, ...] = ("ept", "occ")
+    preview_high_at_walls: tuple[str, ...] = ("ept",)  # mu(ept) falls only where space was seen free
 
     @property
     def needs(self) -> frozenset[str]:

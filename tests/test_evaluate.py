@@ -302,6 +302,7 @@ def test_the_summary_line_of_metrics_reads_as_documented():
         "recall": 1.0,
         "f1_strict": 0.375,
         "free_accuracy": 0.9,
+        "free_outside": 0.02,
         "coverage": 0.75,
         "brier": 0.0625,
         "map_score": -12.6,
@@ -309,8 +310,8 @@ def test_the_summary_line_of_metrics_reads_as_documented():
         "continuity": 0.5,
     }
     assert format_metrics(values) == (
-        "AUC 0.912, F1 0.500 (P 0.250 R 1.000; exact 0.375), free 0.900, coverage 0.750, Brier 0.062, "
-        "map score -13 bits, speckle 0.12/m2, continuity 0.500"
+        "AUC 0.912, F1 0.500 (P 0.250 R 1.000; exact 0.375), free 0.900, free outside 0.020, coverage 0.750, "
+        "Brier 0.062, map score -13 bits, speckle 0.12/m2, continuity 0.500"
     )
     unknown = {**values, "f1_strict": math.nan, "continuity": None}  # undefined metrics read n/a
     assert "exact n/a" in format_metrics(unknown) and format_metrics(unknown).endswith("continuity n/a")
@@ -584,3 +585,17 @@ def test_the_difference_picture_carries_its_legend_below_the_map(small_recording
     assert picture.shape[0] > map_rows + 20  # a legend strip under the map
     strip = {tuple(c) for c in picture[map_rows:].reshape(-1, 3).tolist()}
     assert all(colour in strip for colour, _ in LEGEND)  # every colour has its swatch
+
+
+def test_free_outside_is_the_share_of_free_calls_beyond_the_building():
+    # A 1 x 8 strip: a wall at column 5, indoors to its left, outside to its right.
+    occupied = np.zeros((1, 8), dtype=bool)
+    occupied[0, 5] = True
+    free = np.zeros((1, 8), dtype=bool)
+    free[0, :5] = True
+    truth = Truth(occupied, free)
+    score = np.array([[0.1, 0.1, 0.1, 0.1, 0.5, 0.9, 0.1, 0.5]])  # one outside cell called free, one unsure
+    values = metrics(score, np.ones((1, 8), dtype=bool), truth)
+    assert values["free_outside"] == pytest.approx(1 / 5)  # 4 free calls indoors, 1 outside
+    none_free = metrics(np.full((1, 8), 0.9), np.ones((1, 8), dtype=bool), truth)
+    assert math.isnan(none_free["free_outside"])

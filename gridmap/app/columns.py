@@ -11,6 +11,7 @@ COLUMNS = (
     ("f1_strict", "f1_strict", 3),
     ("auc", "auc", 3),
     ("free_accuracy", "free_accuracy", 3),
+    ("free_outside", "free_outside", 3),
     ("coverage", "coverage", 3),
     ("brier", "brier", 3),
     ("map_score_per_cell", "bits_per_cell", 3),

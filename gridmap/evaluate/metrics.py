@@ -30,6 +30,7 @@ METRIC_NAMES = (
     "f1",
     "f1_strict",
     "free_accuracy",
+    "free_outside",
     "coverage",
     "brier",
     "map_score",
@@ -39,7 +40,7 @@ METRIC_NAMES = (
     "speckle",
     "continuity",
 )
-LOWER_IS_BETTER = frozenset({"brier", "wall_distance_mean", "wall_distance_p95", "speckle"})
+LOWER_IS_BETTER = frozenset({"brier", "wall_distance_mean", "wall_distance_p95", "speckle", "free_outside"})
 
 
 def roc_auc(score: np.ndarray, positive: np.ndarray) -> float:
@@ -134,6 +135,10 @@ def metrics(
         "f1": _f1(precision, recall),
         "f1_strict": _f1(precision_strict, recall_strict),
         "free_accuracy": float((called_free & truth.free).sum() / free_cells) if free_cells else math.nan,
+        # Free space where no one has been: a cone whose echo was lost at a grazing wall clears what lies
+        # behind it. Of the cells a map calls free, the share outside the building (neither wall nor
+        # indoor space in the truth), whatever the grid's margin.
+        "free_outside": float((called_free & ~labelled).sum() / called_free.sum()) if called_free.any() else math.nan,
         "coverage": float(scored.sum() / labelled.sum()) if labelled.any() else math.nan,
         "brier": float(((score[scored] - target[scored]) ** 2).mean()) if scored.any() else math.nan,
         "map_score": float(bits.sum()),
@@ -152,7 +157,8 @@ def format_metrics(values: dict[str, Any]) -> str:
     return (
         f"AUC {show(values['auc'])}, F1 {show(values['f1'])} "
         f"(P {show(values['precision'])} R {show(values['recall'])}; exact {show(values.get('f1_strict'))}), "
-        f"free {show(values['free_accuracy'])}, coverage {show(values['coverage'])}, Brier {show(values['brier'])}, "
+        f"free {show(values['free_accuracy'])}, free outside {show(values.get('free_outside'))}, "
+        f"coverage {show(values['coverage'])}, Brier {show(values['brier'])}, "
         f"map score {show(values['map_score'], 0)} bits, speckle {show(values.get('speckle'), 2)}/m2, "
         f"continuity {show(values.get('continuity'))}"
     )

@@ -61,6 +61,7 @@ COLUMNS = [
     ("wall_distance_p95", "wall p95", 1),
     ("speckle", "speckle/m²", 2),
     ("continuity", "continuity", 3),
+    ("free_outside", "free outside", 3),
 ]
 
 

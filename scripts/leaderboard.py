@@ -34,7 +34,7 @@ from gridmap.engine.policy import ReadingPolicy, valid_mask
 from gridmap.evaluate import metrics, truth_from_world, within_sight
 from gridmap.grid import GridSpec
 from gridmap.inputs.extract import extract_readings
-from gridmap.io.maps import as_written, written_view
+from gridmap.io.maps import scored_as_written
 from gridmap.models.registry import THEORIES
 from gridmap.world import load_world
 
@@ -90,8 +90,7 @@ def scored(readings: object, grid: GridSpec, truth: object, model: str, fuse: st
     options = ComputeOptions(model=model, fuse=fuse, policy=rule)
     theory = options.theory()
     result = map_readings(readings, grid, theory, options)
-    names = [*result.layers, theory.map_layer]
-    score, observed = written_view(theory, {n: as_written(result.layers[n]) for n in names if n in result.layers})
+    score, observed = scored_as_written(theory, result.layers)
     return metrics(score, observed, truth, resolution=result.grid.resolution)
 
 

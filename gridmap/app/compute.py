@@ -336,12 +336,11 @@ def evaluation(mapped: Mapped, options: ComputeOptions) -> tuple[dict[str, float
     """The metrics of a mapped recording and its difference picture."""
     result = mapped.result
     from ..evaluate import difference_rgb, metrics
+    from ..evaluate.difference import LEGEND
 
     truth = truth_for(result.grid, options, mapped.world_text, str(mapped.path))
     score, observed = scored_as_written(mapped)
     values = metrics(score, observed, truth, margin=options.margin, resolution=result.grid.resolution)
-    from ..evaluate.difference import LEGEND
-
     picture = legend_png(difference_rgb(score, observed, truth, margin=options.margin), LEGEND)
     return values, picture
 
@@ -350,12 +349,11 @@ def scored_as_written(mapped: Mapped) -> tuple[np.ndarray, np.ndarray]:
     """The score and observed cells of the map as its files hold it (each layer in 100 levels), so
     that ``compute --evaluate`` and ``gridmap evaluate`` of the written set give the same figures; the
     unrounded map when the layers written (``--layers``) do not hold all the score needs."""
-    from ..io.maps import as_written, written_view
+    from ..io.maps import scored_as_written as written
 
     theory, result = mapped.theory, mapped.result
-    names = [*(mapped.options.layers or tuple(result.layers)), theory.map_layer]
     try:
-        return written_view(theory, {n: as_written(result.layers[n]) for n in names if n in result.layers})
+        return written(theory, result.layers, mapped.options.layers)
     except KeyError:
         return np.asarray(theory.score(result.layers), dtype=np.float64), result.observed
 

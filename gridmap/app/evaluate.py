@@ -91,6 +91,10 @@ def _cell(value: float | None, digits: int) -> str:
     return "n/a" if value is None or math.isnan(value) else f"{value:.{digits}f}"
 
 
+def _cells(row: Row) -> list[str]:
+    return [_cell(row.values.get(key), digits) for key, _, digits in COLUMNS]
+
+
 def render(rows: list[Row], fmt: str = "table") -> str:
     """The rows as a fixed-width table (the theory as model/fusion), CSV, JSON or Markdown (both with
     the full theory label and every metric)."""
@@ -110,27 +114,24 @@ def render(rows: list[Row], fmt: str = "table") -> str:
         writer = csv.writer(buffer, lineterminator="\n")
         writer.writerow(["map", "theory", *(title for _, title, _ in COLUMNS)])
         for r in rows:
-            writer.writerow([r.name, r.label, *(_cell(r.values.get(k), d) for k, _, d in COLUMNS)])
+            writer.writerow([r.name, r.label, *_cells(r)])
         return buffer.getvalue().rstrip("\n")
     if fmt == "markdown":
         head = "| map | theory | " + " | ".join(title for _, title, _ in COLUMNS) + " |"
         lines = [head, "|" + "---|" * (len(COLUMNS) + 2)]
         for r in rows:
-            lines.append(
-                f"| {r.name} | {r.label} | " + " | ".join(_cell(r.values.get(k), d) for k, _, d in COLUMNS) + " |"
-            )
+            lines.append(f"| {r.name} | {r.label} | " + " | ".join(_cells(r)) + " |")
         return "\n".join(lines)
     names = ["map", "theory", *(title for _, title, _ in COLUMNS)]
-    body = [[r.name, r.label.split(" ")[0], *(_cell(r.values.get(k), d) for k, _, d in COLUMNS)] for r in rows]
+    body = [[r.name, r.label.split(" ")[0], *_cells(r)] for r in rows]
     widths = [max(len(name), *(len(line[c]) for line in body)) for c, name in enumerate(names)]
-    lines = [
-        "  ".join(f"{n:{w}s}" if c < 2 else f"{n:>{w}s}" for c, (n, w) in enumerate(zip(names, widths, strict=True)))
-    ]
-    for line in body:
-        lines.append(
-            "  ".join(f"{v:{w}s}" if c < 2 else f"{v:>{w}s}" for c, (v, w) in enumerate(zip(line, widths, strict=True)))
+
+    def aligned(cells: list[str]) -> str:  # names to the left, figures to the right
+        return "  ".join(
+            f"{v:{w}s}" if c < 2 else f"{v:>{w}s}" for c, (v, w) in enumerate(zip(cells, widths, strict=True))
         )
-    return "\n".join(lines)
+
+    return "\n".join(aligned(cells) for cells in [names, *body])
 
 
 # ---- trajectories -------------------------------------------------------------------

@@ -107,6 +107,15 @@ def written_view(theory: Any, layers: dict[str, np.ndarray]) -> tuple[np.ndarray
     return score, observed
 
 
+def scored_as_written(
+    theory: Any, layers: dict[str, np.ndarray], wanted: tuple[str, ...] | None = None
+) -> tuple[np.ndarray, np.ndarray]:
+    """:func:`written_view` of layers still in memory, as a map set would write them: the ``wanted``
+    layers (default: all) and the theory's map layer, each in ``MAXVAL`` levels."""
+    names = [*(wanted or tuple(layers)), theory.map_layer]
+    return written_view(theory, {n: as_written(layers[n]) for n in names if n in layers})
+
+
 def load_map(path: str | Path, *, model: str | None = None, fuse: str | None = None) -> LoadedMap:
     """A map written by `gridmap compute` (found by its manifest), or with ``model`` a map_server map."""
     path = Path(path)

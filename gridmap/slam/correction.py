@@ -4,7 +4,7 @@ transforms of odometry tracks that the readings builder applies to the samples a
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from typing import Any
 
 import numpy as np
@@ -100,10 +100,10 @@ class Correction:
     def moved(self, turn: float, shift: tuple[float, float]) -> Correction:
         """The same correction in a frame turned by ``turn`` (rad) about the origin and then shifted:
         its map, as rigid as before, moved as a whole (to take the gauge out of a comparison)."""
-        c, s = math.cos(turn), math.sin(turn)
-        x, y, theta = self.corrected[:, 0], self.corrected[:, 1], self.corrected[:, 2]
-        corrected = np.c_[c * x - s * y + shift[0], s * x + c * y + shift[1], wrap(theta + turn)]
-        return Correction(self.times, self.odometry, corrected, self.calibration, self.report)
+        x, y, theta = compose(
+            (shift[0], shift[1], turn), (self.corrected[:, 0], self.corrected[:, 1], self.corrected[:, 2])
+        )
+        return replace(self, corrected=np.c_[x, y, theta])
 
     @property
     def identity(self) -> bool:

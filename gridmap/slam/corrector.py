@@ -9,8 +9,8 @@ closure: the window is searched against the local maps of older nodes near where
 be, within the pose uncertainty the odometry has gathered since the last closure, and taken only when
 no other place in the search fits nearly as well (shelf rows); each closure is a robust edge, and the
 graph is optimised as it comes. At the end the first windows are tied to the later ones too and the
-whole graph is optimised once more. A log where no window ever meets an older
-part of the path is left as odometry, never made worse.
+whole graph is optimised once more. A log where no window ever meets an older part of the path is
+left as odometry, never made worse.
 """
 
 from __future__ import annotations

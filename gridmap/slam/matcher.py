@@ -18,6 +18,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ..engine.kernels import components
 from ..grid import GridSpec
 from ._kernels import score_cube, score_poses
 
@@ -176,19 +177,8 @@ def _rival(cube: np.ndarray) -> float:
     if best <= 0:
         return 0.0
     high = plane >= 0.5 * (best + float(np.median(plane)))
-    own = np.zeros_like(high)
-    own[np.unravel_index(int(np.argmax(plane)), plane.shape)] = True
-    while True:  # the best's own part: grown through its 8 neighbours while above the level
-        grown = own.copy()
-        grown[1:, :] |= own[:-1, :]
-        grown[:-1, :] |= own[1:, :]
-        grown[:, 1:] |= grown[:, :-1].copy()
-        grown[:, :-1] |= grown[:, 1:].copy()
-        grown &= high
-        if (grown == own).all():
-            break
-        own = grown
-    others = high & ~own
+    labels, _ = components(high)
+    others = high & (labels != labels.flat[int(np.argmax(plane))])
     return max(float(plane[others].max()), 0.0) / best if others.any() else 0.0
 
 

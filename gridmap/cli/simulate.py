@@ -67,17 +67,16 @@ def world_command(seed: int, output: Path | None, force: bool) -> None:
     """The floor plan generated from SEED, as world YAML: what `--world random:SEED` drives through,
     kept to edit or to pass on."""
     from ..io.atomic import write_atomic
-    from ..worldgen import random_world_text
+    from ..worldgen import generate
 
-    text = random_world_text(seed)
+    floor = generate(seed)
     if output is None:
-        click.echo(text, nl=False)
+        click.echo(floor.text, nl=False)
         return
     if output.exists() and not force:
         raise InputError(f"{output} already exists; give --force to replace it, or choose another -o")
-    output.parent.mkdir(parents=True, exist_ok=True)
-    write_atomic(output, text.encode())
-    click.echo(f"random:{seed}: {text.splitlines()[0].split(': ', 1)[1].rstrip('.')} -> {output}")
+    write_atomic(output, floor.text.encode())
+    click.echo(f"random:{seed}: {floor.summary} -> {output}")
 
 
 def writable_folder(folder: Path) -> None:

@@ -93,3 +93,10 @@ def test_bad_seeds_are_one_line(spec):
         load_world(spec)
     result = CliRunner().invoke(main, ["record", "--world", spec, "--steps", "3", "-o", "x.mcap"])
     assert result.exit_code == 1 and "seed" in result.output and "Traceback" not in result.output
+
+
+def test_a_world_file_that_cannot_be_written_is_one_line(tmp_path):
+    blocker = tmp_path / "a-file"
+    blocker.write_text("not a folder")
+    result = CliRunner().invoke(main, ["world", "3", "-o", str(blocker / "floor.yaml")])
+    assert result.exit_code == 1 and "cannot write" in result.output and "Traceback" not in result.output

@@ -75,7 +75,13 @@ def world_command(seed: int, output: Path | None, force: bool) -> None:
         return
     if output.exists() and not force:
         raise InputError(f"{output} already exists; give --force to replace it, or choose another -o")
-    write_atomic(output, floor.text.encode())
+    blocker = next((p for p in output.parents if p.exists()), None)
+    if blocker is not None and not blocker.is_dir():
+        raise InputError(f"cannot write {output}: {blocker} is a file, not a folder")
+    try:
+        write_atomic(output, floor.text.encode())
+    except OSError as exc:  # a file where a folder should be, a read-only folder, a full disk
+        raise InputError(f"cannot write {output}: {exc.strerror or exc}") from None
     click.echo(f"random:{seed}: {floor.summary} -> {output}")
 
 

@@ -58,7 +58,7 @@ def build_simulation(
 
 
 @main.command(name="world", short_help="Write the floor plan generated from a seed as world YAML.")
-@click.argument("seed", type=int)
+@click.argument("seed", type=WholeNumber(0, 2**63 - 1, what="a seed (a whole number, 0 or more)"))
 @click.option(
     "-o", "--output", type=click.Path(dir_okay=False, path_type=Path), help="World YAML to write [default: print it]."
 )

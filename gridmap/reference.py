@@ -19,9 +19,10 @@ from typing import Any
 
 import numpy as np
 
+from .engine.geometry import RAY
 from .engine.policy import Prepared
 from .grid import GridSpec
-from .models.base import Cells
+from .models.base import Cells, UpdateRule
 
 
 def _centres(grid: GridSpec) -> tuple[list[float], list[float]]:
@@ -80,7 +81,7 @@ def ray_walk(
     return cells, end
 
 
-def reference_map(prepared: Prepared, grid: GridSpec, theory: Any) -> dict[str, np.ndarray]:
+def reference_map(prepared: Prepared, grid: GridSpec, theory: UpdateRule) -> dict[str, np.ndarray]:
     """Output layers ``(rows, cols)``, computed one cell at a time in reading order."""
     fusion = theory.fusion
     # The fused state as the fusion's combine rule keeps it (for most fusions the prior itself).
@@ -114,7 +115,7 @@ def reference_map(prepared: Prepared, grid: GridSpec, theory: Any) -> dict[str, 
             flush()
             current_scan = scan
         d = float(theory.band(r, res))
-        if theory.geometry == "ray":
+        if theory.geometry is RAY:
             walked, (ecol, erow) = ray_walk(grid, sx, sy, sx + r * math.cos(th), sy + r * math.sin(th))
             cell = Cells(r=r, half=half, miss=miss, band=d)
             if not miss and 0 <= erow < grid.rows and 0 <= ecol < grid.cols:

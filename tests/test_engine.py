@@ -238,7 +238,8 @@ def test_readings_longer_than_the_buffer_map_as_the_reference_does(model, fuse):
 
 @pytest.mark.parametrize("model", ["p1", "ray"])
 def test_row_bands_cover_the_grid_and_share_the_work_about_evenly(model):
-    from gridmap.engine.accumulate import MapAccumulator, reach_of
+    from gridmap.engine.accumulate import MapAccumulator
+    from gridmap.engine.geometry import reach_of
     from gridmap.engine.parallel import expected_updates, row_bands
 
     from .helpers import readings

@@ -21,9 +21,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from .. import __version__
-from ..engine import MapAccumulator, MapResult, Prepared, build_map, fitted_grid, prepare
-from ..engine.accumulate import cone_extent, reach_of
-from ..engine.parallel import map_in_rows
+from ..engine import MapAccumulator, MapResult, Prepared, build_map, extent_of, fitted_grid, prepare
 from ..engine.policy import Counts
 from ..errors import InputError, ParameterError
 from ..grid import GridSpec
@@ -32,6 +30,7 @@ from ..io.atomic import write_set
 from ..io.mapyaml import map_yaml
 from ..io.pgm import encode_pgm
 from ..io.png import legend_png, map_png
+from ..models.base import Theory, UpdateRule, maps_whole_log
 from ..readings import Readings
 from ..world import load_world, parse_world
 from .options import ComputeOptions
@@ -48,7 +47,7 @@ class Mapped:
     """One recording mapped, not yet written."""
 
     path: Path
-    theory: Any
+    theory: Theory
     options: ComputeOptions
     extraction: Extraction
     result: MapResult
@@ -81,11 +80,11 @@ def bundled_recording() -> Path:
     raise InputError(f"the bundled recording recordings/{BUNDLED_NAME} is not here; give a recording PATH")
 
 
-def theory_label(theory: Any) -> str:
+def theory_label(theory: Theory) -> str:
     return f"{theory.name}/{theory.fusion.name}"
 
 
-def options_text(theory: Any) -> str:
+def options_text(theory: Theory) -> str:
     values = theory.options.as_dict()
     return " ".join(f"{k} {v:g}" if isinstance(v, float) else f"{k} {v}" for k, v in values.items() if v is not None)
 
@@ -132,7 +131,7 @@ class _Read:
 def _read(
     path: Path,
     options: ComputeOptions,
-    theory: Any,
+    theory: Theory,
     *,
     window: tuple[float, float] | None = None,
     on_progress: Callable[[int, int], None] | None = None,
@@ -148,10 +147,9 @@ def _read(
         slam=options.slam,
     )
     fixed = options.grid.fixed()
-    whole = theory.geometry == "forward" or options.grid.partial
-    accumulator = (
-        None if whole else MapAccumulator(theory, fixed, resolution=options.grid.resolution, jobs=options.jobs)
-    )
+    accumulator = None  # readings held whole: a whole-log mapper's, or to fit a grid given only in part
+    if isinstance(theory, UpdateRule) and not options.grid.partial:
+        accumulator = MapAccumulator(theory, fixed, resolution=options.grid.resolution, jobs=options.jobs)
     parts: list[Prepared] = []
     counts = Counts()
     snapshots: list[tuple[float, MapResult]] = []
@@ -205,7 +203,7 @@ def _read(
 def map_recording(
     path: Path,
     options: ComputeOptions,
-    theory: Any | None = None,
+    theory: Theory | None = None,
     *,
     on_progress: Callable[[int, int], None] | None = None,
     on_iteration: Callable[[int, float], None] | None = None,
@@ -245,10 +243,10 @@ def map_slice(path: Path, options: ComputeOptions, window: tuple[float, float]) 
     """The readings of ``path`` stamped in ``window`` (seconds, lo <= t < hi), folded into layers
     (an order-free theory on a growing or the given grid)."""
     theory = options.theory()
-    if not theory.fusion.order_free or theory.geometry == "forward" or options.grid.partial:
+    if maps_whole_log(theory) or not theory.fusion.order_free or options.grid.partial:
         raise ParameterError(
             f"--split needs an order-free fusion on a whole grid: {theory_label(theory)} "
-            + ("maps all readings at once" if theory.geometry == "forward" else "applies its updates in time order")
+            + ("maps all readings at once" if maps_whole_log(theory) else "applies its updates in time order")
         )
     started = time.perf_counter()
     read = _read(path, options, theory, window=window)
@@ -259,6 +257,7 @@ def map_slice(path: Path, options: ComputeOptions, window: tuple[float, float]) 
 def merge_slices(path: Path, options: ComputeOptions, slices: list[Slice]) -> Mapped:
     """The map of the whole recording from its slices (equal to the one-process map to rounding)."""
     theory = options.theory()
+    assert isinstance(theory, UpdateRule), "map_slice maps update rules only"
     merged = MapAccumulator.merged(theory, options.grid.resolution, [s.state for s in slices])
     extraction = slices[0].extraction
     if merged.grid is None:
@@ -285,7 +284,7 @@ def _nothing_to_map(source: str, counts: Counts, pose_topic: str) -> str:
 def _map_whole(
     prepared: Prepared | None,
     counts: Counts,
-    theory: Any,
+    theory: Theory,
     options: ComputeOptions,
     source: str,
     pose_topic: str,
@@ -296,17 +295,13 @@ def _map_whole(
         raise InputError(_nothing_to_map(source, counts, pose_topic))
     grid = options.grid.fixed()
     if grid is None:
-        _, reach = reach_of(theory, prepared, options.grid.resolution)
-        half = np.zeros_like(reach) if theory.geometry == "ray" else prepared.half
-        extent = cone_extent(prepared.x, prepared.y, prepared.theta, half, reach)
+        extent = extent_of(theory, prepared, options.grid.resolution)
         assert extent is not None
         grid = fit_partial(extent, options) if options.grid.partial else fitted_grid(extent, options.grid.resolution)
-    if theory.geometry == "forward":
-        return theory.map(prepared, grid, counts=counts, on_iteration=on_iteration)
-    return map_in_rows(prepared, grid, theory, counts=counts, jobs=options.jobs)
+    return build_map(prepared, grid, theory, counts=counts, jobs=options.jobs, on_iteration=on_iteration)
 
 
-def map_readings(readings: Readings, grid: GridSpec | None, theory: Any, options: ComputeOptions) -> MapResult:
+def map_readings(readings: Readings, grid: GridSpec | None, theory: Theory, options: ComputeOptions) -> MapResult:
     """Map a readings table held in memory (sweeps, tests)."""
     prepared, counts = prepare(readings, options.policy)
     return build_map(prepared, grid, theory, counts=counts, resolution=options.grid.resolution)
@@ -361,7 +356,7 @@ def scored_as_written(mapped: Mapped) -> tuple[np.ndarray, np.ndarray]:
 # ---- the map set -----------------------------------------------------------------------
 
 
-def identity(theory: Any, options: ComputeOptions) -> dict[str, Any]:
+def identity(theory: Theory, options: ComputeOptions) -> dict[str, Any]:
     """What makes one map differ from another made from the same recording."""
     policy = options.policy
     return {
@@ -496,7 +491,7 @@ def _old_set(outdir: Path, stem: str) -> tuple[dict[str, Any] | None, list[Path]
     return old if isinstance(old, dict) else {}, listed
 
 
-def check_overwrite(outdir: Path, stem: str, theory: Any, options: ComputeOptions) -> list[Path]:
+def check_overwrite(outdir: Path, stem: str, theory: Theory, options: ComputeOptions) -> list[Path]:
     """The files of an old set to replace; refuses a set made with other settings unless --force."""
     old, listed = _old_set(outdir, stem)
     if old is None:

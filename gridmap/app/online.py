@@ -20,6 +20,7 @@ from ..inputs.builder import ReadingsBuilder
 from ..inputs.extract import Extraction
 from ..inputs.messages import decode_poses, decode_ranges, decode_transforms, decode_wheels
 from ..inputs.tf import Mounts
+from ..models.base import UpdateRule
 from ..poses.sources import PoseChoice
 from ..recording import rosmsg
 from ..recording.source import Batch, Channel
@@ -48,11 +49,12 @@ class OnlineMapper:
     def __init__(self, sim: Simulator, options: ComputeOptions) -> None:
         self.options = options
         self.world_text = sim.world.source_text
-        self.theory = options.theory()
-        if self.theory.geometry == "forward":
+        theory = options.theory()
+        if not isinstance(theory, UpdateRule):
+            name = theory.name
             raise ParameterError(
-                "--model forward maps a whole recording at once, not step by step: record with `gridmap record` "
-                "(or `gridmap run --record`) and map it with `gridmap compute --model forward`"
+                f"--model {name} maps a whole recording at once, not step by step: record with `gridmap record` "
+                f"(or `gridmap run --record`) and map it with `gridmap compute --model {name}`"
             )
         # A corrected run is mapped from the odometry as it goes, and corrected from its recording at the
         # end (the corrector needs the whole log: see `run` in cli/simulate.py).
@@ -68,7 +70,8 @@ class OnlineMapper:
             start=tuple(sim.pose),  # type: ignore[arg-type]
             keep_path=options.mcap,
         )
-        self.accumulator = MapAccumulator(self.theory, options.grid.fixed(), resolution=options.grid.resolution)
+        self.theory = theory
+        self.accumulator = MapAccumulator(theory, options.grid.fixed(), resolution=options.grid.resolution)
         self.last_time = 0.0  # stamp of the latest reading mapped
         self.feed([mounts_encoded(sim.rig)])
 

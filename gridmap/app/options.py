@@ -11,6 +11,7 @@ from ..constants import DEFAULT_RESOLUTION
 from ..engine.policy import ReadingPolicy
 from ..errors import ParameterError
 from ..grid import GridSpec
+from ..models.base import Theory
 from ..models.registry import build_model
 from ..rig import SonarRig
 from ..slam.options import SlamOptions
@@ -76,7 +77,7 @@ class ComputeOptions:
     margin: float = DEFAULT_MARGIN
     jobs: int = 1
 
-    def theory(self) -> Any:
+    def theory(self) -> Theory:
         return build_model(self.model, self.fuse, eps=self.eps, delta=self.delta, values=dict(self.sets))
 
     @property

@@ -20,8 +20,7 @@ from typing import Any
 
 import numpy as np
 
-from ..engine import build_map, fitted_grid, prepare
-from ..engine.accumulate import cone_extent, reach_of
+from ..engine import build_map, extent_of, fitted_grid, prepare
 from ..errors import GridmapError, InputError, ParameterError
 from ..evaluate import HEADLINE, METRIC_NAMES, Truth, metrics
 from ..grid import GridSpec
@@ -213,10 +212,7 @@ def shared_grid(extractions: dict[str, Extraction], combos: list[Combination], b
         prepared, _ = prepare(readings, options.policy)
         if not len(prepared):
             continue
-        theory = options.theory()
-        _, reach = reach_of(theory, prepared, base.grid.resolution)
-        half = np.zeros_like(reach) if theory.geometry == "ray" else prepared.half
-        extent = cone_extent(prepared.x, prepared.y, prepared.theta, half, reach)
+        extent = extent_of(options.theory(), prepared, base.grid.resolution)
         if extent is not None:
             box = (
                 list(extent)

@@ -10,14 +10,14 @@ import importlib
 from typing import TYPE_CHECKING, Any
 
 if TYPE_CHECKING:
-    from .accumulate import MapAccumulator, MapResult, build_map, cone_extent, fitted_grid
+    from .accumulate import MapAccumulator, MapResult, build_map, extent_of, fitted_grid
     from .policy import Counts, Prepared, ReadingPolicy, prepare
 
 _WHERE = {
     "MapAccumulator": "accumulate",
     "MapResult": "accumulate",
     "build_map": "accumulate",
-    "cone_extent": "accumulate",
+    "extent_of": "accumulate",
     "fitted_grid": "accumulate",
     "Counts": "policy",
     "Prepared": "policy",
@@ -31,7 +31,7 @@ __all__ = [
     "Prepared",
     "ReadingPolicy",
     "build_map",
-    "cone_extent",
+    "extent_of",
     "fitted_grid",
     "prepare",
 ]

@@ -1,11 +1,12 @@
 """The mapping engine: prepared readings + theory -> layers.
 
-The compiled kernels list, chunk by chunk, the cells of each reading's cone
-(or, for ray theories, of its axis) split into free region and echo band;
+The theory's geometry lists, chunk by chunk through the compiled kernels, the
+cells of each reading's cone (or of its axis) split into free region and echo band;
 the theory gives their supports as arrays, and the kernels fold them into the
 layers in the fusion's encoded space. Order-free fusions fold every update in
 reading order; scan-ordered fusions keep one update per cell per scan (echo
-band first) and apply them scan by scan.
+band first) and apply them scan by scan. A theory that maps all readings at
+once (a whole-log mapper) is given them whole by :func:`build_map`.
 
 The grid either is given (cells outside it are skipped) or grows with what
 the readings reach, so that a recording can be mapped as it is decoded, and
@@ -14,8 +15,8 @@ the readings reach, so that a recording can be mapped as it is decoded, and
 
 from __future__ import annotations
 
-import math
 import time
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -23,8 +24,9 @@ import numpy as np
 
 from ..errors import ParameterError
 from ..grid import GridSpec
-from ..models.base import Cells, Fusion
+from ..models.base import Cells, Fusion, Theory, UpdateRule, WholeLogMapper
 from . import kernels as K
+from .geometry import Box, Region, reach_of
 from .policy import Counts, Prepared
 
 CHUNK_UPDATES = 1 << 18  # updates per kernel call: the engine's memory beyond the grid (about 6 MB)
@@ -61,49 +63,6 @@ class MapResult:
         return self.counts.skipped
 
 
-def reach_of(theory: Any, p: Prepared, resolution: float) -> tuple[np.ndarray, np.ndarray]:
-    """Each reading's echo-band half width and reach (m): misses reach their range, echoes r + d."""
-    d = np.broadcast_to(np.asarray(theory.band(p.r, resolution), dtype=np.float64), p.r.shape)
-    if theory.geometry == "ray":
-        return np.ascontiguousarray(d), p.r
-    return np.ascontiguousarray(d), np.where(p.miss, p.r, np.minimum(p.r + d, p.max_range))
-
-
-def cone_cell_bound(half: np.ndarray, reach: np.ndarray, resolution: float) -> np.ndarray:
-    """An upper bound on each cone's cells: its area grown by half a cell's diagonal."""
-    eps = resolution * math.sqrt(0.5)
-    h = np.minimum(half, np.pi)
-    return (h * reach**2 + (2 * reach + 2 * h * reach) * eps + np.pi * eps**2) / resolution**2 + 2
-
-
-def ray_cell_bound(r: np.ndarray, theta: np.ndarray, resolution: float) -> np.ndarray:
-    """An upper bound on the cells a ray crosses: one per cell boundary, plus its ends."""
-    return np.abs(r * np.cos(theta)) / resolution + np.abs(r * np.sin(theta)) / resolution + 4
-
-
-def cone_extent(
-    x: np.ndarray, y: np.ndarray, theta: np.ndarray, half: np.ndarray, reach: np.ndarray
-) -> tuple[float, float, float, float] | None:
-    """The box (xmin, ymin, xmax, ymax) holding every sector: sensor, arc ends and the arc's cardinal points."""
-    if not len(x):
-        return None
-    ends = (theta - half, theta + half)
-    xs = [x, *(x + reach * np.cos(a) for a in ends)]
-    ys = [y, *(y + reach * np.sin(a) for a in ends)]
-    for k in range(4):  # the arc's cardinal points, where the arc holds them
-        cardinal = k * (np.pi / 2)
-        inside = np.abs((cardinal - theta + np.pi) % (2 * np.pi) - np.pi) <= half
-        if inside.any():
-            xs.append(x[inside] + reach[inside] * np.cos(cardinal))
-            ys.append(y[inside] + reach[inside] * np.sin(cardinal))
-    return (
-        min(float(v.min()) for v in xs if len(v)),
-        min(float(v.min()) for v in ys if len(v)),
-        max(float(v.max()) for v in xs if len(v)),
-        max(float(v.max()) for v in ys if len(v)),
-    )
-
-
 def _union(a: tuple[float, ...] | None, b: tuple[float, ...] | None) -> tuple[float, float, float, float] | None:
     if a is None or b is None:
         return b if a is None else a  # type: ignore[return-value]
@@ -125,24 +84,6 @@ def _values(support: Any) -> np.ndarray:
     return np.ascontiguousarray(support, dtype=np.float64)
 
 
-@dataclass
-class _Region:
-    """One region's updates of a chunk: cells, readings, and the geometry the theory may need."""
-
-    cells: np.ndarray
-    readings: np.ndarray
-    rho: np.ndarray | None
-    phi: np.ndarray | None
-
-    def select(self, keep: np.ndarray) -> _Region:
-        return _Region(
-            self.cells[keep],
-            self.readings[keep],
-            None if self.rho is None else self.rho[keep],
-            None if self.phi is None else self.phi[keep],
-        )
-
-
 class MapAccumulator:
     """A map being built: fold prepared readings in with :meth:`add`, read it with :meth:`result`.
 
@@ -153,7 +94,7 @@ class MapAccumulator:
 
     def __init__(
         self,
-        theory: Any,
+        theory: UpdateRule,
         grid: GridSpec | None = None,
         *,
         resolution: float | None = None,
@@ -243,8 +184,7 @@ class MapAccumulator:
         if len(prepared):
             d, reach = reach_of(self.theory, prepared, self.resolution)
             if not self.fixed:
-                half = np.zeros_like(reach) if self.theory.geometry == "ray" else prepared.half
-                box = cone_extent(prepared.x, prepared.y, prepared.theta, half, reach)
+                box = self.theory.geometry.extent(prepared, reach)
                 if box is not None:  # None is the extent of no readings
                     self.extent = _union(self.extent, box)
                     self._ensure(box)
@@ -259,10 +199,14 @@ class MapAccumulator:
 
     def fold(self, prepared: Prepared, d: np.ndarray, reach: np.ndarray) -> None:
         """Fold readings into the current grid (no growing): this accumulator's rows only."""
-        if self.theory.geometry == "ray":
-            self._fold_rays(prepared)
-        else:
-            self._fold_cones(prepared, d, reach)
+        assert self.grid is not None
+        geometry = self.theory.geometry
+        bound = geometry.cell_bound(prepared, reach, self.grid.resolution)
+        batches, capacity = self._batches(prepared, bound)
+        out = self.buffers(bool(self.theory.needs & {"rho", "phi"}), geometry.capacity(capacity, bound))
+        for chunk in geometry.chunks(prepared, d, reach, batches, K.grid_tuple(self.grid, self.rows), out):
+            assert self.fusion.order_free or chunk.whole, "a scan was cut between kernel calls"
+            self._fold(prepared[chunk.batch], chunk.band_width, chunk.free, chunk.band)
 
     def _batches(self, p: Prepared, bound: np.ndarray) -> tuple[list[slice], int]:
         """Runs of readings for the kernel calls, and the buffer size they need. Scan-ordered
@@ -282,62 +226,7 @@ class MapAccumulator:
         batches.append(slice(lo, len(p)))
         return batches, capacity
 
-    def _fold_cones(self, p: Prepared, d: np.ndarray, reach: np.ndarray) -> None:
-        assert self.grid is not None
-        theory = self.theory
-        geometry = bool(theory.needs & {"rho", "phi"})
-        gridt = K.grid_tuple(self.grid, self.rows)
-        band_ok = np.ascontiguousarray(~p.miss, dtype=np.uint8)
-        bound = cone_cell_bound(p.half, reach, self.grid.resolution)
-        batches, capacity = self._batches(p, bound)
-        out = self.buffers(geometry, capacity)
-        cap = out.capacity
-        for batch in batches:
-            q = p[batch]
-            x, y, theta, half, r = (np.ascontiguousarray(c) for c in (q.x, q.y, q.theta, q.half, q.r))
-            dd, rr, ok = (np.ascontiguousarray(c) for c in (d[batch], reach[batch], band_ok[batch]))
-            start = (0, -1, -1)
-            while start[0] < len(q):
-                nf, nb, resume = K.cone_cells(x, y, theta, half, r, dd, rr, ok, start, gridt, out)
-                # A call that cannot place one cell would be called again forever: fail instead.
-                assert resume != start, "cone_cells made no progress"
-                start = resume
-                assert self.fusion.order_free or start[0] == len(q), "a scan was cut between kernel calls"
-                free = _Region(
-                    out.cell[:nf],
-                    out.reading[:nf],
-                    out.rho[:nf] if geometry else None,
-                    out.phi[:nf] if geometry else None,
-                )
-                band = _Region(
-                    out.cell[cap - nb : cap],
-                    out.reading[cap - nb : cap],
-                    out.rho[cap - nb : cap] if geometry else None,
-                    out.phi[cap - nb : cap] if geometry else None,
-                )
-                self._fold(q, dd, free, band)
-
-    def _fold_rays(self, p: Prepared) -> None:
-        assert self.grid is not None
-        bound = ray_cell_bound(p.r, p.theta, self.grid.resolution)
-        gridt = K.grid_tuple(self.grid, self.rows)
-        hit = np.ascontiguousarray(~p.miss, dtype=np.uint8)
-        batches, capacity = self._batches(p, bound)
-        out = self.buffers(False, max(capacity, int(bound.max()) + 16))
-        cap = out.capacity
-        for batch in batches:
-            q = p[batch]
-            x, y, theta, r, h = (np.ascontiguousarray(c) for c in (q.x, q.y, q.theta, q.r, hit[batch]))
-            start = 0
-            while start < len(q):
-                nm, nh, resume = K.ray_cells(x, y, theta, r, h, start, gridt, out)
-                assert resume != start, "ray_cells made no progress"
-                start = resume
-                free = _Region(out.cell[:nm], out.reading[:nm], None, None)
-                band = _Region(out.cell[cap - nh : cap], out.reading[cap - nh : cap], None, None)
-                self._fold(q, np.zeros(len(q)), free, band)
-
-    def _cells(self, p: Prepared, d: np.ndarray, region: _Region) -> Cells:
+    def _cells(self, p: Prepared, d: np.ndarray, region: Region) -> Cells:
         needs = self.theory.needs
         idx = region.readings
         return Cells(
@@ -349,7 +238,7 @@ class MapAccumulator:
             band=d[idx] if "band" in needs else None,
         )
 
-    def _fold(self, p: Prepared, d: np.ndarray, free: _Region, band: _Region) -> None:
+    def _fold(self, p: Prepared, d: np.ndarray, free: Region, band: Region) -> None:
         theory, fusion = self.theory, self.fusion
         if not fusion.order_free:
             self._apply_scans(p, d, free, band)
@@ -368,24 +257,24 @@ class MapAccumulator:
                         (region, empty, float(value)) if np.ndim(value) == 0 else (region, _values(value), 0.0)
                     )
                 else:  # the layer keeps its value in this region: fold nothing there
-                    terms.append((_Region(region.cells[:0], region.readings[:0], None, None), empty, 0.0))
+                    terms.append((Region(region.cells[:0], region.readings[:0], None, None), empty, 0.0))
             (fr, ft, fc), (br, bt, bc) = terms
-            K._kernels.fold2(
+            K.fold(
                 self.acc[name],
-                fr.cells,
-                fr.readings,
-                ft,
-                fc,
-                br.cells,
-                br.readings,
-                bt,
-                bc,
-                fusion.kind == "min",
-                self.observed,
+                free_cells=fr.cells,
+                free_readings=fr.readings,
+                free_terms=ft,
+                free_constant=fc,
+                band_cells=br.cells,
+                band_readings=br.readings,
+                band_terms=bt,
+                band_constant=bc,
+                minimum=fusion.kind == "min",
+                observed=self.observed,
             )
         self.cell_updates += len(free.cells) + len(band.cells)
 
-    def _apply_scans(self, p: Prepared, d: np.ndarray, free: _Region, band: _Region) -> None:
+    def _apply_scans(self, p: Prepared, d: np.ndarray, free: Region, band: Region) -> None:
         """One update per cell per scan (band first), applied in rounds of distinct cells, scan order kept."""
         keep_band, keep_free = K.scan_winners(free.cells, free.readings, band.cells, band.readings, p.scan, self.stamp)
         won_free, won_band = free.select(keep_free), band.select(keep_band)
@@ -447,7 +336,7 @@ class MapAccumulator:
         }
 
     @classmethod
-    def merged(cls, theory: Any, resolution: float, states: list[dict[str, Any]]) -> MapAccumulator:
+    def merged(cls, theory: UpdateRule, resolution: float, states: list[dict[str, Any]]) -> MapAccumulator:
         """One map of the readings of several accumulators (each a :meth:`state`) of an order-free
         fusion: encoded layers added (less the prior each one started from) or minimised, cell by cell."""
         if not theory.fusion.order_free:
@@ -528,28 +417,35 @@ class MapAccumulator:
         )
 
 
+def extent_of(theory: Theory, prepared: Prepared, resolution: float) -> Box | None:
+    """The box holding every cell the readings can update under ``theory`` (None for no readings)."""
+    if isinstance(theory, WholeLogMapper):
+        return theory.extent(prepared)
+    _, reach = reach_of(theory, prepared, resolution)
+    return theory.geometry.extent(prepared, reach)
+
+
 def build_map(
     prepared: Prepared,
     grid: GridSpec | None,
-    theory: Any,
+    theory: Theory,
     *,
     counts: Counts | None = None,
     resolution: float = 0.1,
     capacity: int = CHUNK_UPDATES,
     jobs: int = 1,
+    on_iteration: Callable[[int, float], None] | None = None,
 ) -> MapResult:
-    """Fold every prepared reading into a map with ``theory``, on ``grid`` or on the fitted grid;
-    ``jobs`` threads share the rows of large batches. A theory that maps all readings at once
-    (``geometry`` "forward") is given them whole."""
-    if theory.geometry == "forward":
+    """Map every prepared reading with ``theory``, on ``grid`` or on the fitted grid: an update rule's
+    readings are folded in (``jobs`` threads share the rows of large batches), a whole-log mapper is
+    given them whole (and tells ``on_iteration`` of its passes)."""
+    if isinstance(theory, WholeLogMapper):
         if grid is None:
-            if not len(prepared):
+            extent = extent_of(theory, prepared, resolution)
+            if extent is None:
                 raise ValueError("no readings to map")
-            _, reach = reach_of(theory, prepared, resolution)
-            extent = cone_extent(prepared.x, prepared.y, prepared.theta, prepared.half, reach)
-            assert extent is not None
             grid = fitted_grid(extent, resolution)
-        return theory.map(prepared, grid, counts=counts)
+        return theory.map(prepared, grid, counts=counts, on_iteration=on_iteration)
     accumulator = MapAccumulator(theory, grid, resolution=resolution, capacity=capacity, jobs=jobs)
     accumulator.add(prepared, counts)
     if accumulator.grid is None:

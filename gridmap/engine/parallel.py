@@ -9,27 +9,26 @@ map is the same to the bit, for every fusion, order-free or not.
 from __future__ import annotations
 
 from concurrent.futures import ThreadPoolExecutor
-from typing import Any
 
 import numpy as np
 
 from ..grid import GridSpec
-from .accumulate import MapAccumulator, MapResult, cone_cell_bound, ray_cell_bound, reach_of
+from ..models.base import UpdateRule
+from .accumulate import MapAccumulator, MapResult
+from .geometry import reach_of
 from .policy import Counts, Prepared
 
 MIN_UPDATES_PER_JOB = 250_000  # below this a second thread costs more than it saves
 
 
-def expected_updates(prepared: Prepared, theory: Any, resolution: float) -> float:
+def expected_updates(prepared: Prepared, theory: UpdateRule, resolution: float) -> float:
     """About how many cell updates the readings make (the kernels' own bound, a little above the
     count: thin laser beams touch a cell per row or column they cross, not their area)."""
     _, reach = reach_of(theory, prepared, resolution)
-    if theory.geometry == "ray":
-        return float(ray_cell_bound(reach, prepared.theta, resolution).sum())
-    return float(cone_cell_bound(prepared.half, reach, resolution).sum())
+    return float(theory.geometry.cell_bound(prepared, reach, resolution).sum())
 
 
-def row_bands(prepared: Prepared, grid: GridSpec, theory: Any, jobs: int) -> list[tuple[int, int]]:
+def row_bands(prepared: Prepared, grid: GridSpec, theory: UpdateRule, jobs: int) -> list[tuple[int, int]]:
     """``jobs`` bands of rows with about the same expected work each."""
     _, reach = reach_of(theory, prepared, grid.resolution)
     res = grid.resolution
@@ -66,7 +65,7 @@ def fold_in_bands(accumulator: MapAccumulator, prepared: Prepared, d: np.ndarray
 def map_in_rows(
     prepared: Prepared,
     grid: GridSpec,
-    theory: Any,
+    theory: UpdateRule,
     *,
     counts: Counts | None = None,
     jobs: int = 1,

@@ -17,9 +17,9 @@ import math
 from collections.abc import Callable
 from dataclasses import dataclass
 
+import numba
 import numpy as np
 
-from ..engine import _kernels
 from ..poses import PoseTrack, WheelOdometry, wrap
 from ..readings import Readings
 from .messages import Ranges, Scans
@@ -76,9 +76,21 @@ def thinned(t: np.ndarray, step: float, last: float = -np.inf) -> np.ndarray:
 def sonar_scans(frames: np.ndarray) -> np.ndarray:
     """Scan number (from 0) of each sonar echo in time order: a scan ends when a sonar fires again."""
     frames = np.ascontiguousarray(frames, dtype=np.int64)
-    out = np.empty(len(frames), dtype=np.int64)
-    if len(frames):
-        _kernels.scan_numbers(frames, np.full(int(frames.max()) + 1, -1, dtype=np.int64), out)
+    if len(frames) and frames.min() < 0:
+        raise ValueError("sonar_scans: negative frame codes")
+    return _scan_numbers(frames, int(frames.max()) + 1 if len(frames) else 0)
+
+
+@numba.njit(cache=True, nogil=True)
+def _scan_numbers(frames: np.ndarray, kinds: int) -> np.ndarray:
+    seen = np.full(kinds, -1, dtype=np.int64)  # the last scan each sonar fired in
+    out = np.empty(frames.shape[0], dtype=np.int64)
+    scan = 0
+    for i in range(frames.shape[0]):
+        if seen[frames[i]] == scan:
+            scan += 1
+        seen[frames[i]] = scan
+        out[i] = scan
     return out
 
 

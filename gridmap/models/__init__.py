@@ -1,6 +1,6 @@
 """Uncertainty theories, one module each, listed in :mod:`gridmap.models.registry`."""
 
-from .base import Cells, Fusion, Options, Param, Theory
+from .base import Cells, Fusion, Options, Param, Theory, UpdateRule, WholeLogMapper, maps_whole_log
 from .registry import FUSIONS, MODELS, THEORIES, build_model, default_fusion
 
 __all__ = [
@@ -12,6 +12,9 @@ __all__ = [
     "Param",
     "THEORIES",
     "Theory",
+    "UpdateRule",
+    "WholeLogMapper",
     "build_model",
     "default_fusion",
+    "maps_whole_log",
 ]

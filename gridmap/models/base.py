@@ -1,13 +1,16 @@
 """What the engine needs from an uncertainty theory: options, supports per region, a fusion, outputs.
 
-A *theory* instance is one update rule with its options fixed (Cartographer's
-``RangeDataInserter``): for the cells of a cone's free region and of its echo
-band it gives the support of each fused layer (:meth:`Theory.free`,
-:meth:`Theory.echo`), written once with plain arithmetic so that the engine
+A *theory* instance is one of two kinds, with its options fixed. An update rule
+(:class:`UpdateRule`, Cartographer's ``RangeDataInserter``) updates cells reading
+by reading, on the cells its geometry gives: for the cells of a cone's free region and of its echo
+band it gives the support of each fused layer (:meth:`UpdateRule.free`,
+:meth:`UpdateRule.echo`), written once with plain arithmetic so that the engine
 calls it on arrays and the naive reference on single floats. A :class:`Fusion`
 says how supports combine: order-free fusions are folded in an encoded space by
 sum or minimum, in any order; scan-ordered fusions are applied scan by scan in
-time order, each cell at most once per scan.
+time order, each cell at most once per scan. A whole-log mapper
+(:class:`WholeLogMapper`) is given all readings at once and searches for the map
+that explains them.
 """
 
 from __future__ import annotations
@@ -15,11 +18,17 @@ from __future__ import annotations
 import math
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass, fields
-from typing import Any, ClassVar, Literal, Protocol
+from typing import TYPE_CHECKING, Any, ClassVar, Literal, Protocol, runtime_checkable
 
 import numpy as np
 
 from ..errors import ParameterError
+
+if TYPE_CHECKING:
+    from ..engine.accumulate import MapResult
+    from ..engine.geometry import Box, Geometry
+    from ..engine.policy import Counts, Prepared
+    from ..grid import GridSpec
 
 Value = Any  # a float (reference) or an (K,) float64 array (engine)
 
@@ -230,22 +239,47 @@ def confidence(rho: Value, phi: Value, r: Value, half: Value) -> Value:
     return f
 
 
-class Theory(Protocol):
-    """One update rule with its options: what the engine and the writers need."""
+class TheoryBase(Protocol):
+    """What every theory tells the engine, the writers and the manifests."""
 
     @property
     def name(self) -> str: ...
 
     @property
-    def fusion(self) -> Fusion: ...
+    def fusion(self) -> Fusion:
+        """How its layers are fused (for a whole-log mapper: only the prior of a cell no reading saw)."""
+        ...
 
     @property
     def options(self) -> Options: ...
 
     @property
     def layers(self) -> tuple[str, ...]:
-        """The fused layers, the state the engine keeps per cell."""
+        """The layers it keeps per cell."""
         ...
+
+    @property
+    def map_layer(self) -> str:
+        """The output layer written as the map (PGM, ROS map YAML)."""
+        ...
+
+    @property
+    def preview(self) -> tuple[str, ...]:
+        """Output layers shown beside the map in the preview PNG."""
+        ...
+
+    def outputs(self, fused: Mapping[str, np.ndarray]) -> dict[str, np.ndarray]:
+        """The layers written to disk, from the decoded fused layers."""
+        ...
+
+    def score(self, outputs: Mapping[str, np.ndarray]) -> np.ndarray:
+        """One occupancy score per cell in [0, 1], 0.5 = unknown, from the output layers."""
+        ...
+
+
+@runtime_checkable
+class UpdateRule(TheoryBase, Protocol):
+    """A theory that updates cells reading by reading: the engine folds its supports in."""
 
     @property
     def needs(self) -> frozenset[str]:
@@ -253,8 +287,8 @@ class Theory(Protocol):
         ...
 
     @property
-    def geometry(self) -> str:
-        """``cone`` (every cell of the cone) or ``ray`` (the cells along its axis)."""
+    def geometry(self) -> Geometry:
+        """Which cells a reading updates: every cell of its cone, or the cells along its axis."""
         ...
 
     def band(self, r: Any, resolution: float) -> Any:
@@ -269,10 +303,30 @@ class Theory(Protocol):
         """Supports in the echo band."""
         ...
 
-    def outputs(self, fused: Mapping[str, np.ndarray]) -> dict[str, np.ndarray]:
-        """The layers written to disk, from the decoded fused layers."""
+
+@runtime_checkable
+class WholeLogMapper(TheoryBase, Protocol):
+    """A theory that maps all readings at once (a search over maps): the engine hands them over whole."""
+
+    def extent(self, prepared: Prepared) -> Box | None:
+        """The box holding every cell the readings can tell of, for fitting the grid (None: no readings)."""
         ...
 
-    def score(self, outputs: Mapping[str, np.ndarray]) -> np.ndarray:
-        """One occupancy score per cell in [0, 1], 0.5 = unknown, from the output layers."""
+    def map(
+        self,
+        prepared: Prepared,
+        grid: GridSpec,
+        *,
+        counts: Counts | None = None,
+        on_iteration: Callable[[int, float], None] | None = None,
+    ) -> MapResult:
+        """The map of ``prepared`` on ``grid``; ``on_iteration(iteration, log_posterior)`` after each pass."""
         ...
+
+
+Theory = UpdateRule | WholeLogMapper
+
+
+def maps_whole_log(theory: Theory) -> bool:
+    """Whether the theory maps all readings at once (it cannot be fed reading by reading, split or run online)."""
+    return isinstance(theory, WholeLogMapper)

@@ -29,6 +29,7 @@ from typing import Any, ClassVar
 
 import numpy as np
 
+from ..engine.geometry import CONE, Geometry
 from ..errors import ParameterError
 from .base import Cells, Fusion, Options, Param, Value, confidence
 from .spec import TheorySpec
@@ -118,7 +119,7 @@ class DsModel:
     options: DsOptions
     fusion: Fusion
     name: str = "ds"
-    geometry: str = "cone"
+    geometry: Geometry = CONE
     map_layer: str = "score"
     preview: tuple[str, ...] = ("occ", "ept", "unk", "conflict")
     preview_high_at_walls: tuple[str, ...] = ("occ",)

@@ -40,16 +40,21 @@ import math
 import time
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
-from typing import Any, ClassVar
+from typing import TYPE_CHECKING, Any, ClassVar
 
 import numpy as np
 
-from ..engine import _kernels
 from ..engine import kernels as K
+from ..engine.geometry import CONE, Box
+from ..engine.policy import Counts, Prepared
 from ..errors import ParameterError
 from ..grid import GridSpec
-from .base import Cells, Fusion, Options, Param, Value, logit, sigmoid
+from .base import Fusion, Options, Param, logit, sigmoid
+from .forward_search import GAINS, RECOMPUTE, SWEEP, SensorModel, forward_sweep
 from .spec import TheorySpec
+
+if TYPE_CHECKING:
+    from ..engine.accumulate import MapResult
 
 MAX_PAIRS = 60_000_000  # (reading, cell) pairs held in memory: about 1.5 GB
 LIST_BUFFER = 1 << 20  # (reading, cell) pairs per kernel call while the lists are built
@@ -113,15 +118,16 @@ class Mixture:
     w_short: float
     sigma: float
 
-    def packed(self, band: float) -> tuple[Any, ...]:
-        log_miss = tuple(math.log1p(-q) for q in self.q)  # q < 1: its bound, and _best_q's
-        return (log_miss, self.w_short, 1.0 / (self.sigma * math.sqrt(2 * math.pi)), self.sigma, band)
+    def packed(self, band: float, line: float) -> SensorModel:
+        a, b, c = (math.log1p(-q) for q in self.q)  # q < 1: its bound, and _best_q's
+        norm = 1.0 / (self.sigma * math.sqrt(2 * math.pi))
+        return SensorModel((a, b, c), self.w_short, norm, self.sigma, band, line)
 
 
 @dataclass
 class Lists:
     """Each reading's cone cells sorted by distance, with their incidence bin, and where each
-    cell sits in those lists (see _kernels.c)."""
+    cell sits in those lists (see forward_search)."""
 
     r_ptr: np.ndarray
     r_cell: np.ndarray
@@ -154,7 +160,9 @@ def cone_lists(x, y, theta, half, reach, grid: GridSpec) -> Lists:
     start = (0, -1, -1)
     total = 0
     while start[0] < n:
-        nf, _nb, resume = K.cone_cells(x, y, theta, half, r, d, reach, no_band, start, gridt, out)
+        nf, _nb, resume = K.cone_cells(
+            x=x, y=y, theta=theta, half=half, r=r, d=d, reach=reach, band_ok=no_band, start=start, grid=gridt, out=out
+        )
         assert resume != start, "cone_cells made no progress"  # else the loop would never end
         start = resume
         cells.append(out.cell[:nf].copy())
@@ -213,22 +221,32 @@ class Search:
         n = len(self.z)
         self.f1, self.k1, self.cur = np.zeros(n, np.int64), np.zeros(n, np.int64), np.zeros(n)
         self.prior_logit = np.ascontiguousarray(logit(self.prior), dtype=np.float64)
-        self._run(2)
+        self._run(RECOMPUTE)
 
     def _run(self, mode: int, gains: np.ndarray | None = None) -> int:
         L = self.lists
-        lists = (L.r_ptr, L.r_cell, L.r_rho, L.r_bin, L.c_ptr, L.c_read, L.c_pos)
-        state = (self.z, self.is_max, self.inv_m, self.occ, self.f1, self.k1, self.cur)
-        out = gains if gains is not None else np.zeros(0)
-        model = self.mixture.packed(self.band)
-        return int(_kernels.forward_sweep(*lists, *state, out, self.prior_logit, model, (self.line, *self.shape), mode))
+        return forward_sweep(
+            (L.r_ptr, L.r_cell, L.r_rho, L.r_bin, L.c_ptr, L.c_read, L.c_pos),
+            z=self.z,
+            is_max=self.is_max,
+            inv_m=self.inv_m,
+            occ=self.occ,
+            f1=self.f1,
+            k1=self.k1,
+            cur=self.cur,
+            prior=self.prior_logit,
+            model=self.mixture.packed(self.band, self.line),
+            shape=self.shape,
+            mode=mode,
+            gains=gains,
+        )
 
     def sweep(self) -> int:
-        return self._run(0)
+        return self._run(SWEEP)
 
     def gains(self) -> np.ndarray:
         out = np.zeros(len(self.occ))
-        self._run(1, out)
+        self._run(GAINS, out)
         return out
 
     def log_posterior(self) -> float:
@@ -270,7 +288,7 @@ class Search:
             silent = ~echo & hit & (bins == b)
             qs.append(_best_q(r[echoes], self.k1[echoes], self.k1[silent], m.q[b]))
         self.mixture = Mixture((qs[0], qs[1], qs[2]), w_short, sigma)
-        self._run(2)
+        self._run(RECOMPUTE)
 
 
 def _best_q(weight: np.ndarray, k_echo: np.ndarray, k_silent: np.ndarray, q: float) -> float:
@@ -327,18 +345,13 @@ class ForwardModel:
     fusion: Fusion
     name: str = "forward"
     layers: tuple[str, ...] = ("occ", "llr")
-    needs: frozenset[str] = frozenset()
-    geometry: str = "forward"
     map_layer: str = "occ"
     preview: tuple[str, ...] = ()
 
-    def band(self, r: Value, resolution: float) -> Value:
-        return 0.0
-
-    def free(self, c: Cells) -> Mapping[str, Value]:  # pragma: no cover - the forward model folds nothing
-        raise NotImplementedError("the forward model maps all readings at once (map)")
-
-    echo = free
+    def extent(self, prepared: Prepared) -> Box | None:
+        """The cones up to each reading's range: what the readings tell of (the window beyond an echo only
+        says where its surface may be, and the map is not grown for it)."""
+        return CONE.extent(prepared, CONE.reach(np.zeros(len(prepared)), prepared))
 
     def outputs(self, fused: Mapping[str, np.ndarray]) -> dict[str, np.ndarray]:
         return dict(fused)
@@ -348,14 +361,13 @@ class ForwardModel:
 
     def map(
         self,
-        prepared: Any,
+        prepared: Prepared,
         grid: GridSpec,
         *,
-        counts: Any = None,
+        counts: Counts | None = None,
         on_iteration: Callable[[int, float], None] | None = None,
-    ) -> Any:
-        from ..engine.accumulate import MapResult, build_map
-        from ..engine.policy import Counts
+    ) -> MapResult:
+        from ..engine.accumulate import MapResult, build_map  # noqa: F811 - the engine imports the theories
         from .report import SPECS
 
         started = time.perf_counter()

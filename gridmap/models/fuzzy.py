@@ -13,6 +13,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ..engine.geometry import CONE, Geometry
 from .base import PRODUCT, Cells, Fusion, Value, confidence
 from .report import FuzzyOptions
 
@@ -25,7 +26,7 @@ class FuzzyModel:
     options: FuzzyOptions
     fusion: Fusion = PRODUCT
     layers: tuple[str, ...] = ("occ", "ept")
-    geometry: str = "cone"
+    geometry: Geometry = CONE
     map_layer: str = "score"
     preview: tuple[str, ...] = ("ept", "occ")
     preview_high_at_walls: tuple[str, ...] = ("ept",)  # mu(ept) falls only where space was seen free

@@ -15,6 +15,7 @@ from typing import Any, ClassVar
 
 import numpy as np
 
+from ..engine.geometry import CONE, Geometry
 from .base import Cells, Fusion, Options, Param, Value, logit, sigmoid
 from .spec import TheorySpec
 
@@ -71,7 +72,7 @@ class LogOddsModel:
     name: str = "logodds"
     layers: tuple[str, ...] = ("occ",)
     needs: frozenset[str] = frozenset()
-    geometry: str = "cone"
+    geometry: Geometry = CONE
     map_layer: str = "occ"
     preview: tuple[str, ...] = ()
 

@@ -13,6 +13,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ..engine.geometry import CONE, Geometry
 from .base import BAYES, Cells, Fusion, Value, confidence
 from .report import ProbabilityOptions
 
@@ -25,7 +26,7 @@ class ProbabilityModel:
     options: ProbabilityOptions
     fusion: Fusion = BAYES
     layers: tuple[str, ...] = ("occ",)
-    geometry: str = "cone"
+    geometry: Geometry = CONE
     map_layer: str = "occ"
     preview: tuple[str, ...] = ()
 

@@ -15,6 +15,7 @@ from typing import ClassVar
 
 import numpy as np
 
+from ..engine.geometry import RAY, Geometry
 from .base import Cells, Fusion, Options, Param, Value
 from .logodds import CLAMP_PARAMS, clamped
 from .spec import TheorySpec
@@ -36,7 +37,7 @@ class RayModel:
     name: str = "ray"
     layers: tuple[str, ...] = ("occ",)
     needs: frozenset[str] = frozenset()
-    geometry: str = "ray"
+    geometry: Geometry = RAY
     map_layer: str = "occ"
     preview: tuple[str, ...] = ()
 

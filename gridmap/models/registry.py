@@ -10,6 +10,7 @@ from typing import Any
 
 from ..errors import ParameterError
 from . import ds, forward, logodds, ray, report, rsl
+from .base import Theory
 from .spec import TheorySpec
 
 THEORIES: dict[str, TheorySpec] = {
@@ -37,7 +38,7 @@ def build_model(
     eps: float | None = None,
     delta: float | None = None,
     values: Mapping[str, Any] | None = None,
-) -> Any:
+) -> Theory:
     """A theory by name under a fusion, with its defaults for whatever is not given.
 
     ``eps`` and ``delta`` are the report's two parameters (``--eps``, ``--delta``);

@@ -20,6 +20,7 @@ from typing import ClassVar
 
 import numpy as np
 
+from ..engine.geometry import CONE, Geometry
 from .base import BAYES, Cells, Fusion, Options, Param, Value
 from .spec import TheorySpec
 
@@ -52,7 +53,7 @@ class RslModel:
     name: str = "rsl"
     layers: tuple[str, ...] = ("occ",)
     needs: frozenset[str] = frozenset({"rho", "phi", "r", "half", "miss", "band"})
-    geometry: str = "cone"
+    geometry: Geometry = CONE
     map_layer: str = "occ"
     preview: tuple[str, ...] = ()
 

@@ -7,7 +7,7 @@ from dataclasses import dataclass, fields
 from typing import Any
 
 from ..errors import ParameterError
-from .base import Fusion, Options
+from .base import Fusion, Options, Theory
 
 
 @dataclass(frozen=True)
@@ -27,10 +27,10 @@ class TheorySpec:
     options: Callable[[str], type[Options]]
     defaults: Callable[[str], Mapping[str, Any]]
     fusion: Callable[[str, Options], Fusion]
-    build: Callable[[Options, Fusion], Any]
+    build: Callable[[Options, Fusion], Theory]
     max_range: str = "skip"  # the max-range policy the theory runs with unless told otherwise
 
-    def make(self, fuse: str | None = None, values: Mapping[str, Any] | None = None) -> Any:
+    def make(self, fuse: str | None = None, values: Mapping[str, Any] | None = None) -> Theory:
         """The theory under ``fuse`` (default: the first) with ``values`` over the defaults."""
         fuse = fuse or self.fusions[0]
         if fuse not in self.fusions:

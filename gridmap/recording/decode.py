@@ -20,8 +20,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..engine import _kernels
 from ..errors import InputError
+from .records import gather_bytes
 from .schema import PRIMITIVES, Field, MsgType
 
 DTYPES = {
@@ -474,7 +474,7 @@ class BatchDecoder:
         if total == 0:
             return np.zeros(0, dtype=DTYPES[typ])
         raw = np.empty(total * size, dtype=np.uint8)
-        _kernels.gather_bytes(walk.data, np.ascontiguousarray(pos, dtype=np.int64), count * size, 0, raw)
+        gather_bytes(walk.data, pos, count * size, width=0, out=raw)
         little = walk.little[np.repeat(idx, count)]
         if size > 1 and not little.all():
             swapped = raw.reshape(total, size)
@@ -505,9 +505,7 @@ def _span(entry: tuple) -> tuple[int, int]:
 def rows(data: np.ndarray, pos: np.ndarray, lengths: np.ndarray, width: int) -> np.ndarray:
     """``data[pos[i] : pos[i] + lengths[i]]`` as rows of ``width`` bytes, zero-padded."""
     out = np.empty((len(pos), width), dtype=np.uint8)
-    _kernels.gather_bytes(
-        data, np.ascontiguousarray(pos, dtype=np.int64), np.ascontiguousarray(lengths, dtype=np.int64), width, out
-    )
+    gather_bytes(data, pos, lengths, width=width, out=out)
     return out
 
 

@@ -23,23 +23,30 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+from mcap.opcode import Opcode
 
-from ..engine import _kernels
 from ..errors import InputError
+from .records import RecordIndex, record_index, segment_index
 from .schema import normalise
 from .source import BATCH_BYTES, MAX_WORLD_BYTES, Batch, Channel, SourceInfo
 
 MAGIC = b"\x89MCAP0\r\n"
-OP_HEADER, OP_FOOTER, OP_SCHEMA, OP_CHANNEL, OP_MESSAGE, OP_CHUNK = 0x01, 0x02, 0x03, 0x04, 0x05, 0x06
-OP_MESSAGE_INDEX, OP_CHUNK_INDEX, OP_ATTACHMENT, OP_STATISTICS, OP_METADATA, OP_DATA_END = (
-    0x07,
-    0x08,
-    0x09,
-    0x0B,
-    0x0C,
-    0x0F,
+# The opcodes as plain ints: they are compared with numpy arrays of opcode bytes.
+OP_HEADER, OP_FOOTER, OP_SCHEMA, OP_CHANNEL, OP_MESSAGE, OP_CHUNK = (
+    int(op) for op in (Opcode.HEADER, Opcode.FOOTER, Opcode.SCHEMA, Opcode.CHANNEL, Opcode.MESSAGE, Opcode.CHUNK)
 )
-OP_ATTACHMENT_INDEX, OP_METADATA_INDEX = 0x0A, 0x0D
+OP_MESSAGE_INDEX, OP_CHUNK_INDEX, OP_ATTACHMENT, OP_STATISTICS, OP_METADATA, OP_DATA_END = (
+    int(op)
+    for op in (
+        Opcode.MESSAGE_INDEX,
+        Opcode.CHUNK_INDEX,
+        Opcode.ATTACHMENT,
+        Opcode.STATISTICS,
+        Opcode.METADATA,
+        Opcode.DATA_END,
+    )
+)
+OP_ATTACHMENT_INDEX, OP_METADATA_INDEX = int(Opcode.ATTACHMENT_INDEX), int(Opcode.METADATA_INDEX)
 MAX_CHUNK_BYTES = 1 << 30  # uncompressed: larger chunks are damage (writers use a few MB)
 INDEX_BATCH = 1 << 10  # top-level records indexed at a time: walking their headers reads their pages in
 BATCH_MESSAGES = 16384  # messages held before they are decoded together: enough for numpy to pay off
@@ -104,12 +111,9 @@ def index_records(data: Any, start: int, end: int) -> Iterator[Records]:
     pos = start
     while True:
         room = min(INDEX_BATCH, (end - pos) // 9 + 1)
-        ops = np.empty(room, dtype=np.uint8)
-        body = np.empty(room, dtype=np.int64)
-        length = np.empty(room, dtype=np.int64)
-        channel = np.empty(room, dtype=np.int64)
-        log_ns = np.empty(room, dtype=np.int64)
-        count, stop, status = _kernels.record_index(buf, pos, end, ops, body, length, channel, log_ns)
+        index = RecordIndex(room)
+        count, stop, status = record_index(buf, start=pos, end=end, out=index)
+        ops, body, length, channel, log_ns = index.arrays()
         yield ops[:count], body[:count], length[:count], channel[:count], log_ns[:count], stop, status
         if count < room or stop >= end:
             return
@@ -507,10 +511,10 @@ class McapSource(SourceInfo):
         # of tiny records gets a second walk with room for the worst case (9 bytes each).
         room, count = used // 31 + 64 * len(chunks), -1
         while count < 0:
-            ops = np.empty(room, dtype=np.uint8)
-            body, length, ids, log_ns = (np.empty(room, dtype=np.int64) for _ in range(4))
+            index = RecordIndex(room)
             status = np.zeros(len(chunks), dtype=np.uint8)
-            count = _kernels.segment_index(buf, ends, ops, body, length, ids, log_ns, status)
+            count = segment_index(buf, ends=ends, out=index, status=status)
+            ops, body, length, ids, log_ns = index.arrays()
             room = used // 9 + 1
         for k in np.flatnonzero(status).tolist():
             self._lost_chunk(chunks[k][1], chunks[k][2], "its records do not add up")

@@ -1,0 +1,174 @@
+"""Walking MCAP records and gathering message bytes, compiled (numba) behind checked wrappers.
+
+A record is an opcode byte, a little-endian uint64 body length and the body (the MCAP spec's
+framing); a message's body starts with its channel id (uint16), sequence (uint32) and log time
+(uint64). The loops trust their arguments; the wrappers check ranges and output sizes first.
+"""
+
+from __future__ import annotations
+
+import numba
+import numpy as np
+from mcap.opcode import Opcode
+
+RECORD_HEADER = 9  # opcode and body length
+MESSAGE_HEAD = 22  # channel id, sequence, log time and publish time: what a message body starts with
+OP_MESSAGE = int(Opcode.MESSAGE)
+WALKED, CUT, ZEROS = 0, 1, 2  # how a walk ended: at the range's end, at a record running past it, at opcode 0
+
+
+@numba.njit(cache=True, inline="always")
+def _u64(data: np.ndarray, p: int) -> np.uint64:
+    v = np.uint64(0)
+    for k in range(7, -1, -1):
+        v = (v << np.uint64(8)) | np.uint64(data[p + k])
+    return v
+
+
+@numba.njit(cache=True, inline="always")
+def _index_record(data, pos, length, at, ops, body, lengths, channel, log_time) -> None:
+    op = data[pos]
+    ops[at] = op
+    body[at] = pos + RECORD_HEADER
+    lengths[at] = length
+    channel[at] = -1
+    log_time[at] = 0
+    if op == OP_MESSAGE and length >= MESSAGE_HEAD:
+        m = pos + RECORD_HEADER
+        channel[at] = np.int64(data[m]) | (np.int64(data[m + 1]) << 8)
+        log_time[at] = np.int64(_u64(data, m + 6))
+
+
+@numba.njit(cache=True, nogil=True)
+def _walk(data, start, end, ops, body, lengths, channel, log_time):
+    pos = start
+    count = 0
+    status = WALKED
+    cap = ops.shape[0]
+    while pos < end and count < cap:
+        if end - pos < RECORD_HEADER:
+            status = CUT
+            break
+        length = _u64(data, pos + 1)
+        if data[pos] == 0:
+            status = ZEROS
+            break
+        if length > np.uint64(end - pos - RECORD_HEADER):
+            status = CUT
+            break
+        _index_record(data, pos, np.int64(length), count, ops, body, lengths, channel, log_time)
+        count += 1
+        pos += RECORD_HEADER + np.int64(length)
+    return count, pos, status
+
+
+@numba.njit(cache=True, nogil=True)
+def _segments(data, ends, ops, body, lengths, channel, log_time, status):
+    count = 0
+    cap = ops.shape[0]
+    pos = 0
+    for s in range(ends.shape[0]):
+        end = ends[s]
+        first = count
+        status[s] = 0
+        while pos < end:
+            if end - pos < RECORD_HEADER or data[pos] == 0:
+                break
+            length = _u64(data, pos + 1)
+            if length > np.uint64(end - pos - RECORD_HEADER):
+                break
+            if count == cap:
+                return -1
+            _index_record(data, pos, np.int64(length), count, ops, body, lengths, channel, log_time)
+            count += 1
+            pos += RECORD_HEADER + np.int64(length)
+        if pos != end:
+            status[s] = 1
+            count = first
+            pos = end
+    return count
+
+
+@numba.njit(cache=True, nogil=True)
+def _gather(data, pos, lengths, width, out):
+    size = data.shape[0]
+    at = 0
+    for i in range(pos.shape[0]):
+        p = pos[i]
+        length = lengths[i]
+        have = 0
+        if 0 <= p < size:
+            have = min(length, size - p)
+        for k in range(have):
+            out[at + k] = data[p + k]
+        span = width if width > 0 else length
+        for k in range(max(have, 0), span):
+            out[at + k] = 0
+        at += span
+
+
+class RecordIndex:
+    """Output arrays for ``room`` records: opcode, body start and length; a message's channel id and
+    log time (-1 and 0 for other records)."""
+
+    def __init__(self, room: int) -> None:
+        self.ops = np.empty(room, dtype=np.uint8)
+        self.body = np.empty(room, dtype=np.int64)
+        self.length = np.empty(room, dtype=np.int64)
+        self.channel = np.empty(room, dtype=np.int64)
+        self.log_time = np.empty(room, dtype=np.int64)
+
+    def __len__(self) -> int:
+        return len(self.ops)
+
+    def arrays(self) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        return self.ops, self.body, self.length, self.channel, self.log_time
+
+
+def _bytes(data: np.ndarray) -> None:
+    if not isinstance(data, np.ndarray) or data.dtype != np.uint8 or data.ndim != 1 or not data.flags.c_contiguous:
+        raise TypeError("data: expected a contiguous 1-D uint8 array")
+
+
+def record_index(data: np.ndarray, *, start: int, end: int, out: RecordIndex) -> tuple[int, int, int]:
+    """Index the records of ``data[start:end]`` one after another into ``out`` until it is full.
+    Returns (count, stop position, status): WALKED, CUT (a record would run past ``end``: cut or
+    damaged) or ZEROS (opcode 0, which no writer emits)."""
+    _bytes(data)
+    if not 0 <= start <= end <= len(data):
+        raise ValueError(f"record_index: range {start}..{end} is not inside {len(data)} bytes")
+    count, stop, status = _walk(data, start, end, *out.arrays())
+    return int(count), int(stop), int(status)
+
+
+def segment_index(data: np.ndarray, *, ends: np.ndarray, out: RecordIndex, status: np.ndarray) -> int:
+    """Index the records of decompressed chunks laid end to end in ``data`` (chunk k ends at
+    ``ends[k]``). A chunk whose records do not add up to its length gets status 1 and contributes
+    none. Returns the number of records, or -1 when ``out`` cannot hold them all."""
+    _bytes(data)
+    ends = np.ascontiguousarray(ends, dtype=np.int64)
+    if len(ends) and (np.any(np.diff(ends) < 0) or ends[0] < 0 or ends[-1] > len(data)):
+        raise ValueError("segment_index: chunk ends out of order or past the data")
+    if status.dtype != np.uint8 or len(status) < len(ends):
+        raise ValueError("segment_index: a uint8 status per chunk is needed")
+    return int(_segments(data, ends, *out.arrays(), status))
+
+
+def gather_bytes(data: np.ndarray, pos: np.ndarray, lengths: np.ndarray, *, width: int, out: np.ndarray) -> None:
+    """Copy ``data[pos[i] : pos[i] + lengths[i]]`` for every i into ``out``: as rows of ``width``
+    bytes, zero-padded (width > 0), or packed one after another (width 0). Bytes past the end of
+    ``data`` read as zero."""
+    _bytes(data)
+    pos = np.ascontiguousarray(pos, dtype=np.int64)
+    lengths = np.ascontiguousarray(lengths, dtype=np.int64)
+    if not isinstance(out, np.ndarray) or out.dtype != np.uint8 or not out.flags.c_contiguous:
+        raise TypeError("out: expected a contiguous uint8 array")
+    flat = out.reshape(-1)
+    if len(lengths) != len(pos) or width < 0 or (len(lengths) and lengths.min() < 0):
+        raise ValueError("gather_bytes: bad lengths")
+    if width > 0 and len(lengths) and lengths.max() > width:
+        raise ValueError(f"gather_bytes: a run longer than the rows' {width} bytes")
+    need = width * len(pos) if width > 0 else int(lengths.sum())
+    if need > len(flat):
+        raise ValueError(f"gather_bytes: {need} bytes do not fit in {len(flat)}")
+    _gather(data, pos, lengths, width, flat)

@@ -7,6 +7,8 @@ TOPIC_SONAR = "/sonar_base"
 TOPIC_GROUND_TRUTH = "/ground_truth_odom"
 TOPIC_ODOM = "/mobile_base_controller/odom"
 TOPIC_JOINT_STATES = "/joint_states"
+TOPIC_MAP = "/map"  # what gridmap writes: the map and the path it was made with
+TOPIC_PATH = "/path"
 
 FRAME_ODOM = "odom"
 FRAME_WORLD = "map"
@@ -27,6 +29,9 @@ TYPE_JOINT_STATE = "sensor_msgs/msg/JointState"
 TYPE_LASER_SCAN = "sensor_msgs/msg/LaserScan"
 TYPE_POSE_STAMPED = "geometry_msgs/msg/PoseStamped"
 TYPE_POSE_COVARIANCE = "geometry_msgs/msg/PoseWithCovarianceStamped"
+TYPE_OCCUPANCY_GRID = "nav_msgs/msg/OccupancyGrid"
+TYPE_MAP_META = "nav_msgs/msg/MapMetaData"
+TYPE_PATH = "nav_msgs/msg/Path"
 POSE_TYPES = (TYPE_ODOMETRY, TYPE_POSE_COVARIANCE, TYPE_POSE_STAMPED)
 # Names that mark a pose topic as the best poses there are: a simulator's truth,
 # or the corrected poses of a dataset.

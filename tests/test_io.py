@@ -1,5 +1,6 @@
 import errno
 import io
+import json
 import os
 import sys
 import time
@@ -330,3 +331,20 @@ def test_a_multi_layer_preview_labels_its_panels(monkeypatch):
 def test_yaml_origins_are_written_as_a_person_would():
     grid = GridSpec(0.1 - 0.4, -(0.1 + 0.2), 0.1, 5, 5)  # -0.30000000000000004 both
     assert b"origin:\n- -0.3\n- -0.3\n- 0.0\n" in map_yaml("m.pgm", grid)
+
+
+def test_every_registered_map_format_is_a_choice_and_writes_what_its_manifest_names(small_recording, tmp_path):
+    from click.testing import CliRunner
+
+    from gridmap.cli import main
+    from gridmap.cli.maps import compute
+    from gridmap.io.writers import FORMATS
+
+    choices = next(p.type.choices for p in compute.params if p.name == "fmt")
+    assert tuple(choices) == tuple(FORMATS)
+    for name in FORMATS:
+        out = tmp_path / name
+        result = CliRunner().invoke(main, ["compute", str(small_recording), "-o", str(out), "--format", name])
+        assert result.exit_code == 0, result.output
+        manifest = json.loads((out / "small.json").read_text())
+        assert sorted(manifest["files"].values()) == sorted(p.name for p in out.iterdir())

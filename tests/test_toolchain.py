@@ -257,25 +257,26 @@ def test_multi_layer_png_shows_the_layers_side_by_side(small_recording, tmp_path
     ],
 )
 def test_map_mcap_stamps_frames_and_poses_message_by_message(path_times, snapshot_times, end):
-    from types import SimpleNamespace
-
     from gridmap import __version__
     from gridmap.grid import GridSpec
     from gridmap.io.map_mcap import map_mcap
+    from gridmap.io.mapset import Layers, MapSet, Trajectory
     from gridmap.models import build_model
 
     grid = GridSpec(1.5, -2.0, 0.1, 3, 4)
     score = np.linspace(0.0, 1.0, 12).reshape(3, 4)
     observed = score != score[1, 1]
-    result = SimpleNamespace(grid=grid, layers={"occ": score, "ept": 1 - score}, observed=observed)
+    final = Layers({"occ": score, "ept": 1 - score}, observed, grid)
     path = None if path_times is None else np.array([[t, 0.5 * t, -t, 0.1 * t] for t in path_times])
-    mapped = SimpleNamespace(
-        theory=build_model("p1"),
-        result=result,
-        snapshots=[(t, result) for t in snapshot_times],
-        extraction=SimpleNamespace(robot_path=path),
+    maps = MapSet(
+        build_model("p1"),
+        "p1/bayes",
+        final,
+        ("occ",),
+        Trajectory(path) if path is not None else None,
+        [(t, final) for t in snapshot_times],
     )
-    reader = make_reader(io.BytesIO(map_mcap(mapped)), decoder_factories=[DecoderFactory()])
+    reader = make_reader(io.BytesIO(map_mcap(maps)), decoder_factories=[DecoderFactory()])
     assert reader.get_header().library == f"gridmap {__version__}" and reader.get_header().profile == "ros2"
     assert {c.compression for c in reader.get_summary().chunk_indexes} == {"zstd"}
     messages = [(c.topic, m.log_time, d) for _, c, m, d in reader.iter_decoded_messages()]

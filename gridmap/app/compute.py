@@ -27,10 +27,10 @@ from ..errors import InputError, ParameterError
 from ..grid import GridSpec
 from ..inputs.extract import Extraction, InputStream
 from ..io.atomic import write_set
-from ..io.mapyaml import map_yaml
-from ..io.pgm import encode_pgm
-from ..io.png import legend_png, map_png
-from ..models.base import Theory, UpdateRule, maps_whole_log
+from ..io.mapset import Layers, MapSet, Trajectory
+from ..io.png import legend_png
+from ..io.writers import set_files
+from ..models.base import Theory, UpdateRule, maps_whole_log, options_text, theory_label
 from ..readings import Readings
 from ..world import load_world, parse_world
 from .options import ComputeOptions
@@ -78,15 +78,6 @@ def bundled_recording() -> Path:
         if candidate.is_file():
             return candidate
     raise InputError(f"the bundled recording recordings/{BUNDLED_NAME} is not here; give a recording PATH")
-
-
-def theory_label(theory: Theory) -> str:
-    return f"{theory.name}/{theory.fusion.name}"
-
-
-def options_text(theory: Theory) -> str:
-    values = theory.options.as_dict()
-    return " ".join(f"{k} {v:g}" if isinstance(v, float) else f"{k} {v}" for k, v in values.items() if v is not None)
 
 
 def fit_partial(extent: tuple[float, float, float, float], options: ComputeOptions) -> GridSpec:
@@ -410,56 +401,37 @@ def manifest_for(mapped: Mapped, files: dict[str, str]) -> dict[str, Any]:
     }
 
 
-def map_files(mapped: Mapped, outdir: Path, stem: str) -> tuple[dict[Path, bytes], dict[str, Any]]:
-    """Every output file's bytes (the manifest last), and the manifest."""
-    theory, result, options = mapped.theory, mapped.result, mapped.options
+def map_set(mapped: Mapped) -> MapSet:
+    """The mapped recording as the writers take it."""
+    result, options, extraction = mapped.result, mapped.options, mapped.extraction
     layers = result.layers
     wanted = options.layers or tuple(layers)
     unknown = [name for name in wanted if name not in layers]
     if unknown:
         raise ParameterError(f"--layers: {', '.join(unknown)} not made by {mapped.label}; it makes {', '.join(layers)}")
-    files: dict[Path, bytes] = {}
-    names: dict[str, str] = {}
-    for name in wanted:
-        path = outdir / f"{stem}.{name}.pgm"
-        files[path] = encode_pgm(layers[name], ascii=options.ascii, comment=f"gridmap {mapped.label} layer {name}")
-        names[name] = path.name
-    # map_server needs one image of P(occ)-like values: the theory's map layer.
-    image = outdir / f"{stem}.{theory.map_layer}.pgm"
-    if image not in files:
-        comment = f"gridmap {mapped.label} layer {theory.map_layer}"
-        files[image] = encode_pgm(layers[theory.map_layer], ascii=options.ascii, comment=comment)
-        names[theory.map_layer] = image.name
-    if options.format.startswith("map-saver"):
-        # Nav2 map_saver's pair instead of the 100-level YAML: map_server loads either to the same cells.
-        from ..io.mapsaver import saver_files
+    trajectory = None
+    if extraction.robot_path is not None:
+        trajectory = Trajectory(
+            extraction.robot_path,
+            corrected=extraction.correction is not None,
+            odometry=extraction.odometry_path,
+            truth=extraction.truth_path,
+        )
+    return MapSet(
+        mapped.theory,
+        mapped.label,
+        Layers(layers, result.observed, result.grid),
+        tuple(wanted),
+        trajectory,
+        [(t, Layers(s.layers, s.observed, s.grid)) for t, s in mapped.snapshots],
+        ascii=options.ascii,
+    )
 
-        mode = "scale" if options.format == "map-saver-scale" else "trinary"
-        saved = saver_files(theory.score(layers), result.observed, result.grid, outdir, stem, mode=mode)
-        for path, data in saved.items():
-            files[path] = data
-        names["map_saver_image"] = next(p.name for p in saved if p.suffix != ".yaml")
-    else:
-        files[outdir / f"{stem}.yaml"] = map_yaml(image.name, result.grid)
-    files[outdir / f"{stem}.png"] = map_png(theory, layers, result.observed)
-    names.update(yaml=f"{stem}.yaml", png=f"{stem}.png", manifest=f"{stem}.json")
-    extraction = mapped.extraction
-    if extraction.correction is not None and extraction.robot_path is not None:
-        # The corrected path, for evo and `gridmap evaluate --trajectory`, and drawn beside the others.
-        from ..io.trajectory import path_png, tum_text
 
-        files[outdir / f"{stem}.tum"] = tum_text(extraction.robot_path)
-        drawn = [("ground truth", extraction.truth_path)] if extraction.truth_path is not None else []
-        drawn += [("odometry", extraction.odometry_path)] if extraction.odometry_path is not None else []
-        drawn += [("corrected", extraction.robot_path)]
-        files[outdir / f"{stem}.path.png"] = path_png(theory.score(layers), result.observed, result.grid, drawn)
-        names.update(trajectory=f"{stem}.tum", paths=f"{stem}.path.png")
-    if options.mcap:
-        from ..io.map_mcap import map_mcap
-
-        path = outdir / f"{stem}.map.mcap"
-        files[path] = map_mcap(mapped)
-        names["mcap"] = path.name
+def map_files(mapped: Mapped, outdir: Path, stem: str) -> tuple[dict[Path, bytes], dict[str, Any]]:
+    """Every output file's bytes (the manifest last), and the manifest."""
+    options = mapped.options
+    files, names = set_files(map_set(mapped), outdir, stem, map_format=options.format, mcap=options.mcap)
     values = None
     if options.wants_truth:
         if has_truth(options, mapped.world_text):

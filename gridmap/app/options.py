@@ -17,7 +17,6 @@ from ..rig import SonarRig
 from ..slam.options import SlamOptions
 
 DEFAULT_MARGIN = 0.1
-FORMATS = ("gridmap", "map-saver", "map-saver-scale")
 
 
 @dataclass(frozen=True)

@@ -10,6 +10,7 @@ from typing import Any
 import click
 
 from ..constants import DEFAULT_RESOLUTION, MAX_RANGE_MODES
+from ..io.writers import FORMATS as MAP_FORMATS
 
 MOTIONS = ("tour", "wander", "teleop", "script")
 MAX_PERIOD = 60.0  # seconds per step: longer steps are a typo, and would hold off Ctrl-C for minutes
@@ -247,11 +248,12 @@ OUTPUT_OPTIONS = [
     click.option(
         "--format",
         "fmt",
-        type=click.Choice(("gridmap", "map-saver", "map-saver-scale")),
+        type=click.Choice(tuple(MAP_FORMATS)),
         default="gridmap",
         show_default=True,
-        help="map-saver: STEM.yaml and STEM.pgm as Nav2's map_saver writes them (trinary 0/205/254; "
-        "map-saver-scale: scale mode, STEM.png8.png); the layers stay 100-level PGMs.",
+        help="How map_server is told of the map: "
+        + "; ".join(f"{name}: {writer.summary}" for name, writer in MAP_FORMATS.items())
+        + ". The layers are 100-level PGMs in every format.",
     ),
     click.option("--mcap", is_flag=True, help="Also write STEM.map.mcap: the map on /map and the poses on /path."),
 ]

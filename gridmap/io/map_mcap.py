@@ -3,7 +3,8 @@
 The map as it grew (``--snapshot-every``) comes first, each stamped with the
 recording time it was taken at, the final map last; the OccupancyGrid's info
 (resolution, size, origin) matches the YAML, its values are -1 for cells no
-reading reached and ``round(100 score)`` elsewhere.
+reading reached and ``round(100 score)`` elsewhere. Both channels are offered
+transient-local, as map_server and a path publisher latch them.
 """
 
 from __future__ import annotations
@@ -16,43 +17,43 @@ from mcap.well_known import MessageEncoding, SchemaEncoding
 from mcap.writer import CompressionType, Writer
 
 from .. import __version__
+from ..constants import FRAME_WORLD, TOPIC_MAP, TOPIC_PATH, TYPE_MAP_META, TYPE_OCCUPANCY_GRID, TYPE_PATH
+from ..grid import GridSpec
 from ..recording import rosmsg
 from .mapsaver import occupancy_values
-
-TOPIC_MAP = "/map"
-TOPIC_PATH = "/path"
-TYPE_GRID = "nav_msgs/msg/OccupancyGrid"
-TYPE_PATH = "nav_msgs/msg/Path"
+from .mapset import MapSet
 
 
-def occupancy_grid(score: np.ndarray, observed: np.ndarray, grid: Any, t: float) -> Any:
+def occupancy_grid(score: np.ndarray, observed: np.ndarray, grid: GridSpec, t: float) -> Any:
     types = rosmsg.typestore().types
     values = occupancy_values(score, observed)
-    info = types["nav_msgs/msg/MapMetaData"](
-        map_load_time=rosmsg._time(t),
+    info = types[TYPE_MAP_META](
+        map_load_time=rosmsg.time_msg(t),
         resolution=float(grid.resolution),
         width=int(grid.cols),
         height=int(grid.rows),
-        origin=rosmsg._pose(grid.origin_x, grid.origin_y, 0.0),
+        origin=rosmsg.pose_msg(grid.origin_x, grid.origin_y, 0.0),
     )
-    return types[TYPE_GRID](header=rosmsg._header(t, "map"), info=info, data=values.ravel().astype(np.int8))
+    header = rosmsg.header_msg(t, FRAME_WORLD)
+    return types[TYPE_OCCUPANCY_GRID](header=header, info=info, data=values.ravel().astype(np.int8))
 
 
 def path_message(poses: np.ndarray, t: float) -> Any:
     """``poses`` (M, 4): t, x, y, theta."""
     types = rosmsg.typestore().types
-    stamped = [rosmsg.pose_stamped_msg(float(p[0]), "map", (float(p[1]), float(p[2]), float(p[3]))) for p in poses]
-    return types[TYPE_PATH](header=rosmsg._header(t, "map"), poses=stamped)
+    stamped = [
+        rosmsg.pose_stamped_msg(float(p[0]), FRAME_WORLD, (float(p[1]), float(p[2]), float(p[3]))) for p in poses
+    ]
+    return types[TYPE_PATH](header=rosmsg.header_msg(t, FRAME_WORLD), poses=stamped)
 
 
-def map_mcap(mapped: Any) -> bytes:
-    """The bytes of STEM.map.mcap for a mapped recording (its snapshots, the final map, its path)."""
-    theory, result = mapped.theory, mapped.result
+def map_mcap(maps: MapSet) -> bytes:
+    """The bytes of STEM.map.mcap: the map's snapshots, the final map, the path it was made with."""
     out = io.BytesIO()
     writer = Writer(out, compression=CompressionType.ZSTD)
     writer.start(profile="ros2", library=f"gridmap {__version__}")
     channels = {}
-    for topic, typename in ((TOPIC_MAP, TYPE_GRID), (TOPIC_PATH, TYPE_PATH)):
+    for topic, typename in ((TOPIC_MAP, TYPE_OCCUPANCY_GRID), (TOPIC_PATH, TYPE_PATH)):
         schema = writer.register_schema(typename, SchemaEncoding.ROS2, rosmsg.msgdef(typename).encode())
         channels[topic] = writer.register_channel(
             topic, MessageEncoding.CDR, schema, {"offered_qos_profiles": rosmsg.offered_qos(latched=True)}
@@ -62,12 +63,14 @@ def map_mcap(mapped: Any) -> bytes:
         ns = rosmsg.stamp_ns(max(t, 0.0))
         writer.add_message(channels[topic], ns, rosmsg.serialize(message, typename), ns)
 
-    poses = mapped.extraction.robot_path if mapped.extraction.robot_path is not None else np.zeros((0, 4))
+    poses = maps.trajectory.path if maps.trajectory is not None else np.zeros((0, 4))
     end = float(poses[-1, 0]) if len(poses) else 0.0
-    for t, snapshot in mapped.snapshots:
-        add(TOPIC_MAP, t, occupancy_grid(theory.score(snapshot.layers), snapshot.observed, snapshot.grid, t), TYPE_GRID)
+    for t, snapshot in maps.snapshots:
+        grid = occupancy_grid(maps.score(snapshot), snapshot.observed, snapshot.grid, t)
+        add(TOPIC_MAP, t, grid, TYPE_OCCUPANCY_GRID)
         end = max(end, t)
-    add(TOPIC_MAP, end, occupancy_grid(theory.score(result.layers), result.observed, result.grid, end), TYPE_GRID)
+    final = maps.final
+    add(TOPIC_MAP, end, occupancy_grid(maps.score(), final.observed, final.grid, end), TYPE_OCCUPANCY_GRID)
     add(TOPIC_PATH, end, path_message(poses, end), TYPE_PATH)
     writer.finish()
     return out.getvalue()

@@ -11,6 +11,7 @@ import numpy as np
 
 from ..errors import GridmapError, InputError
 from ..grid import GridSpec
+from ..models.base import options_text
 from ..models.registry import build_model
 from .mapyaml import inside, map_image_path, read_map_yaml
 from .pgm import MAXVAL, read_pgm, to_levels
@@ -136,8 +137,6 @@ def load_map(path: str | Path, *, model: str | None = None, fuse: str | None = N
             raise InputError(
                 f"{manifest_path}: the layers written do not include {exc}, which the score needs"
             ) from None
-        from ..app.compute import options_text
-
         label = f"{theory.name}/{theory.fusion.name} {options_text(theory)}"
         policy = manifest.get("max_range")
         if isinstance(policy, str):

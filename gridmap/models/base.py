@@ -330,3 +330,14 @@ Theory = UpdateRule | WholeLogMapper
 def maps_whole_log(theory: Theory) -> bool:
     """Whether the theory maps all readings at once (it cannot be fed reading by reading, split or run online)."""
     return isinstance(theory, WholeLogMapper)
+
+
+def theory_label(theory: TheoryBase) -> str:
+    """The theory and its fusion, as summaries and file comments name them: ``p1/bayes``."""
+    return f"{theory.name}/{theory.fusion.name}"
+
+
+def options_text(theory: TheoryBase) -> str:
+    """The theory's options as a summary line gives them: ``eps 0.1 delta 0.05``."""
+    values = theory.options.as_dict()
+    return " ".join(f"{k} {v:g}" if isinstance(v, float) else f"{k} {v}" for k, v in values.items() if v is not None)

@@ -63,13 +63,13 @@ def stamp_ns(t: float) -> int:
     return int(round(t * 1e9))
 
 
-def _time(t: float) -> Any:
+def time_msg(t: float) -> Any:
     ns = stamp_ns(t)
     return typestore().types["builtin_interfaces/msg/Time"](sec=ns // 1_000_000_000, nanosec=ns % 1_000_000_000)
 
 
-def _header(t: float, frame_id: str) -> Any:
-    return typestore().types["std_msgs/msg/Header"](stamp=_time(t), frame_id=frame_id)
+def header_msg(t: float, frame_id: str) -> Any:
+    return typestore().types["std_msgs/msg/Header"](stamp=time_msg(t), frame_id=frame_id)
 
 
 def _quaternion(yaw: float) -> Any:
@@ -78,7 +78,7 @@ def _quaternion(yaw: float) -> Any:
 
 def range_msg(t: float, frame_id: str, fov: float, min_range: float, max_range: float, value: float) -> Any:
     return typestore().types[TYPE_RANGE](
-        header=_header(t, frame_id),
+        header=header_msg(t, frame_id),
         radiation_type=ULTRASOUND,
         field_of_view=fov,
         min_range=min_range,
@@ -91,7 +91,7 @@ def odometry_msg(t: float, frame_id: str, child: str, pose: Sequence[float], twi
     types = typestore().types
     vec = types["geometry_msgs/msg/Vector3"]
     return types[TYPE_ODOMETRY](
-        header=_header(t, frame_id),
+        header=header_msg(t, frame_id),
         child_frame_id=child,
         pose=types["geometry_msgs/msg/PoseWithCovariance"](
             pose=types["geometry_msgs/msg/Pose"](
@@ -112,7 +112,7 @@ def odometry_msg(t: float, frame_id: str, child: str, pose: Sequence[float], twi
 def transform_stamped(t: float, parent: str, child: str, x: float, y: float, yaw: float, z: float = 0.0) -> Any:
     types = typestore().types
     return types["geometry_msgs/msg/TransformStamped"](
-        header=_header(t, parent),
+        header=header_msg(t, parent),
         child_frame_id=child,
         transform=types["geometry_msgs/msg/Transform"](
             translation=types["geometry_msgs/msg/Vector3"](x=x, y=y, z=z),
@@ -127,7 +127,7 @@ def tf_msg(transforms: list[Any]) -> Any:
 
 def joint_state_msg(t: float, names: list[str], positions: list[float], velocities: list[float]) -> Any:
     return typestore().types[TYPE_JOINT_STATE](
-        header=_header(t, ""),
+        header=header_msg(t, ""),
         name=names,
         position=np.array(positions, dtype=np.float64),
         velocity=np.array(velocities, dtype=np.float64),
@@ -147,7 +147,7 @@ def laser_scan_msg(
 ) -> Any:
     ranges = np.asarray(ranges, dtype=np.float32)
     return typestore().types["sensor_msgs/msg/LaserScan"](
-        header=_header(t, frame_id),
+        header=header_msg(t, frame_id),
         angle_min=angle_min,
         angle_max=angle_min + angle_increment * max(len(ranges) - 1, 0),
         angle_increment=angle_increment,
@@ -160,7 +160,7 @@ def laser_scan_msg(
     )
 
 
-def _pose(x: float, y: float, yaw: float) -> Any:
+def pose_msg(x: float, y: float, yaw: float) -> Any:
     types = typestore().types
     return types["geometry_msgs/msg/Pose"](
         position=types["geometry_msgs/msg/Point"](x=x, y=y, z=0.0), orientation=_quaternion(yaw)
@@ -168,14 +168,14 @@ def _pose(x: float, y: float, yaw: float) -> Any:
 
 
 def pose_stamped_msg(t: float, frame_id: str, pose: Sequence[float]) -> Any:
-    return typestore().types["geometry_msgs/msg/PoseStamped"](header=_header(t, frame_id), pose=_pose(*pose[:3]))
+    return typestore().types["geometry_msgs/msg/PoseStamped"](header=header_msg(t, frame_id), pose=pose_msg(*pose[:3]))
 
 
 def pose_covariance_msg(t: float, frame_id: str, pose: Sequence[float]) -> Any:
     types = typestore().types
     return types["geometry_msgs/msg/PoseWithCovarianceStamped"](
-        header=_header(t, frame_id),
-        pose=types["geometry_msgs/msg/PoseWithCovariance"](pose=_pose(*pose[:3]), covariance=_ZERO_COVARIANCE),
+        header=header_msg(t, frame_id),
+        pose=types["geometry_msgs/msg/PoseWithCovariance"](pose=pose_msg(*pose[:3]), covariance=_ZERO_COVARIANCE),
     )
 
 

@@ -19,7 +19,7 @@ from typing import Any
 
 import numpy as np
 
-from .engine.geometry import RAY
+from .cells.geometry import RAY
 from .engine.policy import Prepared
 from .grid import GridSpec
 from .models.base import Cells, UpdateRule

@@ -31,8 +31,8 @@ from pathlib import Path
 import numpy as np
 
 from gridmap.app.compute import bundled_recording
+from gridmap.cells.geometry import reach_of
 from gridmap.engine import ReadingPolicy, build_map, prepare
-from gridmap.engine.geometry import reach_of
 from gridmap.inputs.extract import extract_readings
 from gridmap.models import build_model
 from gridmap.readings import Readings

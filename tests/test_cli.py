@@ -239,7 +239,7 @@ def test_failures_deep_inside_a_command_are_one_line(monkeypatch, failure, messa
 
 
 def test_the_progress_bar_clears_its_line_for_messages(monkeypatch, capsys):
-    from gridmap.cli import Progress
+    from gridmap.cli.group import Progress
 
     with Progress(3, "mapping") as bar:
         bar.visible = True  # as on a terminal

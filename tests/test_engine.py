@@ -9,8 +9,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from gridmap.engine import ReadingPolicy, build_map, prepare
-from gridmap.engine.accumulate import MapAccumulator
-from gridmap.engine.parallel import map_in_rows
+from gridmap.engine.accumulate import MapAccumulator, map_in_rows
 from gridmap.engine.policy import Prepared
 from gridmap.grid import GridSpec
 from gridmap.inputs.extract import extract_readings
@@ -238,8 +237,8 @@ def test_readings_longer_than_the_buffer_map_as_the_reference_does(model, fuse):
 
 @pytest.mark.parametrize("model", ["p1", "ray"])
 def test_row_bands_cover_the_grid_and_share_the_work_about_evenly(model):
+    from gridmap.cells.geometry import reach_of
     from gridmap.engine.accumulate import MapAccumulator
-    from gridmap.engine.geometry import reach_of
     from gridmap.engine.parallel import expected_updates, row_bands
 
     from .helpers import readings
@@ -279,7 +278,7 @@ def test_row_bands_cover_the_grid_and_share_the_work_about_evenly(model):
 @settings(max_examples=40, deadline=None)
 @given(rows=st.integers(1, 9), cols=st.integers(1, 9), density=st.floats(0.0, 0.7), seed=st.integers(0, 2**16))
 def test_distances_and_components_are_those_of_a_brute_force(rows, cols, density, seed):
-    from gridmap.engine.kernels import components, distance_to
+    from gridmap.cells.kernels import components, distance_to
 
     mask = np.random.default_rng(seed).random((rows, cols)) < density
     on = np.argwhere(mask)

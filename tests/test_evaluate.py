@@ -420,7 +420,7 @@ def test_exact_f1_sees_what_the_tolerance_forgives(truth):
 
 
 def test_wall_distances_are_those_of_the_called_cells(truth):
-    from gridmap.engine.kernels import distance_to
+    from gridmap.cells.kernels import distance_to
 
     score = np.where(truth.occupied, 1.0, 0.0)
     row = 10

@@ -11,7 +11,7 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from gridmap.engine import kernels as K
+from gridmap.cells import kernels as K
 from gridmap.grid import GridSpec
 from gridmap.inputs.builder import sonar_scans
 from gridmap.models.forward_search import GAINS, SWEEP, SensorModel, forward_sweep

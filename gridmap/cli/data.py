@@ -7,7 +7,7 @@ from pathlib import Path
 import click
 
 from ..errors import InputError
-from . import main, warn
+from .group import main, warn
 from .options import POSE_TOPIC_OPTION, POSITIVE, REPLACE_OPTION, RIG_OPTION, Finite
 
 

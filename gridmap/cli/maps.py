@@ -12,7 +12,7 @@ from ..app.columns import FORMATS as EVALUATE_FORMATS
 from ..app.columns import SORT_KEYS as EVALUATE_SORT_KEYS
 from ..constants import MAX_RANGE_MODES
 from ..errors import InputError, ParameterError
-from . import Progress, _error, add_alias, main, note, sensor_messages, warn
+from .group import Progress, _error, add_alias, main, note, sensor_messages, warn
 from .options import (
     ASCII_OPTION,
     FORCE_OPTION,

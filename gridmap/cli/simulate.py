@@ -11,7 +11,7 @@ from typing import Any
 import click
 
 from ..errors import InputError, ParameterError
-from . import Progress, add_alias, main, sensor_messages, warn
+from .group import Progress, add_alias, main, sensor_messages, warn
 from .options import (
     ASCII_OPTION,
     FORCE_OPTION,

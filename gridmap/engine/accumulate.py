@@ -22,11 +22,12 @@ from typing import Any
 
 import numpy as np
 
+from ..cells import kernels as K
+from ..cells.geometry import Box, Region, reach_of
 from ..errors import ParameterError
 from ..grid import GridSpec
 from ..models.base import Cells, Fusion, Theory, UpdateRule, WholeLogMapper
-from . import kernels as K
-from .geometry import Box, Region, reach_of
+from .parallel import MIN_UPDATES_PER_JOB, fold_in_bands
 from .policy import Counts, Prepared
 
 CHUNK_UPDATES = 1 << 18  # updates per kernel call: the engine's memory beyond the grid (about 6 MB)
@@ -189,8 +190,6 @@ class MapAccumulator:
                     self.extent = _union(self.extent, box)
                     self._ensure(box)
             if self.jobs > 1 and self.rows is None:
-                from .parallel import fold_in_bands
-
                 fold_in_bands(self, prepared, d, reach)
             else:
                 self.fold(prepared, d, reach)
@@ -451,3 +450,19 @@ def build_map(
     if accumulator.grid is None:
         raise ValueError("no readings to map")
     return accumulator.result()
+
+
+def map_in_rows(
+    prepared: Prepared,
+    grid: GridSpec,
+    theory: UpdateRule,
+    *,
+    counts: Counts | None = None,
+    jobs: int = 1,
+    min_updates: float = 2 * MIN_UPDATES_PER_JOB,
+) -> MapResult:
+    """The map of ``prepared`` on ``grid``, computed by up to ``jobs`` threads on bands of rows
+    (when the work is at least ``min_updates`` expected cell updates)."""
+    accumulator = MapAccumulator(theory, grid, jobs=jobs)
+    accumulator.min_parallel_updates = min_updates
+    return accumulator.add(prepared, counts).result()

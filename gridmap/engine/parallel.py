@@ -9,14 +9,17 @@ map is the same to the bit, for every fusion, order-free or not.
 from __future__ import annotations
 
 from concurrent.futures import ThreadPoolExecutor
+from typing import TYPE_CHECKING
 
 import numpy as np
 
+from ..cells.geometry import reach_of
 from ..grid import GridSpec
 from ..models.base import UpdateRule
-from .accumulate import MapAccumulator, MapResult
-from .geometry import reach_of
-from .policy import Counts, Prepared
+from .policy import Prepared
+
+if TYPE_CHECKING:
+    from .accumulate import MapAccumulator
 
 MIN_UPDATES_PER_JOB = 250_000  # below this a second thread costs more than it saves
 
@@ -60,19 +63,3 @@ def fold_in_bands(accumulator: MapAccumulator, prepared: Prepared, d: np.ndarray
     with ThreadPoolExecutor(len(workers)) as pool:
         list(pool.map(lambda w: w.fold(prepared, d, reach), workers))
     accumulator.cell_updates += sum(w.cell_updates for w in workers)
-
-
-def map_in_rows(
-    prepared: Prepared,
-    grid: GridSpec,
-    theory: UpdateRule,
-    *,
-    counts: Counts | None = None,
-    jobs: int = 1,
-    min_updates: float = 2 * MIN_UPDATES_PER_JOB,
-) -> MapResult:
-    """The map of ``prepared`` on ``grid``, computed by up to ``jobs`` threads on bands of rows
-    (when the work is at least ``min_updates`` expected cell updates)."""
-    accumulator = MapAccumulator(theory, grid, jobs=jobs)
-    accumulator.min_parallel_updates = min_updates
-    return accumulator.add(prepared, counts).result()

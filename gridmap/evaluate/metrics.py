@@ -14,7 +14,7 @@ from typing import Any
 
 import numpy as np
 
-from ..engine.kernels import components, distance_to
+from ..cells.kernels import components, distance_to
 from .truth import Truth, grow
 
 TOLERANCE = 1  # cells: a wall found this far off still counts

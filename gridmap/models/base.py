@@ -25,8 +25,8 @@ import numpy as np
 from ..errors import ParameterError
 
 if TYPE_CHECKING:
+    from ..cells.geometry import Box, Geometry
     from ..engine.accumulate import MapResult
-    from ..engine.geometry import Box, Geometry
     from ..engine.policy import Counts, Prepared
     from ..grid import GridSpec
 

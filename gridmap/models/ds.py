@@ -29,7 +29,7 @@ from typing import Any, ClassVar
 
 import numpy as np
 
-from ..engine.geometry import CONE, Geometry
+from ..cells.geometry import CONE, Geometry
 from ..errors import ParameterError
 from .base import Cells, Fusion, Options, Param, Value, confidence
 from .spec import TheorySpec

@@ -44,9 +44,8 @@ from typing import TYPE_CHECKING, Any, ClassVar
 
 import numpy as np
 
-from ..engine import kernels as K
-from ..engine.geometry import CONE, Box
-from ..engine.policy import Counts, Prepared
+from ..cells import kernels as K
+from ..cells.geometry import CONE, Box
 from ..errors import ParameterError
 from ..grid import GridSpec
 from .base import Fusion, Options, Param, logit, sigmoid
@@ -55,6 +54,7 @@ from .spec import TheorySpec
 
 if TYPE_CHECKING:
     from ..engine.accumulate import MapResult
+    from ..engine.policy import Counts, Prepared
 
 MAX_PAIRS = 60_000_000  # (reading, cell) pairs held in memory: about 1.5 GB
 LIST_BUFFER = 1 << 20  # (reading, cell) pairs per kernel call while the lists are built
@@ -367,7 +367,9 @@ class ForwardModel:
         counts: Counts | None = None,
         on_iteration: Callable[[int, float], None] | None = None,
     ) -> MapResult:
-        from ..engine.accumulate import MapResult, build_map  # noqa: F811 - the engine imports the theories
+        # The engine runs the theories: it is loaded when a search starts, for its p1 starting map.
+        from ..engine.accumulate import MapResult, build_map  # noqa: F811
+        from ..engine.policy import Counts
         from .report import SPECS
 
         started = time.perf_counter()

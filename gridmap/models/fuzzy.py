@@ -13,9 +13,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..engine.geometry import CONE, Geometry
+from ..cells.geometry import CONE, Geometry
 from .base import PRODUCT, Cells, Fusion, Value, confidence
-from .report import FuzzyOptions
+from .report_options import FuzzyOptions
 
 GEOMETRY = frozenset({"rho", "phi", "r", "half"})
 

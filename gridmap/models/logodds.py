@@ -15,7 +15,7 @@ from typing import Any, ClassVar
 
 import numpy as np
 
-from ..engine.geometry import CONE, Geometry
+from ..cells.geometry import CONE, Geometry
 from .base import Cells, Fusion, Options, Param, Value, logit, sigmoid
 from .spec import TheorySpec
 

@@ -15,7 +15,7 @@ from typing import ClassVar
 
 import numpy as np
 
-from ..engine.geometry import RAY, Geometry
+from ..cells.geometry import RAY, Geometry
 from .base import Cells, Fusion, Options, Param, Value
 from .logodds import CLAMP_PARAMS, clamped
 from .spec import TheorySpec

@@ -20,7 +20,7 @@ from typing import ClassVar
 
 import numpy as np
 
-from ..engine.geometry import CONE, Geometry
+from ..cells.geometry import CONE, Geometry
 from .base import BAYES, Cells, Fusion, Options, Param, Value
 from .spec import TheorySpec
 

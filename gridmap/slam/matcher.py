@@ -18,7 +18,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..engine.kernels import components
+from ..cells.kernels import components
 from ..grid import GridSpec
 from ._kernels import score_cube, score_poses
 

@@ -16,9 +16,9 @@ from typing import TYPE_CHECKING, Protocol
 import numpy as np
 
 from . import kernels as K
-from .policy import Prepared
 
 if TYPE_CHECKING:
+    from ..engine.policy import Prepared
     from ..models.base import UpdateRule
 
 Box = tuple[float, float, float, float]  # xmin, ymin, xmax, ymax (m)

@@ -441,4 +441,9 @@ def test_the_forward_model_learns_or_does_not():
 
     with pytest.raises(ParameterError) as caught:
         build_model("forward", values={"learn": 0.5})
-    assert str(caught.value) == "forward/map: learn must be 0 or 1"
+    assert str(caught.value) == "forward/map: learn must be true or false; got '0.5'"
+    for given, taken in ((0, False), (1, True), ("off", False), ("yes", True), (True, True)):
+        assert build_model("forward", values={"learn": given}).options.learn is taken
+    assert build_model("forward", values={"iterations": 12.0}).options.iterations == 12
+    with pytest.raises(ParameterError, match="whole number"):
+        build_model("forward", values={"iterations": 12.5})

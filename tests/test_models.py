@@ -253,7 +253,15 @@ def test_a_parameter_checks_its_value_against_its_bounds_and_says_how_it_failed(
     with pytest.raises(ParameterError, match=r"^x must be in \[0, 1\]; got 1.5$"):
         closed_unit.check(1.5)
     assert Param("x", "", hi=0.0).check(-1e9) == -1e9  # no lower bound
-    assert open_unit.check(True) is True  # switches pass as they are
+    with pytest.raises(ParameterError, match="^x must be a number; got True$"):
+        open_unit.check(True)  # a switch is not a number: a bool kind takes it
+    switch, count = Param("x", "", kind="bool"), Param("x", "", lo=1, hi=9, hi_open=False, kind="int")
+    assert [switch.check(v) for v in (True, 0, "off", "Yes", 1.0)] == [True, False, False, True, True]
+    assert (count.check(3.0), type(count.check("4"))) == (3, int) and switch.bounds() == "true | false"
+    with pytest.raises(ParameterError, match="^x must be a whole number; got 2.5$"):
+        count.check(2.5)
+    with pytest.raises(ParameterError, match="^x must be true or false; got 'maybe'$"):
+        switch.check("maybe")
     assert Param("x", "", optional=True).check(None) is None
     with pytest.raises(ParameterError, match="^x needs a value$"):
         open_unit.check(None)

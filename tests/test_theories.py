@@ -336,7 +336,9 @@ def test_models_lists_every_theory_with_parameters_and_sources():
     [
         (["--set", "hit"], "'hit': give NAME=VALUE"),
         (["--set", "9x=1"], "'9x=1': give NAME=VALUE"),
-        (["--model", "forward", "--set", "learn=0.5"], "learn must be 0 or 1"),
+        (["--model", "forward", "--set", "learn=0.5"], "learn must be true or false; got '0.5'"),
+        (["--model", "forward", "--set", "iterations=12.5"], "iterations must be a whole number; got 12.5"),
+        (["--model", "logodds", "--set", "hit=true"], "hit must be a number; got True"),
         (["--model", "logodds", "--set", "hit=much"], "hit must be a number; got 'much'"),
         (["--model", "ds", "--set", "shape=round"], "shape"),
         (["--model", "ds", "--set", "shape=true"], "shape"),

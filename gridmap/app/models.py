@@ -23,11 +23,12 @@ def describe_theories() -> list[str]:
             for field in fields(theory.options):
                 param = params.get(field.name)
                 default = values[field.name]
-                shown = (
-                    "the grid's resolution"
-                    if default is None
-                    else (f"{default:g}" if isinstance(default, float) else str(default))
-                )
+                if default is None:
+                    shown = "the grid's resolution"
+                elif isinstance(default, bool):
+                    shown = str(default).lower()
+                else:
+                    shown = f"{default:g}" if isinstance(default, float) else str(default)
                 if param is None:
                     lines.append(f"      {field.name} = {shown}")
                     continue

@@ -36,9 +36,16 @@ Value = Any  # a float (reference) or an (K,) float64 array (engine)
 # ---- options ------------------------------------------------------------------------
 
 
+TRUE_WORDS, FALSE_WORDS = ("true", "yes", "on", "1"), ("false", "no", "off", "0")
+
+
 @dataclass(frozen=True)
 class Param:
-    """One option of a theory: its bounds are checked when the options are built."""
+    """One option of a theory: its kind and bounds are checked when the options are built.
+
+    ``kind``: "float" (any number within the bounds), "int" (a whole number: 12.5 is refused, not
+    truncated) or "bool" (true or false; 1 and 0, yes and no, on and off are taken too).
+    """
 
     name: str
     help: str
@@ -49,6 +56,7 @@ class Param:
     unit: str = ""
     choices: tuple[str, ...] = ()  # a word-valued option
     optional: bool = False  # None allowed (its help says what None means)
+    kind: Literal["float", "int", "bool"] = "float"
 
     def check(self, value: Any) -> Any:
         if value is None:
@@ -59,8 +67,10 @@ class Param:
             if value not in self.choices:
                 raise ParameterError(f"{self.name} must be one of {', '.join(self.choices)}; got {str(value)[:40]!r}")
             return value
+        if self.kind == "bool":
+            return self._truth(value)
         if isinstance(value, bool):
-            return value
+            raise ParameterError(f"{self.name} must be a number; got {value}")
         try:
             number = float(value)
         except (TypeError, ValueError):
@@ -71,11 +81,27 @@ class Param:
         above = self.hi is not None and (number >= self.hi if self.hi_open else number > self.hi)
         if below or above:
             raise ParameterError(f"{self.name} must be in {self.bounds()}; got {number:g}")
+        if self.kind == "int":
+            if not number.is_integer():
+                raise ParameterError(f"{self.name} must be a whole number; got {number:g}")
+            return int(number)
         return number
+
+    def _truth(self, value: Any) -> bool:
+        if isinstance(value, bool):
+            return value
+        word = str(value).strip().lower()
+        if isinstance(value, (int, float)) and value in (0, 1):
+            return bool(value)
+        if word in TRUE_WORDS or word in FALSE_WORDS:
+            return word in TRUE_WORDS
+        raise ParameterError(f"{self.name} must be true or false; got {str(value)[:40]!r}")
 
     def bounds(self) -> str:
         if self.choices:
             return " | ".join(self.choices)
+        if self.kind == "bool":
+            return "true | false"
         lo = "-inf" if self.lo is None else f"{self.lo:g}"
         hi = "inf" if self.hi is None else f"{self.hi:g}"
         opening = "(" if self.lo_open or self.lo is None else "["
@@ -339,5 +365,9 @@ def theory_label(theory: TheoryBase) -> str:
 
 def options_text(theory: TheoryBase) -> str:
     """The theory's options as a summary line gives them: ``eps 0.1 delta 0.05``."""
-    values = theory.options.as_dict()
-    return " ".join(f"{k} {v:g}" if isinstance(v, float) else f"{k} {v}" for k, v in values.items() if v is not None)
+    def shown(value: Any) -> str:
+        if isinstance(value, bool):
+            return "on" if value else "off"
+        return f"{value:g}" if isinstance(value, float) else str(value)
+
+    return " ".join(f"{k} {shown(v)}" for k, v in theory.options.as_dict().items() if v is not None)

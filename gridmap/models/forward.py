@@ -69,8 +69,8 @@ class ForwardOptions(Options):
     sigma: float = 0.05
     surface: float = 0.2
     window: float = 0.3
-    learn: float = 1.0
-    iterations: float = 40.0
+    learn: bool = True
+    iterations: int = 40
     inverse: float = 0.6
     inverse_cap: float = 4.0
     line: float = 0.0
@@ -87,23 +87,12 @@ class ForwardOptions(Options):
             unit="m",
         ),
         Param("window", "cells beyond an echo that can still explain it", lo=0.0, unit="m"),
-        Param(
-            "learn",
-            "1: re-estimate the weights and sigma by EM after every sweep; 0: keep them",
-            lo=0.0,
-            hi=1.0,
-            lo_open=False,
-            hi_open=False,
-        ),
-        Param("iterations", "sweeps at most", lo=1.0, hi=10_000.0, lo_open=False, hi_open=False),
+        Param("learn", "re-estimate the weights and sigma by EM after every sweep (false: keep them)", kind="bool"),
+        Param("iterations", "sweeps at most", lo=1.0, hi=10_000.0, lo_open=False, hi_open=False, kind="int"),
         Param("inverse", "weight of the p1 inverse map in each cell's prior log-odds", lo=0.0, lo_open=False),
         Param("inverse_cap", "the inverse map's log-odds are clipped to +-this", lo=0.0, lo_open=False),
         Param("line", "log-prior gain of each three occupied cells in a row (walls are lines)", lo=0.0, lo_open=False),
     )
-
-    def check(self) -> None:
-        if self.learn not in (0.0, 1.0):
-            raise ParameterError("learn must be 0 or 1")
 
 
 BINS = (0.5, 0.85)  # bearing off the axis / half the aperture: inner, middle, edge of the cone
@@ -412,7 +401,7 @@ class ForwardModel:
         )
         history = [search.log_posterior()]
         iterations = 0
-        for iterations in range(1, int(o.iterations) + 1):
+        for iterations in range(1, o.iterations + 1):
             flips = search.sweep()
             before = search.mixture
             if o.learn:

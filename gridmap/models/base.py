@@ -365,6 +365,7 @@ def theory_label(theory: TheoryBase) -> str:
 
 def options_text(theory: TheoryBase) -> str:
     """The theory's options as a summary line gives them: ``eps 0.1 delta 0.05``."""
+
     def shown(value: Any) -> str:
         if isinstance(value, bool):
             return "on" if value else "off"

@@ -15,6 +15,7 @@ left as odometry, never made worse.
 
 from __future__ import annotations
 
+import gc
 import math
 import time
 from collections.abc import Callable
@@ -333,9 +334,13 @@ def correct_log(run_pass: Pass, options: SlamOptions) -> Correction:
     run_pass(first, None)
     correction = first.finish()
     report = dict(correction.report)
-    figures = first.figures
+    figures, travel = first.figures, first.travel
+    # Its graph, windows and local maps sit in reference cycles: freed now, a second pass does not hold
+    # two passes' worth of them (40 MB at 2000 steps).
+    del first
+    gc.collect()
     if options.calibrate and figures.loop_closures and figures.local_matches < LOCAL_HOLDS * figures.windows:
-        drift, error = heading_drift(correction.times, correction.odometry, correction.corrected, first.travel)
+        drift, error = heading_drift(correction.times, correction.odometry, correction.corrected, travel)
         report["heading_drift_per_metre"] = drift
         report["heading_drift_error"] = error
         if abs(drift) > SIGNIFICANT * error:

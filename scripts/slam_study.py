@@ -35,9 +35,10 @@ from unittest import mock
 
 import numpy as np
 
-from gridmap.app.compute import evaluation, map_recording, write_maps
+from gridmap.app.compute import evaluation, map_recording
 from gridmap.app.evaluate import recording_track
 from gridmap.app.options import ComputeOptions, GridOptions
+from gridmap.app.written import write_maps
 from gridmap.evaluate.trajectory import alignment, trajectory_errors
 from gridmap.inputs.extract import InputStream
 

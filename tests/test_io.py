@@ -13,8 +13,9 @@ from hypothesis import strategies as st
 from hypothesis.extra.numpy import arrays
 from PIL import Image, ImageFont
 
-from gridmap.app.compute import map_recording, write_maps
+from gridmap.app.compute import map_recording
 from gridmap.app.options import ComputeOptions
+from gridmap.app.written import write_maps
 from gridmap.grid import GridSpec
 from gridmap.io.mapyaml import map_yaml, read_map_yaml
 from gridmap.io.pgm import decode_pgm, encode_pgm

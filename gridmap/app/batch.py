@@ -13,8 +13,9 @@ from typing import Any
 
 from ..errors import GridmapError, InputError
 from ..recording import RECORDING_SUFFIXES, is_rosbag2
-from .compute import map_recording, summary_line, write_maps
+from .compute import map_recording
 from .options import ComputeOptions
+from .written import summary_line, write_maps
 
 
 @dataclass(frozen=True)

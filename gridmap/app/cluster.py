@@ -19,8 +19,9 @@ from typing import Any
 from ..errors import GridmapError, InputError, ParameterError
 from ..models.base import maps_whole_log
 from .batch import Job, Outcome, default_jobs, failed_outcome, run_job, written_outcome
-from .compute import Mapped, check_overwrite, map_files, map_slice, merge_slices, write_maps
+from .compute import Mapped, map_slice, merge_slices
 from .options import ComputeOptions
+from .written import check_overwrite, map_files, write_maps
 
 CONNECT_TIMEOUT = 10.0  # seconds to reach a scheduler before saying it cannot be reached
 
@@ -156,7 +157,7 @@ def _write_back(outcome: Outcome, replaced: list[Path]) -> Outcome:
         write_set(files, remove=replaced)
     except OSError as exc:
         return Outcome(outcome.job, False, f"cannot write maps to {outcome.job.outdir}: {exc.strerror or exc}")
-    from .compute import Written
+    from .written import Written
 
     mapped = outcome.mapped
     return written_outcome(outcome.job, Written(mapped, mapped.path.stem, list(files), _manifest_of(files)))

@@ -29,8 +29,9 @@ from ..io.atomic import write_atomic
 from ..io.png import preview_rgb
 from ..models.registry import build_model, default_fusion, spec_of
 from .batch import process_pool
-from .compute import Mapped, map_files, truth_for, write_maps
+from .compute import Mapped, truth_for
 from .options import ComputeOptions
+from .written import map_files, write_maps
 
 PARAMETERS = ("model", "fuse", "eps", "delta", "max_range", "pose")
 NAMES = {"model": "model", "fuse": "fusion", "eps": "eps", "delta": "delta", "max_range": "max-range", "pose": "pose"}

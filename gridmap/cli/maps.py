@@ -154,7 +154,8 @@ def compute(
         return
     if len(planned) == 1 and not notes:
         # One recording: its errors are the command's errors.
-        from ..app.compute import map_recording, summary_line, write_maps
+        from ..app.compute import map_recording
+        from ..app.written import summary_line, write_maps
 
         job = planned[0]
         search = _SearchBar(int(options.theory().options.as_dict().get("iterations", 0)))

@@ -198,8 +198,9 @@ def run(
     **kwargs: Any,
 ) -> None:
     """Drive the simulated robot and map online, step by step (DEFAULT mode)."""
-    from ..app.compute import check_overwrite, map_recording, summary_line, write_maps
+    from ..app.compute import map_recording
     from ..app.online import OnlineMapper, run_online
+    from ..app.written import check_overwrite, summary_line, write_maps
     from ..io.atomic import write_atomic
     from ..io.png import map_png
     from ..recording.writer import check_output

@@ -25,6 +25,7 @@ def sonar_frame(index: int) -> str:
 TYPE_RANGE = "sensor_msgs/msg/Range"
 TYPE_ODOMETRY = "nav_msgs/msg/Odometry"
 TYPE_TF = "tf2_msgs/msg/TFMessage"
+TF_TYPES = (TYPE_TF, "tf/msg/tfMessage")  # ROS 2 and ROS 1
 TYPE_JOINT_STATE = "sensor_msgs/msg/JointState"
 TYPE_LASER_SCAN = "sensor_msgs/msg/LaserScan"
 TYPE_POSE_STAMPED = "geometry_msgs/msg/PoseStamped"

@@ -246,3 +246,52 @@ def test_readings_columns_are_checked():
     with pytest.raises(ValueError, match="must have the same length"):
         Readings(one, np.zeros(2), one, one, one, one, one)
     assert len(Readings.concatenate([])) == 0
+
+
+def tf_only_messages(stamps, localiser=(0.5, -0.5, 0.2)):
+    """The straight line of ``straight_line_messages`` told only by /tf: map -> odom (a localiser's
+    correction, published at 2 Hz) above odom -> base_footprint (the base controller's, at 10 Hz)."""
+    from gridmap.poses import compose, inverse
+
+    msgs = [m for m in straight_line_messages(stamps) if m[0] != "/ground_truth_odom"]
+    for k in range(101):
+        t = k * 0.1
+        truth = (1 + 0.5 * t, 2 - 0.25 * t, 0.3)
+        odom = tuple(float(v) for v in compose(inverse(localiser), truth))
+        transforms = [rosmsg.transform_stamped(t, "odom", "base_footprint", *odom)]
+        if k % 5 == 0:
+            transforms.insert(0, rosmsg.transform_stamped(t, "map", "odom", *localiser))
+        msgs.append(("/tf", TYPE_TF, t, rosmsg.tf_msg(transforms)))
+    return sorted(msgs, key=lambda m: m[2])
+
+
+def test_a_log_with_poses_only_in_tf_maps_from_the_chain_above_the_base_frame(tmp_path):
+    stamps = [0.05 + 0.37 * k for k in range(25)]
+    told = write_mcap(tmp_path / "truth.mcap", straight_line_messages(stamps))
+    tf_only = write_mcap(tmp_path / "tf.mcap", tf_only_messages(stamps))
+    want = extract_readings(told).readings
+    extraction = extract_readings(tf_only)
+    assert extraction.pose_source == "tf" and "no pose topic" in extraction.pose.reason
+    got = extraction.readings
+    for column in ("t", "x", "y", "theta", "range"):
+        np.testing.assert_allclose(getattr(got, column), getattr(want, column), atol=1e-9)
+    explicit = extract_readings(tf_only, pose="tf", pose_topic="/tf").readings
+    np.testing.assert_array_equal(explicit.x, got.x)
+    with pytest.raises(RecordingError, match="--pose odom cannot read --pose-topic /tf"):
+        extract_readings(tf_only, pose="odom", pose_topic="/tf")
+    with pytest.raises(RecordingError, match="no /tf transforms for --pose tf"):
+        extract_readings(told, pose="tf")
+
+
+def test_tf_poses_through_the_command_line_as_they_are_and_corrected(tmp_path):
+    from click.testing import CliRunner
+
+    from gridmap.cli import main
+
+    path = write_mcap(tmp_path / "tf.mcap", tf_only_messages([0.05 + 0.37 * k for k in range(25)]))
+    info = CliRunner().invoke(main, ["info", str(path)])
+    assert info.exit_code == 0 and "/tf (tf2_msgs/msg/TFMessage" in info.output, info.output
+    mapped = CliRunner().invoke(main, ["compute", str(path), "-o", str(tmp_path / "maps")])
+    assert mapped.exit_code == 0 and "pose /tf (tf)" in mapped.output, mapped.output
+    corrected = CliRunner().invoke(main, ["compute", str(path), "-o", str(tmp_path / "slam"), "--pose", "slam"])
+    assert corrected.exit_code == 0 and "pose slam (/tf left as recorded" in corrected.output, corrected.output

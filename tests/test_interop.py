@@ -124,8 +124,27 @@ def test_info_says_what_it_will_use_and_why(tmp_path):
     assert "12 sonar topics" in out and "12 of 12 sensor frames from TF (/tf)" in out
 
 
+def _without_base_motion(message):
+    """A /tf message with the mounts only: the odom -> base_link transforms left out."""
+    topic, typename, t, msg = message
+    if topic != "/tf":
+        return message
+    kept = [tr for tr in msg.transforms if tr.child_frame_id != "base_link"]
+    return topic, typename, t, rosmsg.tf_msg(kept)
+
+
+def test_a_log_whose_poses_are_only_in_tf_maps_as_the_odometry_would(tmp_path):
+    with_odom = write_mcap(tmp_path / "odom.mcap", _sonar_messages())
+    tf_only = write_mcap(tmp_path / "tf.mcap", [m for m in _sonar_messages() if m[0] != "/odom"])
+    want = extract_readings(with_odom, pose="odom").readings
+    got = extract_readings(tf_only).readings
+    np.testing.assert_allclose(got.x, want.x, atol=1e-9)
+    np.testing.assert_allclose(got.theta, want.theta, atol=1e-9)
+
+
 def test_missing_inputs_name_what_is_missing(tmp_path):
-    no_pose = write_mcap(tmp_path / "np.mcap", [m for m in _sonar_messages() if m[0] != "/odom"])
+    messages = [_without_base_motion(m) for m in _sonar_messages() if m[0] != "/odom"]
+    no_pose = write_mcap(tmp_path / "np.mcap", messages)
     result = CliRunner().invoke(main, ["compute", str(no_pose), "-o", str(tmp_path / "o")])
     assert result.exit_code == 1
     assert "no pose source" in result.output and "topics seen: /tf" in result.output and "/sonar/00" in result.output

@@ -6,9 +6,10 @@ import math
 from pathlib import Path
 from typing import Any
 
+from ..constants import TF_TYPES
 from ..errors import GridmapError
 from ..inputs.choose import sensor_channels, tf_channels
-from ..inputs.messages import TF_TYPES, decode_poses, decode_ranges, decode_scans, decode_transforms
+from ..inputs.messages import decode_poses, decode_ranges, decode_scans, decode_transforms
 from ..inputs.tf import Mount, Mounts
 from ..poses.sources import PoseChoice, choose_pose
 from ..recording import open_recording

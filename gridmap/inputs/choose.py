@@ -2,8 +2,9 @@
 
 from __future__ import annotations
 
+from ..constants import TF_TYPES
 from ..recording.source import Channel
-from .messages import SENSOR_TYPES, TF_TYPES
+from .messages import SENSOR_TYPES
 
 
 def sensor_channels(channels: list[Channel]) -> list[Channel]:

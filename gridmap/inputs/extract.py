@@ -18,6 +18,8 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from ..constants import (
+    BASE_FRAMES,
+    TF_TYPES,
     TOPIC_GROUND_TRUTH,
     TYPE_JOINT_STATE,
     TYPE_LASER_SCAN,
@@ -38,8 +40,9 @@ from ..rig import SonarRig
 from ..slam.options import SlamOptions
 from .builder import PATH_STEP, ReadingsBuilder, thinned
 from .choose import sensor_channels, tf_channels
-from .messages import TF_TYPES, decode_poses, decode_ranges, decode_scans, decode_transforms, decode_wheels
+from .messages import decode_poses, decode_ranges, decode_scans, decode_transforms, decode_wheels
 from .tf import Mount, Mounts
+from .tftrack import TfTrack
 
 if TYPE_CHECKING:
     from ..slam.correction import Correction
@@ -138,6 +141,7 @@ class InputStream:
         separation = _positive(info, "wheel_separation", WHEEL_SEPARATION, name) if encoders else WHEEL_SEPARATION
         start = (start_pose(info, name) or self._first_truth()) if encoders else (0.0, 0.0, 0.0)
         self.mounts = Mounts(rig, source=name)
+        self.tf_track = TfTrack() if self.choice.tf else None
         self.builder = ReadingsBuilder(
             "encoders" if encoders else "odometry",
             self.mounts,
@@ -187,7 +191,7 @@ class InputStream:
     def _feed(self, batch: Batch) -> None:
         channel = batch.channel
         kind = channel.typename
-        if channel is self.choice.channel:
+        if channel is self.choice.channel and self.tf_track is None:
             if self.choice.wheels:
                 wheels = decode_wheels(batch, WHEEL_LEFT_JOINT, WHEEL_RIGHT_JOINT)
                 self.builder.add_wheels(wheels.t, wheels.left, wheels.right)
@@ -211,6 +215,8 @@ class InputStream:
         elif kind in TF_TYPES:
             transforms = decode_transforms(batch)
             self.mounts.add(transforms)
+            if self.tf_track is not None and channel is self.choice.channel:
+                self.builder.add_poses(*self.tf_track.add(transforms))
             bad = transforms.bad
         else:
             return
@@ -280,6 +286,12 @@ class InputStream:
         if self.choice.wheels and self.builder.pose_samples < 2:
             raise RecordingError(
                 f"{self.path}: {self.choice.topic} has no {WHEEL_LEFT_JOINT}/{WHEEL_RIGHT_JOINT} positions to integrate"
+            )
+        if self.tf_track is not None and not self.builder.pose_samples:
+            channels = list(self.source.channels.values())
+            raise RecordingError(
+                f"{self.path}: no pose source: {self.choice.topic} moves no base frame ({', '.join(BASE_FRAMES)}) and "
+                f"there is no pose topic; topics seen: {topics_seen(channels)}"
             )
         readings = self.builder.take(final=True)
         if self.correction is not None:

@@ -23,7 +23,6 @@ from ..recording.bags import standard_definition
 from ..recording.decode import Elements, Sequence, Strings, elements
 from ..recording.source import Batch
 
-TF_TYPES = ("tf2_msgs/msg/TFMessage", "tf/msg/tfMessage")
 STAMP = ("header.stamp.sec", "header.stamp.nanosec")
 POSE_PATHS = {
     TYPE_ODOMETRY: "pose.pose",
@@ -194,12 +193,15 @@ class Transforms:
     y: np.ndarray
     yaw: np.ndarray
     bad: int = 0
+    t: np.ndarray | None = None  # each transform's own stamp (s)
 
 
 def decode_transforms(batch: Batch) -> Transforms:
     base = "transforms[]"
     paths = (
         f"{base}.header.frame_id",
+        f"{base}.header.stamp.sec",
+        f"{base}.header.stamp.nanosec",
         f"{base}.child_frame_id",
         f"{base}.transform.translation.x",
         f"{base}.transform.translation.y",
@@ -221,13 +223,15 @@ def decode_transforms(batch: Batch) -> Transforms:
         return np.asarray(cols[path].values, np.float64)[keep]
 
     q = [numbers(f"{base}.transform.rotation.{a}") for a in "xyzw"]
+    stamps = numbers(f"{base}.header.stamp.sec") + numbers(f"{base}.header.stamp.nanosec") * 1e-9
     return Transforms(
         names(paths[0]),
-        names(paths[1]),
-        numbers(paths[2]),
-        numbers(paths[3]),
+        names(f"{base}.child_frame_id"),
+        numbers(f"{base}.transform.translation.x"),
+        numbers(f"{base}.transform.translation.y"),
         yaw(*q),
         bad,
+        stamps,
     )
 
 

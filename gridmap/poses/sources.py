@@ -17,9 +17,11 @@ from typing import Protocol
 
 from ..constants import (
     POSE_TYPES,
+    TF_TYPES,
     TOPIC_GROUND_TRUTH,
     TOPIC_JOINT_STATES,
     TOPIC_ODOM,
+    TOPIC_TF_STATIC,
     TRUTH_WORDS,
     TYPE_JOINT_STATE,
     TYPE_ODOMETRY,
@@ -49,6 +51,7 @@ class Catalog:
     others: list[Channel]  # other pose topics, PoseWithCovarianceStamped first
     wheels: Channel | None  # wheel joint states, /joint_states first
     wheel_parameters: bool  # the recording gives its wheel radius and separation
+    tf: list[Channel] = field(default_factory=list)  # transforms that move (not /tf_static), /tf first
 
     @classmethod
     def of(cls, channels: list[Channel], *, wheel_parameters: bool = False) -> Catalog:
@@ -68,7 +71,8 @@ class Catalog:
         joints = [c for c in live if c.typename == TYPE_JOINT_STATE]
         named = [c for c in joints if c.topic == TOPIC_JOINT_STATES] or joints
         wheels = named[0] if named else None
-        return cls(live, truth, odometry, others, wheels, wheel_parameters)
+        tf = sorted((c for c in live if c.typename in TF_TYPES and c.topic != TOPIC_TF_STATIC), key=lambda c: c.topic)
+        return cls(live, truth, odometry, others, wheels, wheel_parameters, tf)
 
     @property
     def posed(self) -> list[Channel]:
@@ -164,16 +168,37 @@ class Corrected:
     help: str = "the odometry (or wheel encoders) corrected by scan matching, loop closure and a pose graph"
 
     def find(self, catalog: Catalog) -> list[Channel]:
-        return [*catalog.odometry, *Encoders().find(catalog)]
+        return [*catalog.odometry, *Encoders().find(catalog), *catalog.tf]
 
     def missing(self, catalog: Catalog) -> tuple[str, str]:
-        return "no odometry or wheel encoders to correct", f"; topics seen: {topics_seen(catalog.live)}"
+        return "no odometry, wheel encoders or /tf to correct", f"; topics seen: {topics_seen(catalog.live)}"
 
     def reason(self, channel: Channel) -> str:
+        if channel.typename in TF_TYPES:
+            return "the base frame's transforms corrected"
         return f"{'wheel encoders' if channel.typename == TYPE_JOINT_STATE else 'odometry'} corrected"
 
 
-POSE_SOURCES: dict[str, PoseSource] = {s.name: s for s in (GroundTruth(), Odometry(), Encoders(), Corrected())}
+@dataclass(frozen=True)
+class TfPoses:
+    """The robot's base frame as /tf moves it: odom -> base_link, and map -> odom above it when published."""
+
+    name: str = "tf"
+    help: str = "the robot's base frame in /tf (odom -> base_link, under map -> odom when a localiser publishes it)"
+
+    def find(self, catalog: Catalog) -> list[Channel]:
+        return catalog.tf
+
+    def missing(self, catalog: Catalog) -> tuple[str, str]:
+        return "no /tf transforms", f"; topics seen: {topics_seen(catalog.live)}"
+
+    def reason(self, channel: Channel) -> str:
+        return "the base frame's transforms"
+
+
+POSE_SOURCES: dict[str, PoseSource] = {
+    s.name: s for s in (GroundTruth(), Odometry(), Encoders(), Corrected(), TfPoses())
+}
 POSE_NAMES: tuple[str, ...] = tuple(POSE_SOURCES)
 CORRECTING = "slam"  # the source whose poses a corrector makes from another source's
 
@@ -197,6 +222,11 @@ class PoseChoice:
         return self.channel.typename == TYPE_JOINT_STATE
 
     @property
+    def tf(self) -> bool:
+        """The channel holds transforms, whose chain above the base frame gives the poses."""
+        return self.channel.typename in TF_TYPES
+
+    @property
     def corrected(self) -> bool:
         return self.source == CORRECTING
 
@@ -206,7 +236,7 @@ class PoseChoice:
         if self.wheels:
             return "encoders"
         if self.source == CORRECTING:
-            return "odom"
+            return "tf" if self.tf else "odom"
         return self.source
 
     def label(self) -> str:
@@ -232,17 +262,20 @@ def _by_topic(pose: str | None, pose_topic: str, catalog: Catalog, source: str) 
             f"{source}: no topic {pose_topic} for --pose-topic; topics seen: {topics_seen(catalog.live)}"
         )
     channel = named[0]
-    if channel.typename != TYPE_JOINT_STATE and channel.typename not in POSE_TYPES:
+    is_tf, is_wheels = channel.typename in TF_TYPES, channel.typename == TYPE_JOINT_STATE
+    if not is_wheels and not is_tf and channel.typename not in POSE_TYPES:
         raise RecordingError(
             f"{source}: --pose-topic {pose_topic} is a {channel.typename}, not a pose "
-            "(nav_msgs/Odometry, PoseStamped, PoseWithCovarianceStamped or JointState)"
+            "(nav_msgs/Odometry, PoseStamped, PoseWithCovarianceStamped, JointState or TFMessage)"
         )
     if pose is not None:
-        if pose == CORRECTING or (pose == "encoders") == (channel.typename == TYPE_JOINT_STATE):
+        if pose == CORRECTING or ((pose == "encoders") == is_wheels and (pose == "tf") == is_tf):
             return PoseChoice(pose, channel, f"--pose-topic, {POSE_SOURCES[pose].reason(channel)}")
         raise RecordingError(f"{source}: --pose {pose} cannot read --pose-topic {pose_topic} ({channel.typename})")
-    if channel.typename == TYPE_JOINT_STATE:
+    if is_wheels:
         return PoseChoice("encoders", channel, "--pose-topic, wheel encoders")
+    if is_tf:
+        return PoseChoice("tf", channel, "--pose-topic, the base frame's transforms")
     kind = (
         "ground-truth" if looks_like_truth(channel.topic) else ("odom" if channel.typename == TYPE_ODOMETRY else "pose")
     )
@@ -263,9 +296,11 @@ def _default(catalog: Catalog, source: str) -> PoseChoice:
         return PoseChoice(
             CORRECTING, catalog.wheels, "wheel encoders corrected (the default: the wheels are the only pose source)"
         )
+    if catalog.tf:
+        return PoseChoice("tf", catalog.tf[0], "the base frame's transforms (the default: no pose topic)")
     raise RecordingError(
-        f"{source}: no pose source (nav_msgs/Odometry, PoseStamped, PoseWithCovarianceStamped "
-        f"or wheel joint states); topics seen: {topics_seen(catalog.live)}"
+        f"{source}: no pose source (nav_msgs/Odometry, PoseStamped, PoseWithCovarianceStamped, "
+        f"wheel joint states or /tf); topics seen: {topics_seen(catalog.live)}"
     )
 
 
@@ -293,7 +328,7 @@ def choose_pose(
 def _candidates(catalog: Catalog, chosen: PoseChoice) -> list[tuple[str, str]]:
     wheels = catalog.wheels
     out = []
-    for c in [*catalog.posed, *([wheels] if wheels is not None else [])]:
+    for c in [*catalog.posed, *([wheels] if wheels is not None else []), *catalog.tf]:
         if c is chosen.channel:
             verdict = f"chosen: {chosen.reason}"
         elif c in catalog.truth:
@@ -310,6 +345,8 @@ def _candidates(catalog: Catalog, chosen: PoseChoice) -> list[tuple[str, str]]:
             verdict = "wheel encoders; --pose encoders" + (
                 "" if catalog.wheel_parameters else " (TIAGo wheel parameters)"
             )
+        elif c in catalog.tf:
+            verdict = "transforms; --pose tf takes the base frame's path from them"
         else:
             verdict = f"{c.typename.split('/')[-1]}; --pose-topic {c.topic}"
         out.append((f"{c.topic} ({c.typename}, {c.count} messages)", verdict))

@@ -15,7 +15,8 @@ from gridmap.cells import kernels as K
 from gridmap.grid import GridSpec
 from gridmap.inputs.builder import sonar_scans
 from gridmap.models.forward_search import GAINS, SWEEP, SensorModel, forward_sweep
-from gridmap.recording.records import CUT, WALKED, ZEROS, RecordIndex, gather_bytes, record_index, segment_index
+from gridmap.recording.gather import gather_bytes
+from gridmap.recording.mcap.index import CUT, WALKED, ZEROS, RecordIndex, record_index, segment_index
 
 ROOT = Path(__file__).resolve().parent.parent
 

@@ -21,7 +21,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..errors import InputError
-from .records import gather_bytes
+from .gather import gather_bytes
 from .schema import PRIMITIVES, Field, MsgType
 
 DTYPES = {

@@ -1,16 +1,4 @@
-"""MCAP files read record by record, chunk by chunk, surviving cuts and damage.
-
-The file is memory-mapped and walked with the compiled record indexer; each
-chunk is decompressed on its own, its records indexed, and the messages of
-the selected channels handed out as one :class:`Batch` per channel, so memory
-is bounded by a chunk, not by the file. Every length is checked against the
-bytes that are there before anything is allocated. A damaged chunk (bad
-compressed data, a checksum that does not match, records that do not add up)
-is skipped with a warning naming its offset and how many messages it held,
-and reading goes on with the next chunk, found through the summary's chunk
-index or by searching for the next plausible chunk record; a run of zeros
-ends the walk the same way. A file cut short yields every complete chunk.
-"""
+"""An MCAP file opened for reading: the walk through its records and chunks (see the package's description)."""
 
 from __future__ import annotations
 
@@ -23,101 +11,33 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-from mcap.opcode import Opcode
 
-from ..errors import InputError
-from .records import RecordIndex, record_index, segment_index
-from .schema import normalise
-from .source import BATCH_BYTES, MAX_WORLD_BYTES, Batch, Channel, SourceInfo
+from ...errors import InputError
+from ..schema import normalise
+from ..source import BATCH_BYTES, MAX_WORLD_BYTES, Batch, Channel, SourceInfo
+from .index import RecordIndex, index_records, segment_index
+from .records import (
+    MAGIC,
+    MAX_CHUNK_BYTES,
+    OP_ATTACHMENT,
+    OP_CHANNEL,
+    OP_CHUNK,
+    OP_DATA_END,
+    OP_FOOTER,
+    OP_HEADER,
+    OP_MESSAGE,
+    OP_MESSAGE_INDEX,
+    OP_METADATA,
+    OP_SCHEMA,
+    Cursor,
+)
+from .recovery import next_chunk
+from .summary import read_summary
 
-MAGIC = b"\x89MCAP0\r\n"
-# The opcodes as plain ints: they are compared with numpy arrays of opcode bytes.
-OP_HEADER, OP_FOOTER, OP_SCHEMA, OP_CHANNEL, OP_MESSAGE, OP_CHUNK = (
-    int(op) for op in (Opcode.HEADER, Opcode.FOOTER, Opcode.SCHEMA, Opcode.CHANNEL, Opcode.MESSAGE, Opcode.CHUNK)
-)
-OP_MESSAGE_INDEX, OP_CHUNK_INDEX, OP_ATTACHMENT, OP_STATISTICS, OP_METADATA, OP_DATA_END = (
-    int(op)
-    for op in (
-        Opcode.MESSAGE_INDEX,
-        Opcode.CHUNK_INDEX,
-        Opcode.ATTACHMENT,
-        Opcode.STATISTICS,
-        Opcode.METADATA,
-        Opcode.DATA_END,
-    )
-)
-OP_ATTACHMENT_INDEX, OP_METADATA_INDEX = int(Opcode.ATTACHMENT_INDEX), int(Opcode.METADATA_INDEX)
-MAX_CHUNK_BYTES = 1 << 30  # uncompressed: larger chunks are damage (writers use a few MB)
-INDEX_BATCH = 1 << 10  # top-level records indexed at a time: walking their headers reads their pages in
 BATCH_MESSAGES = 16384  # messages held before they are decoded together: enough for numpy to pay off
 HELD_BYTES = 4 << 20  # ... or this many bytes of decompressed chunks
 RELEASE_BYTES = 2 << 20  # file bytes walked between letting their pages go
-COMPRESSIONS = (b"", b"zstd", b"lz4")
 MAX_KEPT_ATTACHMENT = 256 << 20
-
-
-class _Cursor:
-    """Reads the fields of one record body; every read is bounds-checked (struct.error when short)."""
-
-    def __init__(self, data: Any, pos: int, end: int) -> None:
-        self.data, self.pos, self.end = data, pos, end
-
-    def _take(self, n: int) -> int:
-        if n < 0 or self.pos + n > self.end:
-            raise struct.error("record too short")
-        at = self.pos
-        self.pos += n
-        return at
-
-    def u16(self) -> int:
-        return struct.unpack_from("<H", self.data, self._take(2))[0]
-
-    def u32(self) -> int:
-        return struct.unpack_from("<I", self.data, self._take(4))[0]
-
-    def u64(self) -> int:
-        return struct.unpack_from("<Q", self.data, self._take(8))[0]
-
-    def raw(self, n: int) -> bytes:
-        at = self._take(n)
-        return bytes(self.data[at : at + n])
-
-    def string(self) -> str:
-        return self.raw(self.u32()).decode("utf-8")
-
-    def map_end(self) -> int:
-        """Reads a map's byte length; returns where the map ends (its entries follow)."""
-        size = self.u32()
-        return self.pos + size
-
-    def mapping(self) -> dict[str, str]:
-        end = self.map_end()
-        if end > self.end:
-            raise struct.error("map runs past its record")
-        out = {}
-        while self.pos < end:
-            key = self.string()
-            out[key] = self.string()
-        return out
-
-
-Records = tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray, int, int]
-
-
-def index_records(data: Any, start: int, end: int) -> Iterator[Records]:
-    """Batches of (opcodes, body starts, body lengths, message channel ids, message log times),
-    with the stop position and status of the walk."""
-    buf = data if isinstance(data, np.ndarray) else np.frombuffer(data, dtype=np.uint8)
-    pos = start
-    while True:
-        room = min(INDEX_BATCH, (end - pos) // 9 + 1)
-        index = RecordIndex(room)
-        count, stop, status = record_index(buf, start=pos, end=end, out=index)
-        ops, body, length, channel, log_ns = index.arrays()
-        yield ops[:count], body[:count], length[:count], channel[:count], log_ns[:count], stop, status
-        if count < room or stop >= end:
-            return
-        pos = stop
 
 
 class McapSource(SourceInfo):
@@ -165,73 +85,7 @@ class McapSource(SourceInfo):
         self.data_end = self.size
         self.library = ""
         self._decompressor: Any = None
-        self._read_summary()
-
-    # ---- the summary --------------------------------------------------------------
-
-    def _read_summary(self) -> None:
-        """Channels and chunk offsets from the summary section, when the file has a sound one."""
-        footer_at = self.size - len(MAGIC) - 29
-        if footer_at < len(MAGIC) or bytes(self._map[self.size - len(MAGIC) :]) != MAGIC:
-            return
-        if self._map[footer_at] != OP_FOOTER or struct.unpack_from("<Q", self._map, footer_at + 1)[0] != 20:
-            return
-        summary_start, _offsets, crc = struct.unpack_from("<QQI", self._map, footer_at + 9)
-        self.footer = True
-        self.data_end = footer_at
-        if summary_start == 0 or not len(MAGIC) <= summary_start <= footer_at:
-            return
-        if crc and zlib.crc32(self._map[summary_start : footer_at + 9 + 16]) != crc:
-            self.warnings.append(f"{self.path}: the summary's checksum does not match; reading without it")
-            return
-        self.data_end = summary_start
-        records = list(index_records(self.buf, summary_start, footer_at))
-        for ops, body, length, _channel, _log, _stop, _status in records:
-            for op, at, n in zip(ops.tolist(), body.tolist(), length.tolist(), strict=True):
-                try:
-                    if op == OP_SCHEMA:
-                        self._schema(_Cursor(self._map, at, at + n))
-                    elif op == OP_CHANNEL:
-                        self._channel(_Cursor(self._map, at, at + n))
-                    elif op == OP_STATISTICS:
-                        cur = _Cursor(self._map, at, at + n)
-                        cur.u64(), cur.u16(), cur.u32(), cur.u32(), cur.u32(), cur.u32(), cur.u64(), cur.u64()
-                        end = cur.map_end()
-                        while cur.pos + 10 <= end:
-                            cid, count = cur.u16(), cur.u64()
-                            self.summary_counts[cid] = count
-                    elif op in (OP_METADATA_INDEX, OP_ATTACHMENT_INDEX):
-                        # The records themselves lie in the data section: read them now, so that the
-                        # robot's parameters and the attached world are known before any pass.
-                        cur = _Cursor(self._map, at, at + n)
-                        offset, record_length = cur.u64(), cur.u64()
-                        wanted = OP_METADATA if op == OP_METADATA_INDEX else OP_ATTACHMENT
-                        fits = len(MAGIC) <= offset and offset + record_length <= self.data_end
-                        if fits and record_length >= 9 and self._map[offset] == wanted:
-                            body_length = struct.unpack_from("<Q", self._map, offset + 1)[0]
-                            if 9 + body_length <= record_length:
-                                self._small_record(self._map, wanted, offset + 9, body_length, "summary")
-                    elif op == OP_CHUNK_INDEX:
-                        cur = _Cursor(self._map, at, at + n)
-                        first, last = cur.u64(), cur.u64()
-                        offset = cur.u64()
-                        if len(MAGIC) <= offset < self.size:
-                            self.chunk_offsets.append(offset)
-                            cur.u64()
-                            end = cur.map_end()
-                            ids = []
-                            while cur.pos + 10 <= end:
-                                ids.append(cur.u16())
-                                cur.u64()
-                            self.chunk_spans[offset] = (first, last, frozenset(ids))
-                except (struct.error, UnicodeDecodeError, ValueError):
-                    continue
-        self.chunk_offsets.sort()
-        for cid, channel in self.channels.items():
-            channel.count = self.summary_counts.get(cid, -1)  # -1: not counted yet
-        # A summary without the channels (written with repeat_channels off) does not say what
-        # the file holds: the channel records are then found on a pass through the data.
-        self.summary = bool(self.channels)
+        read_summary(self)
 
     @property
     def complete(self) -> bool:
@@ -248,14 +102,14 @@ class McapSource(SourceInfo):
 
     # ---- records ------------------------------------------------------------------------
 
-    def _schema(self, cur: _Cursor) -> None:
+    def _schema(self, cur: Cursor) -> None:
         sid = cur.u16()
         name, encoding = cur.string(), cur.string()
         data = cur.raw(cur.u32())
         self.schemas.setdefault(sid, (name, encoding, data.decode("utf-8", "replace")))
         self.raw_schemas.setdefault(sid, (name, encoding, data))
 
-    def _channel(self, cur: _Cursor) -> None:
+    def _channel(self, cur: Cursor) -> None:
         cid, sid = cur.u16(), cur.u16()
         topic, encoding = cur.string(), cur.string()
         if cid in self.channels:
@@ -268,7 +122,7 @@ class McapSource(SourceInfo):
             cid, topic, normalise(name) if name else "", kind, text, schema_id=sid, message_encoding=encoding
         )
 
-    def _attachment(self, cur: _Cursor) -> None:
+    def _attachment(self, cur: Cursor) -> None:
         log_time, create_time = cur.u64(), cur.u64()
         name, media = cur.string(), cur.string()
         size = cur.u64()
@@ -278,7 +132,7 @@ class McapSource(SourceInfo):
         elif name not in self.attachments and size <= MAX_WORLD_BYTES:
             self.attachments[name] = cur.raw(size)
 
-    def _metadata(self, cur: _Cursor) -> None:
+    def _metadata(self, cur: Cursor) -> None:
         name = cur.string()
         values = cur.mapping()
         self.metadata.setdefault(name, values)
@@ -289,7 +143,7 @@ class McapSource(SourceInfo):
                 return
             self._records_read.add(at)
         try:
-            cur = _Cursor(data, at, at + n)
+            cur = Cursor(data, at, at + n)
             if op == OP_SCHEMA:
                 self._schema(cur)
             elif op == OP_CHANNEL:
@@ -406,33 +260,7 @@ class McapSource(SourceInfo):
         return total if j > k + 1 else None
 
     def _resync(self, pos: int) -> int | None:
-        for offset in self.chunk_offsets:
-            if offset > pos and self._plausible_chunk(offset):
-                return offset
-        find = self._map.find
-        at = pos + 1
-        while True:
-            at = find(b"\x06", at, self.data_end)
-            if at < 0:
-                return None
-            if self._plausible_chunk(at):
-                return at
-            at += 1
-
-    def _plausible_chunk(self, at: int) -> bool:
-        try:
-            if self._map[at] != OP_CHUNK:
-                return False
-            length, _s, _e, usize, _crc, clen = struct.unpack_from("<QQQQII", self._map, at + 1)
-            if length > self.data_end - at - 9 or usize > MAX_CHUNK_BYTES or clen > 8:
-                return False
-            compression = bytes(self._map[at + 41 : at + 41 + clen])
-            if compression not in COMPRESSIONS:
-                return False
-            (records,) = struct.unpack_from("<Q", self._map, at + 41 + clen)
-            return records == length - (8 * 4 + 4 + 4 + clen)
-        except (struct.error, IndexError):
-            return False
+        return next_chunk(self._map, pos, self.data_end, self.chunk_offsets)
 
     def _chunk(
         self,

@@ -1,4 +1,4 @@
-"""Walking MCAP records and gathering message bytes, compiled (numba) behind checked wrappers.
+"""Walking MCAP records, compiled (numba) behind checked wrappers.
 
 A record is an opcode byte, a little-endian uint64 body length and the body (the MCAP spec's
 framing); a message's body starts with its channel id (uint16), sequence (uint32) and log time
@@ -7,13 +7,17 @@ framing); a message's body starts with its channel id (uint16), sequence (uint32
 
 from __future__ import annotations
 
+from collections.abc import Iterator
+from typing import Any
+
 import numba
 import numpy as np
-from mcap.opcode import Opcode
+
+from .records import OP_MESSAGE
 
 RECORD_HEADER = 9  # opcode and body length
+INDEX_BATCH = 1 << 10  # top-level records indexed at a time: walking their headers reads their pages in
 MESSAGE_HEAD = 22  # channel id, sequence, log time and publish time: what a message body starts with
-OP_MESSAGE = int(Opcode.MESSAGE)
 WALKED, CUT, ZEROS = 0, 1, 2  # how a walk ended: at the range's end, at a record running past it, at opcode 0
 
 
@@ -89,24 +93,6 @@ def _segments(data, ends, ops, body, lengths, channel, log_time, status):
     return count
 
 
-@numba.njit(cache=True, nogil=True)
-def _gather(data, pos, lengths, width, out):
-    size = data.shape[0]
-    at = 0
-    for i in range(pos.shape[0]):
-        p = pos[i]
-        length = lengths[i]
-        have = 0
-        if 0 <= p < size:
-            have = min(length, size - p)
-        for k in range(have):
-            out[at + k] = data[p + k]
-        span = width if width > 0 else length
-        for k in range(max(have, 0), span):
-            out[at + k] = 0
-        at += span
-
-
 class RecordIndex:
     """Output arrays for ``room`` records: opcode, body start and length; a message's channel id and
     log time (-1 and 0 for other records)."""
@@ -154,21 +140,20 @@ def segment_index(data: np.ndarray, *, ends: np.ndarray, out: RecordIndex, statu
     return int(_segments(data, ends, *out.arrays(), status))
 
 
-def gather_bytes(data: np.ndarray, pos: np.ndarray, lengths: np.ndarray, *, width: int, out: np.ndarray) -> None:
-    """Copy ``data[pos[i] : pos[i] + lengths[i]]`` for every i into ``out``: as rows of ``width``
-    bytes, zero-padded (width > 0), or packed one after another (width 0). Bytes past the end of
-    ``data`` read as zero."""
-    _bytes(data)
-    pos = np.ascontiguousarray(pos, dtype=np.int64)
-    lengths = np.ascontiguousarray(lengths, dtype=np.int64)
-    if not isinstance(out, np.ndarray) or out.dtype != np.uint8 or not out.flags.c_contiguous:
-        raise TypeError("out: expected a contiguous uint8 array")
-    flat = out.reshape(-1)
-    if len(lengths) != len(pos) or width < 0 or (len(lengths) and lengths.min() < 0):
-        raise ValueError("gather_bytes: bad lengths")
-    if width > 0 and len(lengths) and lengths.max() > width:
-        raise ValueError(f"gather_bytes: a run longer than the rows' {width} bytes")
-    need = width * len(pos) if width > 0 else int(lengths.sum())
-    if need > len(flat):
-        raise ValueError(f"gather_bytes: {need} bytes do not fit in {len(flat)}")
-    _gather(data, pos, lengths, width, flat)
+Records = tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray, int, int]
+
+
+def index_records(data: Any, start: int, end: int) -> Iterator[Records]:
+    """Batches of (opcodes, body starts, body lengths, message channel ids, message log times),
+    with the stop position and status of the walk."""
+    buf = data if isinstance(data, np.ndarray) else np.frombuffer(data, dtype=np.uint8)
+    pos = start
+    while True:
+        room = min(INDEX_BATCH, (end - pos) // 9 + 1)
+        index = RecordIndex(room)
+        count, stop, status = record_index(buf, start=pos, end=end, out=index)
+        ops, body, length, channel, log_ns = index.arrays()
+        yield ops[:count], body[:count], length[:count], channel[:count], log_ns[:count], stop, status
+        if count < room or stop >= end:
+            return
+        pos = stop

@@ -20,8 +20,8 @@ from ..constants import (
     TYPE_RANGE,
 )
 from ..recording.bags import standard_definition
-from ..recording.decode import Elements, Sequence, Strings, elements
 from ..recording.source import Batch
+from ..recording.values import Elements, Sequence, Strings, elements
 
 STAMP = ("header.stamp.sec", "header.stamp.nanosec")
 POSE_PATHS = {

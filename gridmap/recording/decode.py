@@ -16,13 +16,12 @@ Paths name fields: ``header.stamp.sec``, ``ranges`` (a sequence, read whole),
 
 from __future__ import annotations
 
-from dataclasses import dataclass
-
 import numpy as np
 
 from ..errors import InputError
 from .gather import gather_bytes
 from .schema import PRIMITIVES, Field, MsgType
+from .values import Sequence, Strings
 
 DTYPES = {
     "bool": "u1",
@@ -43,38 +42,6 @@ DTYPES = {
 MAX_STRING = 1 << 16  # bytes: longer "strings" are damage, not names
 FIXED_LAYOUT_MIN = 8  # messages: below this the general walk is as quick as checking a layout
 MAX_TRACES = 8  # layouts a decoder remembers
-
-
-@dataclass
-class Strings:
-    """A string field of many messages: the distinct values and each message's code into them."""
-
-    values: list[str]
-    codes: np.ndarray  # (n,) int64
-
-    def __getitem__(self, i: int) -> str:
-        return self.values[int(self.codes[i])]
-
-
-@dataclass
-class Sequence:
-    """A sequence of primitives per message: ``values`` concatenated, message ``i`` has
-    ``values[starts[i] : starts[i] + counts[i]]``."""
-
-    values: np.ndarray
-    starts: np.ndarray
-    counts: np.ndarray
-
-    def of(self, i: int) -> np.ndarray:
-        return self.values[self.starts[i] : self.starts[i] + self.counts[i]]
-
-
-@dataclass
-class Elements:
-    """A field of every element of a sequence of messages, in message order then element order."""
-
-    owner: np.ndarray  # (m,) int64 message index
-    values: np.ndarray | Strings
 
 
 class _Walk:
@@ -507,23 +474,3 @@ def rows(data: np.ndarray, pos: np.ndarray, lengths: np.ndarray, width: int) -> 
     out = np.empty((len(pos), width), dtype=np.uint8)
     gather_bytes(data, pos, lengths, width=width, out=out)
     return out
-
-
-def elements(value: object) -> Elements:
-    """The per-element results of a path inside a sequence, joined and put in message, then element, order."""
-    parts = value if isinstance(value, list) else []
-    if not parts:
-        return Elements(np.zeros(0, dtype=np.int64), np.zeros(0))
-    owner = np.concatenate([o for o, _, _ in parts])
-    element = np.concatenate([np.full(len(o), k) for o, k, _ in parts])
-    order = np.lexsort((element, owner))
-    first = parts[0][2]
-    if isinstance(first, Strings):
-        index: dict[str, int] = {}
-        codes = []
-        for _, _, strings in parts:
-            assert isinstance(strings, Strings)
-            lookup = np.array([index.setdefault(v, len(index)) for v in strings.values], dtype=np.int64)
-            codes.append(lookup[strings.codes])
-        return Elements(owner[order], Strings(list(index), np.concatenate(codes)[order]))
-    return Elements(owner[order], np.concatenate([v for _, _, v in parts])[order])

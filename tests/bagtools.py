@@ -2,12 +2,14 @@
 
 from __future__ import annotations
 
+import math
 from pathlib import Path
 from typing import Any
 
 from mcap.well_known import MessageEncoding, SchemaEncoding
 from mcap.writer import Writer
 
+from gridmap.constants import TYPE_ODOMETRY, TYPE_RANGE, TYPE_TF
 from gridmap.recording import rosmsg
 
 
@@ -92,3 +94,96 @@ def copy_recording(source: Path, target: Path, kind: str, *, keep=lambda topic, 
                 raw = store.serialize_cdr(message, typename)
             writer.write(connections[name], ns, raw)
     return target
+
+
+# ---- recordings the tests build their cases on ------------------------------------
+
+MOUNT = (0.2, 0.1, math.pi / 2)
+
+
+def straight_line_messages(stamps, vx=0.5, vy=-0.25, theta=0.3, topics=("/sonar_base",)):
+    """Ground truth along x = 1 + vx t, y = 2 + vy t at 10 Hz; an echo at each stamp."""
+    msgs = [
+        (
+            "/tf_static",
+            TYPE_TF,
+            0.0,
+            rosmsg.tf_msg(
+                [rosmsg.transform_stamped(0.0, "base_footprint", f"sonar_{i}", *MOUNT) for i in range(len(topics))]
+            ),
+        )
+    ]
+    for k in range(101):
+        t = k * 0.1
+        msgs.append(
+            (
+                "/ground_truth_odom",
+                TYPE_ODOMETRY,
+                t,
+                rosmsg.odometry_msg(t, "map", "base_footprint", (1 + vx * t, 2 + vy * t, theta), (0.0, 0.0)),
+            )
+        )
+    for j, t in enumerate(stamps):
+        topic = topics[j % len(topics)]
+        i = topics.index(topic)
+        msgs.append((topic, TYPE_RANGE, t, rosmsg.range_msg(t, f"sonar_{i}", 0.4, 0.05, 3.0, 1.0 + j * 0.01)))
+    return msgs
+
+
+def tf_only_messages(stamps, localiser=(0.5, -0.5, 0.2)):
+    """The straight line of ``straight_line_messages`` told only by /tf: map -> odom (a localiser's
+    correction, published at 2 Hz) above odom -> base_footprint (the base controller's, at 10 Hz)."""
+    from gridmap.poses import compose, inverse
+
+    msgs = [m for m in straight_line_messages(stamps) if m[0] != "/ground_truth_odom"]
+    for k in range(101):
+        t = k * 0.1
+        truth = (1 + 0.5 * t, 2 - 0.25 * t, 0.3)
+        odom = tuple(float(v) for v in compose(inverse(localiser), truth))
+        transforms = [rosmsg.transform_stamped(t, "odom", "base_footprint", *odom)]
+        if k % 5 == 0:
+            transforms.insert(0, rosmsg.transform_stamped(t, "map", "odom", *localiser))
+        msgs.append(("/tf", TYPE_TF, t, rosmsg.tf_msg(transforms)))
+    return sorted(msgs, key=lambda m: m[2])
+
+
+def sonar_messages(n_steps=20, tf_topic="/tf"):
+    """12 sonars on their own topics, mounts on /tf only (republished), odometry on /odom."""
+    msgs = []
+    for k in range(n_steps * 10 + 1):
+        t = k * 0.1
+        msgs.append(
+            (
+                "/odom",
+                TYPE_ODOMETRY,
+                t,
+                rosmsg.odometry_msg(t, "odom", "base_link", (1.0 + 0.05 * t, 2.0, 0.0), (0.05, 0.0)),
+            )
+        )
+        if k % 10 == 0:
+            transforms = [
+                rosmsg.transform_stamped(
+                    t,
+                    "base_link",
+                    f"sonar_{i:02d}",
+                    0.25 * math.cos(i * math.pi / 6),
+                    0.25 * math.sin(i * math.pi / 6),
+                    i * math.pi / 6,
+                )
+                for i in range(12)
+            ]
+            transforms.append(rosmsg.transform_stamped(t, "odom", "base_link", 1.0 + 0.05 * t, 2.0, 0.0))
+            msgs.append((tf_topic, TYPE_TF, t, rosmsg.tf_msg(transforms)))
+    for step in range(n_steps):
+        for i in range(12):
+            t = step + i / 12
+            msgs.append((f"/sonar/{i:02d}", TYPE_RANGE, t, rosmsg.range_msg(t, f"sonar_{i:02d}", 0.43, 0.05, 3.0, 1.5)))
+    return sorted(msgs, key=lambda m: m[2])
+
+
+def bad_metadata(tmp: Path, small: Path, key: str, value: str, *, bad_world: bool = False) -> Path:
+    from tests.helpers import ReadBack, rewrite_recording
+
+    path = tmp / f"meta-{key}-{len(list(tmp.glob('meta-*')))}.mcap"  # one file per case
+    world = [("world.yaml", b"\xff\xfe\x00not utf-8")] if bad_world else []
+    return rewrite_recording(small, path, info={**ReadBack(small).info, key: value}, attachments=world)

@@ -11,8 +11,7 @@ from gridmap.cli import main
 from gridmap.errors import ParameterError
 from gridmap.grid import GridSpec
 from gridmap.io.pgm import decode_pgm
-from tests.bagtools import write_mcap
-from tests.test_extract import straight_line_messages
+from tests.bagtools import straight_line_messages, write_mcap
 
 
 def run(*args):
@@ -251,8 +250,8 @@ def test_the_progress_bar_clears_its_line_for_messages(monkeypatch, capsys):
 
 
 def test_a_log_of_only_max_range_readings_says_what_to_do(tmp_path):
+    from gridmap.constants import TYPE_RANGE
     from gridmap.recording import rosmsg
-    from tests.test_extract import TYPE_RANGE
 
     msgs = [
         (topic, kind, t, rosmsg.range_msg(t, "sonar_0", 0.4, 0.05, 3.0, 3.0) if kind == TYPE_RANGE else msg)

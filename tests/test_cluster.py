@@ -172,8 +172,7 @@ def test_a_local_cluster_maps_a_batch_with_a_broken_recording_in_it(folder, tmp_
 
 
 def test_a_split_log_that_cannot_be_mapped_is_one_line(scheduler, tmp_path):
-    from tests.bagtools import write_mcap
-    from tests.test_cli import straight_line_messages
+    from tests.bagtools import straight_line_messages, write_mcap
 
     no_sonar = write_mcap(tmp_path / "ns.mcap", [m for m in straight_line_messages([1.0]) if m[0] != "/sonar_base"])
     result = run("compute", no_sonar, "--scheduler", scheduler, "--split", "2", "-o", tmp_path / "o")

@@ -152,8 +152,7 @@ def test_evaluate_a_map_without_manifest_needs_model(small_recording, tmp_path):
 
 
 def test_evaluate_without_any_truth(tmp_path):
-    from tests.bagtools import write_mcap
-    from tests.test_extract import straight_line_messages
+    from tests.bagtools import straight_line_messages, write_mcap
 
     path = write_mcap(tmp_path / "plain.mcap", straight_line_messages([1.0, 2.0, 3.0]))
     result = CliRunner().invoke(main, ["compute", str(path), "-o", str(tmp_path / "out"), "--evaluate"])

@@ -6,44 +6,13 @@ import pytest
 from hypothesis import given
 from hypothesis import strategies as st
 
-from gridmap.constants import TYPE_JOINT_STATE, TYPE_ODOMETRY, TYPE_RANGE, TYPE_TF
+from gridmap.constants import TYPE_JOINT_STATE, TYPE_RANGE, TYPE_TF
 from gridmap.errors import RecordingError
 from gridmap.inputs.extract import extract_readings
 from gridmap.poses import PoseTrack, WheelOdometry
 from gridmap.recording import rosmsg
 from gridmap.rig import parse_rig
-from tests.bagtools import write_mcap
-
-MOUNT = (0.2, 0.1, math.pi / 2)
-
-
-def straight_line_messages(stamps, vx=0.5, vy=-0.25, theta=0.3, topics=("/sonar_base",)):
-    """Ground truth along x = 1 + vx t, y = 2 + vy t at 10 Hz; an echo at each stamp."""
-    msgs = [
-        (
-            "/tf_static",
-            TYPE_TF,
-            0.0,
-            rosmsg.tf_msg(
-                [rosmsg.transform_stamped(0.0, "base_footprint", f"sonar_{i}", *MOUNT) for i in range(len(topics))]
-            ),
-        )
-    ]
-    for k in range(101):
-        t = k * 0.1
-        msgs.append(
-            (
-                "/ground_truth_odom",
-                TYPE_ODOMETRY,
-                t,
-                rosmsg.odometry_msg(t, "map", "base_footprint", (1 + vx * t, 2 + vy * t, theta), (0.0, 0.0)),
-            )
-        )
-    for j, t in enumerate(stamps):
-        topic = topics[j % len(topics)]
-        i = topics.index(topic)
-        msgs.append((topic, TYPE_RANGE, t, rosmsg.range_msg(t, f"sonar_{i}", 0.4, 0.05, 3.0, 1.0 + j * 0.01)))
-    return msgs
+from tests.bagtools import MOUNT, straight_line_messages, tf_only_messages, write_mcap
 
 
 @given(st.lists(st.floats(0.0, 10.0), min_size=1, max_size=20))
@@ -246,23 +215,6 @@ def test_readings_columns_are_checked():
     with pytest.raises(ValueError, match="must have the same length"):
         Readings(one, np.zeros(2), one, one, one, one, one)
     assert len(Readings.concatenate([])) == 0
-
-
-def tf_only_messages(stamps, localiser=(0.5, -0.5, 0.2)):
-    """The straight line of ``straight_line_messages`` told only by /tf: map -> odom (a localiser's
-    correction, published at 2 Hz) above odom -> base_footprint (the base controller's, at 10 Hz)."""
-    from gridmap.poses import compose, inverse
-
-    msgs = [m for m in straight_line_messages(stamps) if m[0] != "/ground_truth_odom"]
-    for k in range(101):
-        t = k * 0.1
-        truth = (1 + 0.5 * t, 2 - 0.25 * t, 0.3)
-        odom = tuple(float(v) for v in compose(inverse(localiser), truth))
-        transforms = [rosmsg.transform_stamped(t, "odom", "base_footprint", *odom)]
-        if k % 5 == 0:
-            transforms.insert(0, rosmsg.transform_stamped(t, "map", "odom", *localiser))
-        msgs.append(("/tf", TYPE_TF, t, rosmsg.tf_msg(transforms)))
-    return sorted(msgs, key=lambda m: m[2])
 
 
 def test_a_log_with_poses_only_in_tf_maps_from_the_chain_above_the_base_frame(tmp_path):

@@ -19,9 +19,8 @@ from hypothesis import strategies as st
 from gridmap.cli import main
 from gridmap.constants import TYPE_ODOMETRY, TYPE_RANGE
 from gridmap.recording import rosmsg
-from tests.bagtools import write_mcap
+from tests.bagtools import bad_metadata, straight_line_messages, write_mcap
 from tests.helpers import ReadBack, rewrite_recording
-from tests.test_extract import straight_line_messages
 
 BOMB = """a: &a ["lol","lol","lol","lol","lol","lol","lol","lol","lol"]
 b: &b [*a,*a,*a,*a,*a,*a,*a,*a,*a]
@@ -129,12 +128,6 @@ def garbage_schema(tmp: Path) -> Path:
 def peak_memory_mb() -> float:
     """This process's peak resident memory so far (Linux reports kilobytes)."""
     return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
-
-
-def bad_metadata(tmp: Path, small: Path, key: str, value: str, *, bad_world: bool = False) -> Path:
-    path = tmp / f"meta-{key}-{len(list(tmp.glob('meta-*')))}.mcap"  # one file per case
-    world = [("world.yaml", b"\xff\xfe\x00not utf-8")] if bad_world else []
-    return rewrite_recording(small, path, info={**ReadBack(small).info, key: value}, attachments=world)
 
 
 def sparse_zeros(tmp: Path) -> Path:

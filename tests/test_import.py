@@ -190,11 +190,11 @@ def test_a_cut_ros1_bag_reads_what_it_holds_and_a_garbage_one_is_one_line(bundle
 
 
 def test_import_a_bag_with_a_laser_and_one_without_sensors(tmp_path):
+    from gridmap.constants import TYPE_LASER_SCAN, TYPE_RANGE
     from gridmap.recording import rosmsg
-    from tests.bagtools import write_mcap
-    from tests.test_interop import TYPE_LASER_SCAN, TYPE_RANGE, _sonar_messages
+    from tests.bagtools import sonar_messages, write_mcap
 
-    msgs = [m for m in _sonar_messages(5) if m[1] != TYPE_RANGE]
+    msgs = [m for m in sonar_messages(5) if m[1] != TYPE_RANGE]
     for k in range(1, 4):
         scan = rosmsg.laser_scan_msg(float(k), "/sonar_00", -0.2, 0.1, 0.05, 4.0, [1.0, np.inf, 1.5, 2.0, 2.5])
         msgs.append(("/scan", TYPE_LASER_SCAN, float(k), scan))

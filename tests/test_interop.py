@@ -9,11 +9,11 @@ from click.testing import CliRunner
 from gridmap.app.compute import map_recording
 from gridmap.app.options import ComputeOptions
 from gridmap.cli import main
-from gridmap.constants import TYPE_LASER_SCAN, TYPE_ODOMETRY, TYPE_RANGE, TYPE_TF
+from gridmap.constants import TYPE_LASER_SCAN, TYPE_RANGE
 from gridmap.engine import ReadingPolicy
 from gridmap.inputs.extract import extract_readings
 from gridmap.recording import rosmsg
-from tests.bagtools import copy_recording, write_mcap
+from tests.bagtools import bad_metadata, copy_recording, sonar_messages, write_mcap
 from tests.helpers import engine
 
 SLICE_NS = 60 * 10**9  # the first 60 s of the bundled tour
@@ -62,42 +62,8 @@ def test_compute_and_info_take_a_ros1_bag_and_a_rosbag2_folder(bundled, bundled_
         assert ("ROS 1 bag" if bag.suffix == ".bag" else "rosbag2 folder") in info.output
 
 
-def _sonar_messages(n_steps=20, tf_topic="/tf"):
-    """12 sonars on their own topics, mounts on /tf only (republished), odometry on /odom."""
-    msgs = []
-    for k in range(n_steps * 10 + 1):
-        t = k * 0.1
-        msgs.append(
-            (
-                "/odom",
-                TYPE_ODOMETRY,
-                t,
-                rosmsg.odometry_msg(t, "odom", "base_link", (1.0 + 0.05 * t, 2.0, 0.0), (0.05, 0.0)),
-            )
-        )
-        if k % 10 == 0:
-            transforms = [
-                rosmsg.transform_stamped(
-                    t,
-                    "base_link",
-                    f"sonar_{i:02d}",
-                    0.25 * math.cos(i * math.pi / 6),
-                    0.25 * math.sin(i * math.pi / 6),
-                    i * math.pi / 6,
-                )
-                for i in range(12)
-            ]
-            transforms.append(rosmsg.transform_stamped(t, "odom", "base_link", 1.0 + 0.05 * t, 2.0, 0.0))
-            msgs.append((tf_topic, TYPE_TF, t, rosmsg.tf_msg(transforms)))
-    for step in range(n_steps):
-        for i in range(12):
-            t = step + i / 12
-            msgs.append((f"/sonar/{i:02d}", TYPE_RANGE, t, rosmsg.range_msg(t, f"sonar_{i:02d}", 0.43, 0.05, 3.0, 1.5)))
-    return sorted(msgs, key=lambda m: m[2])
-
-
 def test_twelve_sonar_topics_and_tf_only_on_tf(tmp_path):
-    path = write_mcap(tmp_path / "twelve.mcap", _sonar_messages())
+    path = write_mcap(tmp_path / "twelve.mcap", sonar_messages())
     extraction = extract_readings(path, pose=None)
     # Odometry is the only pose source, so it is corrected by default; a straight drive never comes back
     # to where it was, so the correction leaves it as it is.
@@ -116,7 +82,7 @@ def test_twelve_sonar_topics_and_tf_only_on_tf(tmp_path):
 
 
 def test_info_says_what_it_will_use_and_why(tmp_path):
-    path = write_mcap(tmp_path / "twelve.mcap", _sonar_messages())
+    path = write_mcap(tmp_path / "twelve.mcap", sonar_messages())
     result = CliRunner().invoke(main, ["info", str(path)])
     assert result.exit_code == 0, result.output
     out = result.output
@@ -134,8 +100,8 @@ def _without_base_motion(message):
 
 
 def test_a_log_whose_poses_are_only_in_tf_maps_as_the_odometry_would(tmp_path):
-    with_odom = write_mcap(tmp_path / "odom.mcap", _sonar_messages())
-    tf_only = write_mcap(tmp_path / "tf.mcap", [m for m in _sonar_messages() if m[0] != "/odom"])
+    with_odom = write_mcap(tmp_path / "odom.mcap", sonar_messages())
+    tf_only = write_mcap(tmp_path / "tf.mcap", [m for m in sonar_messages() if m[0] != "/odom"])
     want = extract_readings(with_odom, pose="odom").readings
     got = extract_readings(tf_only).readings
     np.testing.assert_allclose(got.x, want.x, atol=1e-9)
@@ -143,12 +109,12 @@ def test_a_log_whose_poses_are_only_in_tf_maps_as_the_odometry_would(tmp_path):
 
 
 def test_missing_inputs_name_what_is_missing(tmp_path):
-    messages = [_without_base_motion(m) for m in _sonar_messages() if m[0] != "/odom"]
+    messages = [_without_base_motion(m) for m in sonar_messages() if m[0] != "/odom"]
     no_pose = write_mcap(tmp_path / "np.mcap", messages)
     result = CliRunner().invoke(main, ["compute", str(no_pose), "-o", str(tmp_path / "o")])
     assert result.exit_code == 1
     assert "no pose source" in result.output and "topics seen: /tf" in result.output and "/sonar/00" in result.output
-    no_range = write_mcap(tmp_path / "nr.mcap", [m for m in _sonar_messages() if m[1] != TYPE_RANGE])
+    no_range = write_mcap(tmp_path / "nr.mcap", [m for m in sonar_messages() if m[1] != TYPE_RANGE])
     result = CliRunner().invoke(main, ["compute", str(no_range), "-o", str(tmp_path / "o")])
     assert result.exit_code == 1 and "no sensor_msgs/Range or LaserScan" in result.output and "/odom" in result.output
     info = CliRunner().invoke(main, ["info", str(no_pose)])
@@ -157,7 +123,7 @@ def test_missing_inputs_name_what_is_missing(tmp_path):
 
 def test_pose_stamped_and_amcl_pose(tmp_path):
     types = rosmsg.typestore().types
-    msgs = [m for m in _sonar_messages() if m[0] != "/odom"]
+    msgs = [m for m in sonar_messages() if m[0] != "/odom"]
     for k in range(201):
         t = k * 0.1
         pose = types["geometry_msgs/msg/Pose"](
@@ -192,7 +158,7 @@ def test_pose_stamped_and_amcl_pose(tmp_path):
 
 
 def test_laser_scan_beams_become_readings(tmp_path):
-    msgs = [m for m in _sonar_messages(5) if m[1] != TYPE_RANGE]
+    msgs = [m for m in sonar_messages(5) if m[1] != TYPE_RANGE]
     scan = rosmsg.laser_scan_msg(1.0, "sonar_00", -0.2, 0.1, 0.05, 4.0, [1.0, np.inf, np.nan, 0.01, 2.0])
     msgs.append(("/scan", TYPE_LASER_SCAN, 1.0, scan))
     path = write_mcap(tmp_path / "scan.mcap", sorted(msgs, key=lambda m: m[2]))
@@ -208,9 +174,8 @@ def test_laser_scan_beams_become_readings(tmp_path):
 
 
 def test_info_on_a_laser_log_and_on_damaged_worlds(small_recording, tmp_path):
-    from tests.test_hardening import bad_metadata
 
-    msgs = [m for m in _sonar_messages(3) if m[1] != TYPE_RANGE]
+    msgs = [m for m in sonar_messages(3) if m[1] != TYPE_RANGE]
     scan = rosmsg.laser_scan_msg(1.0, "lidar", -0.1, 0.1, 0.05, 4.0, [1.0, 2.0, 3.0])
     msgs.append(("/scan", TYPE_LASER_SCAN, 1.0, scan))
     laser = write_mcap(tmp_path / "laser.mcap", sorted(msgs, key=lambda m: m[2]))

@@ -13,8 +13,7 @@ from gridmap.cli import main
 from gridmap.evaluate import Truth, metrics
 from gridmap.io.maps import load_map
 from gridmap.world import parse_world
-from tests.bagtools import write_mcap
-from tests.test_interop import _sonar_messages
+from tests.bagtools import sonar_messages, write_mcap
 
 ROOM = """
 name: room
@@ -187,7 +186,7 @@ def test_a_text_sonar_log_with_a_no_echo_value_in_millimetres(tmp_path):
 
 
 def test_a_pose_topic_is_named_truthfully_and_survives_import(tmp_path):
-    types_msgs = [m for m in _sonar_messages() if m[0] != "/odom"]
+    types_msgs = [m for m in sonar_messages() if m[0] != "/odom"]
     from gridmap.recording import rosmsg
 
     for k in range(201):

@@ -213,7 +213,7 @@ def test_info_on_a_file_that_is_not_mcap(tmp_path):
 def test_metadata_and_world_are_known_from_the_summary_before_any_pass(small_recording, tmp_path):
     from gridmap.inputs.extract import extract_readings
     from gridmap.recording import open_recording
-    from tests.test_hardening import bad_metadata
+    from tests.bagtools import bad_metadata
 
     source = open_recording(small_recording)
     assert source.info["wheel_radius"] == "0.0985" and "walls" in (source.world_text or "")

@@ -142,6 +142,7 @@ class InputStream:
         start = (start_pose(info, name) or self._first_truth()) if encoders else (0.0, 0.0, 0.0)
         self.mounts = Mounts(rig, source=name)
         self.tf_track = TfTrack() if self.choice.tf else None
+        self._handlers: dict[int, Callable[[Batch], int]] = {}  # by channel id
         self.builder = ReadingsBuilder(
             "encoders" if encoders else "odometry",
             self.mounts,
@@ -190,38 +191,64 @@ class InputStream:
 
     def _feed(self, batch: Batch) -> None:
         channel = batch.channel
-        kind = channel.typename
-        if channel is self.choice.channel and self.tf_track is None:
-            if self.choice.wheels:
-                wheels = decode_wheels(batch, WHEEL_LEFT_JOINT, WHEEL_RIGHT_JOINT)
-                self.builder.add_wheels(wheels.t, wheels.left, wheels.right)
-                bad = wheels.bad
-            else:
-                poses = decode_poses(batch)
-                if poses.child is not None and len(poses.t) and self.mounts.rig is None:
-                    self.mounts.prefer_base(poses.child[0])
-                self.builder.add_poses(poses.t, poses.x, poses.y, poses.yaw)
-                bad = poses.bad
-        elif kind == TYPE_RANGE:
-            self._count(len(batch))
-            ranges = decode_ranges(batch)
-            self.builder.add_ranges(ranges, channel.id)
-            bad = ranges.bad
-        elif kind == TYPE_LASER_SCAN:
-            self._count(len(batch))
-            scans = decode_scans(batch)
-            self.builder.add_scans(scans, channel.id)
-            bad = scans.bad
-        elif kind in TF_TYPES:
-            transforms = decode_transforms(batch)
-            self.mounts.add(transforms)
-            if self.tf_track is not None and channel is self.choice.channel:
-                self.builder.add_poses(*self.tf_track.add(transforms))
-            bad = transforms.bad
-        else:
-            return
+        handler = self._handlers.get(channel.id)
+        if handler is None:
+            handler = self._handlers[channel.id] = self._handler_for(channel)
+        bad = handler(batch)
         if bad:
             self.bad_messages[channel.topic] = self.bad_messages.get(channel.topic, 0) + bad
+
+    def _handler_for(self, channel: Channel) -> Callable[[Batch], int]:
+        """How a channel's messages are read, looked up once per channel by its role and message type;
+        each handler returns how many messages it could not decode."""
+        if channel is self.choice.channel:
+            if self.choice.wheels:
+                return self._wheels
+            if self.choice.tf:
+                return self._tf_poses
+            return self._poses
+        return {TYPE_RANGE: self._ranges, TYPE_LASER_SCAN: self._scans}.get(
+            channel.typename, self._transforms if channel.typename in TF_TYPES else self._nothing
+        )
+
+    def _wheels(self, batch: Batch) -> int:
+        wheels = decode_wheels(batch, WHEEL_LEFT_JOINT, WHEEL_RIGHT_JOINT)
+        self.builder.add_wheels(wheels.t, wheels.left, wheels.right)
+        return wheels.bad
+
+    def _poses(self, batch: Batch) -> int:
+        poses = decode_poses(batch)
+        if poses.child is not None and len(poses.t) and self.mounts.rig is None:
+            self.mounts.prefer_base(poses.child[0])
+        self.builder.add_poses(poses.t, poses.x, poses.y, poses.yaw)
+        return poses.bad
+
+    def _tf_poses(self, batch: Batch) -> int:
+        transforms = decode_transforms(batch)
+        self.mounts.add(transforms)
+        assert self.tf_track is not None
+        self.builder.add_poses(*self.tf_track.add(transforms))
+        return transforms.bad
+
+    def _ranges(self, batch: Batch) -> int:
+        self._count(len(batch))
+        ranges = decode_ranges(batch)
+        self.builder.add_ranges(ranges, batch.channel.id)
+        return ranges.bad
+
+    def _scans(self, batch: Batch) -> int:
+        self._count(len(batch))
+        scans = decode_scans(batch)
+        self.builder.add_scans(scans, batch.channel.id)
+        return scans.bad
+
+    def _transforms(self, batch: Batch) -> int:
+        transforms = decode_transforms(batch)
+        self.mounts.add(transforms)
+        return transforms.bad
+
+    def _nothing(self, batch: Batch) -> int:
+        return 0
 
     def _count(self, messages: int) -> None:
         self.sensor_messages += messages

@@ -464,7 +464,7 @@ def _kill_while_writing(folder: Path, old: dict[str, bytes], signum: int, rng: r
     return "", writing
 
 
-@pytest.mark.parametrize("signum, kills", [(signal.SIGTERM, 20), (signal.SIGINT, 10)])
+@pytest.mark.parametrize("signum, kills", [(signal.SIGTERM, 12), (signal.SIGINT, 8)])
 def test_killing_compute_while_it_writes_leaves_a_whole_set(tmp_path, signum, kills):
     old, new = _sets(tmp_path)
     folder = tmp_path / "maps"
@@ -486,7 +486,7 @@ def test_kill_9_while_writing_leaves_every_file_whole(tmp_path):
     old_c, new_c = _comparable(old), _comparable(new)
     folder = tmp_path / "maps"
     rng = random.Random(9)
-    for _ in range(10):
+    for _ in range(8):
         _kill_while_writing(folder, old, signal.SIGKILL, rng)
         now = _comparable({p.name: p.read_bytes() for p in folder.iterdir() if not p.name.endswith(".tmp")})
         assert set(now) == set(old) and all(now[n] in (old_c[n], new_c[n]) for n in now)

@@ -150,6 +150,11 @@ def test_a_cut_recording_repaired_opens_everywhere(small_recording, tmp_path, fr
     with AnyReader([fixed], default_typestore=get_typestore(Stores.ROS2_HUMBLE)) as reader:
         assert sum(1 for _ in reader.messages()) == len(messages)
     assert ReadBack(fixed).raw == kept.raw and ReadBack(fixed).complete
+    with open(small_recording, "rb") as f:  # each channel's metadata (QoS profiles, say) survives the repair
+        original = {c.topic: c.metadata for c in make_reader(f).get_summary().channels.values()}
+    repaired = {c.topic: c.metadata for c in summary.channels.values()}
+    assert repaired and all(repaired[topic] == original[topic] for topic in repaired)
+    assert "offered_qos_profiles" in repaired.get("/tf_static", {"offered_qos_profiles": ""})
 
 
 def test_info_on_a_cut_file_suggests_repair(small_recording, tmp_path):

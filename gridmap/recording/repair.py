@@ -45,7 +45,7 @@ def repair(src: Path, out: Path, *, force: bool = False) -> RepairReport:
                         name, encoding, data = source.raw_schemas[sid]
                         schema_ids[sid] = writer.register_schema(name, encoding, data)
                     channel_ids[channel.id] = writer.register_channel(
-                        channel.topic, channel.message_encoding, schema_ids.get(sid, 0)
+                        channel.topic, channel.message_encoding, schema_ids.get(sid, 0), channel.metadata
                     )
                 payload = batch.data
                 for k in range(len(batch)):

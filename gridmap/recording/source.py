@@ -31,6 +31,7 @@ class Channel:
     last_ns: int | None = None
     schema_id: int = 0
     message_encoding: str = ""  # as the file spells it
+    metadata: dict[str, str] = field(default_factory=dict)  # the channel's own (an MCAP's QoS profiles, say)
     _types: dict[str, MsgType] | None = field(default=None, repr=False)
     _decoders: dict[tuple[str, ...], BatchDecoder] = field(default_factory=dict, repr=False)
 

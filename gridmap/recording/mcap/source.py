@@ -114,12 +114,23 @@ class McapSource(SourceInfo):
         topic, encoding = cur.string(), cur.string()
         if cid in self.channels:
             return
+        try:
+            metadata = cur.mapping()
+        except (struct.error, UnicodeDecodeError):  # the channel is readable without it
+            metadata = {}
         name, schema_encoding, text = self.schemas.get(sid, ("", "", ""))
         kind = {"cdr": "cdr", "ros1": "ros1"}.get(encoding, encoding)
         if kind == "cdr" and schema_encoding not in ("ros2msg", ""):
             text = ""  # an IDL or other schema: decoders fall back to the standard definitions
         self.channels[cid] = Channel(
-            cid, topic, normalise(name) if name else "", kind, text, schema_id=sid, message_encoding=encoding
+            cid,
+            topic,
+            normalise(name) if name else "",
+            kind,
+            text,
+            schema_id=sid,
+            message_encoding=encoding,
+            metadata=metadata,
         )
 
     def _attachment(self, cur: Cursor) -> None:

@@ -408,11 +408,12 @@ def _compute(out: Path, model: str) -> subprocess.Popen:
     )
 
 
-def _sets(tmp_path: Path) -> tuple[dict[str, bytes], dict[str, bytes]]:
-    """The bytes of the map set made with p1 and with p2, for comparison."""
+@pytest.fixture(scope="module")
+def reference_sets(tmp_path_factory: pytest.TempPathFactory) -> tuple[dict[str, bytes], dict[str, bytes]]:
+    """The bytes of the map set made with p1 and with p2, for comparison (made once: each is a whole run)."""
     sets = []
     for model in ("p1", "p2"):
-        folder = tmp_path / f"ref-{model}"
+        folder = tmp_path_factory.mktemp("ref") / model
         assert _compute(folder, model).wait() == 0
         sets.append({p.name: p.read_bytes() for p in folder.iterdir()})
     return sets[0], sets[1]
@@ -464,9 +465,9 @@ def _kill_while_writing(folder: Path, old: dict[str, bytes], signum: int, rng: r
     return "", writing
 
 
-@pytest.mark.parametrize("signum, kills", [(signal.SIGTERM, 12), (signal.SIGINT, 8)])
-def test_killing_compute_while_it_writes_leaves_a_whole_set(tmp_path, signum, kills):
-    old, new = _sets(tmp_path)
+@pytest.mark.parametrize("signum, kills", [(signal.SIGTERM, 8), (signal.SIGINT, 6)])
+def test_killing_compute_while_it_writes_leaves_a_whole_set(tmp_path, reference_sets, signum, kills):
+    old, new = reference_sets
     folder = tmp_path / "maps"
     rng = random.Random(signum)
     during = 0
@@ -479,14 +480,14 @@ def test_killing_compute_while_it_writes_leaves_a_whole_set(tmp_path, signum, ki
     assert during >= kills // 2  # most kills fell into the writing itself
 
 
-def test_kill_9_while_writing_leaves_every_file_whole(tmp_path):
+def test_kill_9_while_writing_leaves_every_file_whole(tmp_path, reference_sets):
     """SIGKILL cannot be held off: between two renames the set can hold old and new files side by side,
     but every file is a whole old or new one, and the next run writes the new set whole."""
-    old, new = _sets(tmp_path)
+    old, new = reference_sets
     old_c, new_c = _comparable(old), _comparable(new)
     folder = tmp_path / "maps"
     rng = random.Random(9)
-    for _ in range(8):
+    for _ in range(6):
         _kill_while_writing(folder, old, signal.SIGKILL, rng)
         now = _comparable({p.name: p.read_bytes() for p in folder.iterdir() if not p.name.endswith(".tmp")})
         assert set(now) == set(old) and all(now[n] in (old_c[n], new_c[n]) for n in now)

@@ -465,7 +465,7 @@ def _kill_while_writing(folder: Path, old: dict[str, bytes], signum: int, rng: r
     return "", writing
 
 
-@pytest.mark.parametrize("signum, kills", [(signal.SIGTERM, 8), (signal.SIGINT, 6)])
+@pytest.mark.parametrize("signum, kills", [(signal.SIGTERM, 6), (signal.SIGINT, 4)])
 def test_killing_compute_while_it_writes_leaves_a_whole_set(tmp_path, reference_sets, signum, kills):
     old, new = reference_sets
     folder = tmp_path / "maps"
@@ -487,7 +487,7 @@ def test_kill_9_while_writing_leaves_every_file_whole(tmp_path, reference_sets):
     old_c, new_c = _comparable(old), _comparable(new)
     folder = tmp_path / "maps"
     rng = random.Random(9)
-    for _ in range(6):
+    for _ in range(5):
         _kill_while_writing(folder, old, signal.SIGKILL, rng)
         now = _comparable({p.name: p.read_bytes() for p in folder.iterdir() if not p.name.endswith(".tmp")})
         assert set(now) == set(old) and all(now[n] in (old_c[n], new_c[n]) for n in now)

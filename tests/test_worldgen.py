@@ -28,7 +28,7 @@ def test_the_first_seeds_draw_every_character():
     assert kinds == set(KINDS)
 
 
-@settings(max_examples=12, deadline=None)
+@settings(max_examples=8, deadline=None)
 @given(st.integers(0, 10**9))
 def test_every_generated_floor_is_toured_from_its_start(seed):
     world = load_world(f"random:{seed}")

@@ -2,12 +2,11 @@
 
 from __future__ import annotations
 
-import subprocess
-import sys
-
 import pytest
+from click.testing import CliRunner
 
 from gridmap.app.measure import measured
+from gridmap.cli import main
 from gridmap.io.pgm import read_pgm
 
 from .synthetic import long_recording
@@ -38,7 +37,8 @@ def test_two_jobs_write_the_same_bytes(logs, tmp_path, model):
     for jobs in (1, 2):
         out = tmp_path / f"jobs{jobs}"
         cmd = ["compute", logs[20000], "--model", model, "--jobs", jobs, "-o", out]
-        subprocess.run([sys.executable, "-m", "gridmap.cli", *map(str, cmd)], check=True, capture_output=True)
+        result = CliRunner().invoke(main, [str(a) for a in cmd])
+        assert result.exit_code == 0, result.output
         written[jobs] = {p.name: p.read_bytes() for p in sorted(out.glob("*.pgm"))}
     assert written[1] and written[1] == written[2]
     layer, _ = read_pgm(next(iter(sorted((tmp_path / "jobs1").glob("*.pgm")))))

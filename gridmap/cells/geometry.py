@@ -41,8 +41,12 @@ class Region:
             None if self.phi is None else self.phi[keep],
         )
 
-    def __len__(self) -> int:
-        return len(self.cells)
+    @classmethod
+    def of(cls, out: K.Buffers, cells: slice) -> Region:
+        """The updates the kernels wrote to ``out[cells]``, with distances and bearings when it holds them."""
+        if not out.geometry:
+            return cls(out.cell[cells], out.reading[cells], None, None)
+        return cls(out.cell[cells], out.reading[cells], out.rho[cells], out.phi[cells])
 
 
 @dataclass
@@ -142,12 +146,6 @@ class Cones:
     ) -> Iterator[Chunk]:
         band_ok = np.ascontiguousarray(~p.miss, dtype=np.uint8)
         cap = out.capacity
-
-        def region(cells: slice) -> Region:
-            if not out.geometry:
-                return Region(out.cell[cells], out.reading[cells], None, None)
-            return Region(out.cell[cells], out.reading[cells], out.rho[cells], out.phi[cells])
-
         for batch in batches:
             q = p[batch]
             x, y, theta, half, r = (np.ascontiguousarray(c) for c in (q.x, q.y, q.theta, q.half, q.r))
@@ -160,7 +158,8 @@ class Cones:
                 # A call that cannot place one cell would be called again forever: fail instead.
                 assert resume != start, "cone_cells made no progress"
                 start = resume
-                yield Chunk(batch, d, region(slice(0, nf)), region(slice(cap - nb, cap)), start[0] == len(q))
+                free, band_region = Region.of(out, slice(0, nf)), Region.of(out, slice(cap - nb, cap))
+                yield Chunk(batch, d, free, band_region, start[0] == len(q))
 
 
 class Rays:
@@ -193,8 +192,7 @@ class Rays:
                 nm, nh, resume = K.ray_cells(x=x, y=y, theta=theta, r=r, hit=h, start=start, grid=grid, out=out)
                 assert resume != start, "ray_cells made no progress"
                 start = resume
-                free = Region(out.cell[:nm], out.reading[:nm], None, None)
-                band_region = Region(out.cell[cap - nh : cap], out.reading[cap - nh : cap], None, None)
+                free, band_region = Region.of(out, slice(0, nm)), Region.of(out, slice(cap - nh, cap))
                 yield Chunk(batch, no_band, free, band_region, start == len(q))
 
 

@@ -1,4 +1,4 @@
-"""Typed wrappers of the engine's compiled loops (``_cells``), and the image kernels the metrics use.
+"""Typed wrappers of the compiled cell loops (``_loops``), and the image kernels the metrics use.
 
 The loops trust their arguments, so every wrapper checks what they would otherwise read or write out
 of bounds first: dtypes, contiguity, lengths, where to resume, the cell indices of the folds, and

@@ -1,7 +1,7 @@
 """The mapping engine: readings sorted by a policy, folded into layers by a theory.
 
-Names are loaded when first used, so that importing a compiled kernel or the policy constants
-does not pull in the whole engine (the command line starts faster).
+Names are loaded when first used, so that importing the policy constants does not pull in the
+whole engine (the command line starts faster).
 """
 
 from __future__ import annotations

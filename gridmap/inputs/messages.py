@@ -192,8 +192,8 @@ class Transforms:
     x: np.ndarray
     y: np.ndarray
     yaw: np.ndarray
+    t: np.ndarray  # each transform's own stamp (s)
     bad: int = 0
-    t: np.ndarray | None = None  # each transform's own stamp (s)
 
 
 def decode_transforms(batch: Batch) -> Transforms:
@@ -230,8 +230,8 @@ def decode_transforms(batch: Batch) -> Transforms:
         numbers(f"{base}.transform.translation.x"),
         numbers(f"{base}.transform.translation.y"),
         yaw(*q),
-        bad,
         stamps,
+        bad,
     )
 
 

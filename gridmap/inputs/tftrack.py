@@ -28,11 +28,9 @@ class TfTrack:
         self.bases = bases
         self.base: str | None = None
         self.latest: dict[str, tuple[str, Pose]] = {}  # child frame: its parent and transform
-        self.roots: set[str] = set()  # the frames the samples were composed up to
 
     def add(self, transforms: Transforms) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
         """The pose samples (t, x, y, yaw) that ``transforms`` make, in the order they came."""
-        stamps = transforms.t if transforms.t is not None else np.full(len(transforms.child), math.nan)
         out: list[tuple[float, float, float, float]] = []
         for parent, child, x, y, yaw, t in zip(
             transforms.parent,
@@ -40,7 +38,7 @@ class TfTrack:
             transforms.x.tolist(),
             transforms.y.tolist(),
             transforms.yaw.tolist(),
-            stamps.tolist(),
+            transforms.t.tolist(),
             strict=True,
         ):
             if not all(map(math.isfinite, (x, y, yaw, t))) or parent == child:
@@ -65,5 +63,4 @@ class TfTrack:
             x, y, yaw = compose(step, pose)
             pose = (float(x), float(y), float(yaw))
             parent = above
-        self.roots.add(parent)
         return pose

@@ -357,7 +357,7 @@ class ForwardModel:
         on_iteration: Callable[[int, float], None] | None = None,
     ) -> MapResult:
         # The engine runs the theories: it is loaded when a search starts, for its p1 starting map.
-        from ..engine.accumulate import MapResult, build_map  # noqa: F811
+        from ..engine.accumulate import MapResult, build_map
         from ..engine.policy import Counts
         from .report import SPECS
 

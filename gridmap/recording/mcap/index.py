@@ -104,9 +104,6 @@ class RecordIndex:
         self.channel = np.empty(room, dtype=np.int64)
         self.log_time = np.empty(room, dtype=np.int64)
 
-    def __len__(self) -> int:
-        return len(self.ops)
-
     def arrays(self) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
         return self.ops, self.body, self.length, self.channel, self.log_time
 

@@ -1,6 +1,7 @@
 """How well `--pose slam` recovers maps and trajectories from odometry alone, measured.
 
-    python scripts/slam_study.py [--cache study/] [--logs DIR] [--jobs 2] [--only sonar|lidar]
+    python scripts/slam_study.py [--cache study/] [--logs DIR] [--sim-lidar] [--no-drift] [--jobs 2]
+                                  [--only sonar|lidar]
 
 Sonar: simulated recordings (made once into the cache, seeds no default was tuned on) of tours and
 wanders of the apartment, the office, the clinic (scripts/worlds/clinic.yaml, a 20 x 14 m floor
@@ -13,6 +14,11 @@ Lidar: each CARMEN log with corrected poses found in ``--logs`` (``NAME-correcte
 public Radish / Freiburg logs) is given odometry that drifts (scripts/drift_log.py, seeds 4..6, which
 no setting was tuned on), imported, mapped from its corrected poses (the reference map) and from the
 corrected odometry: F1 against the reference map, ATE against the corrected poses, and the time.
+A public log's corrected poses are another mapper's estimate, not the truth, so the study also makes
+lidar logs whose poses are exact (``--sim-lidar``): a 180 deg, 361-beam scanner with 1 cm range noise
+driven along the true path of some of the sonar recordings above, in their worlds, written as CARMEN
+logs and then treated as the public ones (their odometry made to drift with seed 4). ``--no-drift``
+also corrects each public log whose odometry is its reference poses, unchanged (seed 0).
 
 A map's frame is where its first pose is, and the corrected poses can place the rest of the map only
 as well as the first windows' heading is known: a map that is right but turned by half a degree about
@@ -41,6 +47,7 @@ from gridmap.app.options import ComputeOptions, GridOptions
 from gridmap.app.written import write_maps
 from gridmap.evaluate.trajectory import alignment, trajectory_errors
 from gridmap.inputs.extract import InputStream
+from gridmap.sim.drift import OdometryDrift
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from drift_log import drift_log  # noqa: E402
@@ -76,6 +83,36 @@ SONAR = {
     "corridor-6004-wander-2000": ("random:6004", "wander", 2000, 6104),
 }
 DRIFT_SEEDS = (4, 5, 6)
+# Seed 0 (``--no-drift``): the odometry is the reference poses themselves. What the corrector does to
+# poses that need no correction, and how far the scans and the reference poses agree.
+NO_DRIFT = OdometryDrift(turn=0.0, walk=0.0, stretch=0.0, bias=0.0, scale=0.0)
+# Simulated lidar logs: the sonar recording whose true path the scanner follows, and one scan per step.
+SIM_LIDAR = ("apartment-tour-2000", "clinic-tour-2000", "corridor-6001-tour-2000", "rooms-6005-tour-2000")
+SIM_LIDAR_SEED = 4
+
+
+def simulated_lidar(name: str, cache: Path, *, beams: int = 361, noise: float = 0.01) -> Path:
+    """A CARMEN log of a lidar driven along the true path of sonar recording ``name`` in its world, one
+    scan per step; beams that meet nothing within 30 m read 81.83 m (no return), as SICK logs do."""
+    from gridmap.world import load_world
+
+    path = cache / f"sim-{name}-corrected.log"
+    if path.exists():
+        return path
+    _, truth = recording_track(sonar_recording(name, cache))
+    world_name, _, steps, seed = SONAR[name]
+    world = load_world(world_name)
+    rng = np.random.default_rng(seed)
+    angles = np.linspace(-np.pi / 2, np.pi / 2, beams)
+    lines = []
+    for t, x, y, th in truth[np.linspace(0, len(truth) - 1, steps).astype(int)]:
+        directions = np.stack([np.cos(th + angles), np.sin(th + angles)], axis=1)
+        distance, _ = world.raycast(np.array([x, y]), directions)
+        ranges = np.where(np.isfinite(distance) & (distance < 30.0), distance + rng.normal(0.0, noise, beams), 81.83)
+        body = " ".join(f"{r:.3f}" for r in ranges)
+        lines.append(f"FLASER {beams} {body} {x:.5f} {y:.5f} {th:.6f} {x:.5f} {y:.5f} {th:.6f} {t:.3f} sim {t:.3f}")
+    path.write_text("\n".join(lines) + "\n")
+    return path
 
 
 def sonar_recording(name: str, cache: Path) -> Path:
@@ -122,8 +159,8 @@ def sonar_row(name: str, cache: Path) -> dict[str, object]:
     odom_f1, _, _ = _mapped(path, ComputeOptions(pose="odom", evaluate=True))
     slam_f1, aligned_f1, mapped, seconds = _corrected(path, ComputeOptions(pose="slam", evaluate=True), truth)
     _, odometry = recording_track(path, "/mobile_base_controller/odom")
-    corrected = mapped.extraction.robot_path  # type: ignore[attr-defined]
-    report = mapped.extraction.correction  # type: ignore[attr-defined]
+    corrected = mapped.extraction.robot_path
+    report = mapped.extraction.correction
     odo, cor = trajectory_errors(odometry, truth), trajectory_errors(corrected, truth)
     return {
         "recording": name,
@@ -144,7 +181,7 @@ def lidar_row(log: Path, seed: int, cache: Path) -> dict[str, object]:
     stem = f"{log.name.removesuffix('-corrected.log')}-drift{seed}"
     drifted, path = cache / f"{stem}.log", cache / f"{stem}.mcap"
     if not path.exists():
-        drift_log(log, drifted, seed=seed)
+        drift_log(log, drifted, seed=seed, model=NO_DRIFT if seed == 0 else None)
         subprocess.run([*GRIDMAP, "import", str(drifted), "-o", str(path)], check=True, capture_output=True)
     grid = GridOptions(resolution=0.05)
     reference = cache / f"reference-{stem}"
@@ -184,6 +221,8 @@ def main() -> None:
     parser.add_argument("--logs", type=Path, help="a folder of CARMEN logs with corrected poses (NAME-corrected.log)")
     parser.add_argument("--jobs", type=int, default=2)
     parser.add_argument("--only", choices=("sonar", "lidar"))
+    parser.add_argument("--sim-lidar", action="store_true", help="also map the simulated lidar logs")
+    parser.add_argument("--no-drift", action="store_true", help="also correct the public logs' reference poses")
     args = parser.parse_args()
     args.cache.mkdir(parents=True, exist_ok=True)
     results: dict[str, list[dict[str, object]]] = {}
@@ -192,9 +231,15 @@ def main() -> None:
             results["sonar"] = list(pool.map(sonar_row, SONAR, [args.cache] * len(SONAR)))
         if args.only != "sonar" and args.logs is not None:
             logs = sorted(args.logs.glob("*-corrected.log"))
-            jobs = [(log, seed) for log in logs for seed in DRIFT_SEEDS]
+            seeds = (0, *DRIFT_SEEDS) if args.no_drift else DRIFT_SEEDS
+            jobs = [(log, seed) for log in logs for seed in seeds]
             results["lidar"] = list(
                 pool.map(lidar_row, [j[0] for j in jobs], [j[1] for j in jobs], [args.cache] * len(jobs))
+            )
+        if args.only != "sonar" and args.sim_lidar:
+            logs = [simulated_lidar(name, args.cache) for name in SIM_LIDAR]
+            results["simulated lidar"] = list(
+                pool.map(lidar_row, logs, [SIM_LIDAR_SEED] * len(logs), [args.cache] * len(logs))
             )
     for kind, rows in results.items():
         print(f"\n{kind}:")

@@ -252,6 +252,11 @@ def test_a_corridor_match_is_uncertain_along_the_corridor():
     found = match(points, local, (0.1, 0.05, 0.0), half_xy=0.5, half_theta=math.radians(3), tau_per_weight=0.1)
     sigma = np.sqrt(np.diag(found.covariance))
     assert abs(found.pose[1]) < 0.03 and sigma[0] > 4 * sigma[1]  # along the corridor: no idea; across: sure
+    # A caller that takes only sharp matches gets none here, and the same match where its limit is loose.
+    search = {"half_xy": 0.5, "half_theta": math.radians(3), "tau_per_weight": 0.1}
+    assert match(points, local, (0.1, 0.05, 0.0), **search, sharper_than=(0.1, math.radians(1))) is None
+    loose = match(points, local, (0.1, 0.05, 0.0), **search, sharper_than=(2 * sigma.max(), 2 * sigma.max()))
+    assert loose is not None and loose.pose == found.pose and np.array_equal(loose.covariance, found.covariance)
 
 
 def test_a_match_that_another_place_fits_as_well_names_its_rival():
@@ -272,6 +277,10 @@ def test_a_match_that_another_place_fits_as_well_names_its_rival():
     assert wide.rival > 0.9  # the rows 2 m away fit as well
     narrow = match(points, local, (0.0, 0.1, 0.0), half_xy=0.5, half_theta=math.radians(2), tau_per_weight=0.1)
     assert narrow.rival < 0.5 and abs(narrow.pose[1]) < 0.05  # no other row within the search
+    search = {"half_theta": math.radians(2), "tau_per_weight": 0.1, "rival_below": 0.8}
+    assert match(points, local, (0.0, 0.1, 0.0), half_xy=2.5, **search) is None  # a coin toss: not offered
+    kept = match(points, local, (0.0, 0.1, 0.0), half_xy=0.5, **search)
+    assert kept is not None and kept.pose == narrow.pose and kept.rival == narrow.rival
     room, room_points = _room_map()
     assert room_points is not None
     alone = match(room_points, room, (0.1, 0.0, 0.0), half_xy=1.0, half_theta=math.radians(3), tau_per_weight=0.1)

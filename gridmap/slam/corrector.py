@@ -211,17 +211,33 @@ class Corrector:
             self.active.pop(0)
 
     def _matched(
-        self, anchor: int, points: Points, guess: tuple[float, float, float], xy: float, theta: float, limit: int
+        self,
+        anchor: int,
+        points: Points,
+        guess: tuple[float, float, float],
+        xy: float,
+        theta: float,
+        limit: int,
+        rival_below: float | None = None,
     ) -> Match | None:
         """``points`` matched against the local map of ``anchor`` (of windows before ``limit``), searched
-        within ``xy`` metres and ``theta`` radians of ``guess`` (in the map frame)."""
+        within ``xy`` metres and ``theta`` radians of ``guess`` (in the map frame); None when there is no
+        such map or another place fits ``rival_below`` as well."""
         local = self.maps.get(anchor, self.graph.poses, limit)
         if local is None:
             return None
         a = self.graph.poses[anchor]
         rx, ry, rth = between((a[0], a[1], a[2]), guess)
         relative = (float(rx), float(ry), float(rth))
-        return match(points, local, relative, half_xy=xy, half_theta=theta, tau_per_weight=self.options.tau)
+        return match(
+            points,
+            local,
+            relative,
+            half_xy=xy,
+            half_theta=theta,
+            tau_per_weight=self.options.tau,
+            rival_below=rival_below,
+        )
 
     def _local(self, k: int, points: Points, prediction: tuple[float, float, float]) -> None:
         """Match against the oldest active submap, the path just before. The match is taken only when it
@@ -235,11 +251,16 @@ class Corrector:
             return
         self.figures.local_tried += 1
         guess = self._in_frame(submap, prediction)
-        found = match(points, local, guess, half_xy=LOCAL_XY, half_theta=LOCAL_THETA, tau_per_weight=self.options.tau)
-        if found.score < o.min_score or found.gain < o.local_gain:
-            return
-        spread = np.sqrt(np.diag(found.covariance))
-        if spread[2] >= SHARP[1] or max(spread[0], spread[1]) >= SHARP[0]:
+        found = match(
+            points,
+            local,
+            guess,
+            half_xy=LOCAL_XY,
+            half_theta=LOCAL_THETA,
+            tau_per_weight=self.options.tau,
+            sharper_than=SHARP,
+        )
+        if found is None or found.score < o.min_score or found.gain < o.local_gain:
             return
         relative = between(submap.frame, found.pose)
         pose = (float(relative[0]), float(relative[1]), float(relative[2]))
@@ -302,8 +323,8 @@ class Corrector:
             anchors.append(anchor)
             self.figures.loop_tried += 1
             guess = (float(here[0]), float(here[1]), float(here[2]))
-            found = self._matched(anchor, points, guess, half_xy, half_theta, limit=limit)
-            if found is None or found.score < o.min_score or found.rival >= RIVAL:
+            found = self._matched(anchor, points, guess, half_xy, half_theta, limit=limit, rival_below=RIVAL)
+            if found is None or found.score < o.min_score:
                 continue
             self.graph.add_match(anchor, k, found.pose, found.covariance, robust=True)
             self.figures.loop_closures += 1

@@ -236,8 +236,15 @@ def match(
     half_xy: float,
     half_theta: float,
     tau_per_weight: float,
-) -> Match:
-    """Search poses within ``half_xy`` metres and ``half_theta`` radians of ``prediction``."""
+    sharper_than: tuple[float, float] | None = None,
+    rival_below: float | None = None,
+) -> Match | None:
+    """Search poses within ``half_xy`` metres and ``half_theta`` radians of ``prediction``.
+
+    None, before the refinement that most of the time goes into, when the match is one the caller
+    would not take: when its standard deviations are not below ``sharper_than`` (metres, radians)
+    or another place scores ``rival_below`` of the best or more (see ``Match.rival``).
+    """
     grid = local.grid
     res = grid.resolution
     coarse_res = res * COARSE
@@ -247,6 +254,9 @@ def match(
     angles = prediction[2] + step * np.arange(-m, m + 1)
     pooled, coarse_maps = (points.coarse_x, points.coarse_y, points.coarse_w), (local.coarse, local.coarse_free)
     cube = _cube(*pooled, coarse_maps, grid, coarse_res, prediction, angles, n)
+    rival = _rival(cube)
+    if rival_below is not None and rival >= rival_below:
+        return None
     offsets = coarse_res * np.arange(-n, n + 1)
     tau = tau_per_weight * max(points.hits, 1e-9)
     coarse_cov = _spread(cube, angles, prediction[0] + offsets, prediction[1] + offsets, tau)
@@ -271,16 +281,21 @@ def match(
         float(centre[1] + fine_offsets[i]),
         float(centre[2] + fine_angles[a]),
     )
-    pose, top = _refine(full, both, grid, start, float(fine[a, i, j]), res / 2, fine_step / 2)
     fine_cov = _spread(fine, centre[2] + fine_angles, centre[0] + fine_offsets, centre[1] + fine_offsets, tau)
     # No match places a window better than a cell and the turn that moves its farthest point by one:
     # the local map's own windows are that much off from each other.
     quantum = np.diag([res**2, res**2, fine_step**2])
     extent = np.array([n * coarse_res, n * coarse_res, m * step])
-    pose, covariance = _unconstrained(pose, prediction, coarse_cov, fine_cov + coarse_cov + quantum, extent)
+    covariance = _unconstrained(start, prediction, coarse_cov, fine_cov + coarse_cov + quantum, extent)[1]
+    if sharper_than is not None:
+        deviation = np.sqrt(np.diag(covariance))
+        if deviation[2] >= sharper_than[1] or max(deviation[0], deviation[1]) >= sharper_than[0]:
+            return None
+    pose, top = _refine(full, both, grid, start, float(fine[a, i, j]), res / 2, fine_step / 2)
+    pose = _unconstrained(pose, prediction, coarse_cov, covariance, extent)[0]
     here = _cube(*full, both, grid, res, prediction, np.array([prediction[2]]), 0)
     scale = max(points.hits, 1e-9) * local.clip
-    return Match(pose, top / scale, (top - float(here[0, 0, 0])) / scale, covariance, _rival(cube))
+    return Match(pose, top / scale, (top - float(here[0, 0, 0])) / scale, covariance, rival)
 
 
 FLAT = 0.5  # of a uniform spread over the search: a direction the scores are that flat along is not known

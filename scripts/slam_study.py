@@ -17,8 +17,9 @@ corrected odometry: F1 against the reference map, ATE against the corrected pose
 A public log's corrected poses are another mapper's estimate, not the truth, so the study also makes
 lidar logs whose poses are exact (``--sim-lidar``): a 180 deg, 361-beam scanner with 1 cm range noise
 driven along the true path of some of the sonar recordings above, in their worlds, written as CARMEN
-logs and then treated as the public ones (their odometry made to drift with seed 4). ``--no-drift``
-also corrects each public log whose odometry is its reference poses, unchanged (seed 0).
+logs and then treated as the public ones (their odometry made to drift with seed 4); two of them
+also with every third scan only, as sparse as many public logs. ``--no-drift`` also corrects each
+log whose odometry is its reference poses, unchanged (seed 0).
 
 A map's frame is where its first pose is, and the corrected poses can place the rest of the map only
 as well as the first windows' heading is known: a map that is right but turned by half a degree about
@@ -89,6 +90,8 @@ NO_DRIFT = OdometryDrift(turn=0.0, walk=0.0, stretch=0.0, bias=0.0, scale=0.0)
 # Simulated lidar logs: the sonar recording whose true path the scanner follows, and one scan per step.
 SIM_LIDAR = ("apartment-tour-2000", "clinic-tour-2000", "corridor-6001-tour-2000", "rooms-6005-tour-2000")
 SIM_LIDAR_SEED = 4
+SIM_THINNED = ("clinic-tour-2000", "corridor-6001-tour-2000")  # also mapped with every third scan only
+THIN = 3
 
 
 def simulated_lidar(name: str, cache: Path, *, beams: int = 361, noise: float = 0.01) -> Path:
@@ -112,6 +115,14 @@ def simulated_lidar(name: str, cache: Path, *, beams: int = 361, noise: float = 
         body = " ".join(f"{r:.3f}" for r in ranges)
         lines.append(f"FLASER {beams} {body} {x:.5f} {y:.5f} {th:.6f} {x:.5f} {y:.5f} {th:.6f} {t:.3f} sim {t:.3f}")
     path.write_text("\n".join(lines) + "\n")
+    return path
+
+
+def thinned(log: Path, every: int) -> Path:
+    """``log`` with every ``every``-th scan only: a lidar log as sparse as many public ones."""
+    path = log.with_name(log.name.replace("-corrected.log", f"-every{every}-corrected.log"))
+    if not path.exists():
+        path.write_text("".join(log.read_text().splitlines(keepends=True)[::every]))
     return path
 
 
@@ -231,15 +242,18 @@ def main() -> None:
             results["sonar"] = list(pool.map(sonar_row, SONAR, [args.cache] * len(SONAR)))
         if args.only != "sonar" and args.logs is not None:
             logs = sorted(args.logs.glob("*-corrected.log"))
-            seeds = (0, *DRIFT_SEEDS) if args.no_drift else DRIFT_SEEDS
+            seeds: tuple[int, ...] = (0, *DRIFT_SEEDS) if args.no_drift else DRIFT_SEEDS
             jobs = [(log, seed) for log in logs for seed in seeds]
             results["lidar"] = list(
                 pool.map(lidar_row, [j[0] for j in jobs], [j[1] for j in jobs], [args.cache] * len(jobs))
             )
         if args.only != "sonar" and args.sim_lidar:
             logs = [simulated_lidar(name, args.cache) for name in SIM_LIDAR]
+            logs += [thinned(simulated_lidar(name, args.cache), THIN) for name in SIM_THINNED]
+            seeds = (0, SIM_LIDAR_SEED) if args.no_drift else (SIM_LIDAR_SEED,)
+            jobs = [(log, seed) for log in logs for seed in seeds]
             results["simulated lidar"] = list(
-                pool.map(lidar_row, logs, [SIM_LIDAR_SEED] * len(logs), [args.cache] * len(logs))
+                pool.map(lidar_row, [j[0] for j in jobs], [j[1] for j in jobs], [args.cache] * len(jobs))
             )
     for kind, rows in results.items():
         print(f"\n{kind}:")

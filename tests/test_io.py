@@ -47,7 +47,7 @@ def test_map_yaml_is_a_map_server_map():
         "origin": [-2.5, -1.0, 0.0],
         "negate": 1,
         "occupied_thresh": 0.65,
-        "free_thresh": 0.196,
+        "free_thresh": 0.25,
     }
     # In map_saver's order, so that a map of ours reads like one it wrote.
     assert list(doc) == ["image", "mode", "resolution", "origin", "negate", "occupied_thresh", "free_thresh"]

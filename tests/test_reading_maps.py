@@ -114,7 +114,7 @@ def test_a_good_map_yaml_gets_its_defaults(tmp_path, monkeypatch):
         "origin": [1.0, 2.0, 0.0],
         "negate": 0,
         "occupied_thresh": 0.65,
-        "free_thresh": 0.196,
+        "free_thresh": 0.25,
         "mode": "trinary",
     }
     with pytest.raises(InputError, match="map YAML not found"):

@@ -37,14 +37,15 @@ def map_io_load(yaml_path):
     else:
         rgba = np.asarray(Image.open(image).convert("RGBA"), dtype=float)
         shade, alpha = rgba[..., :3].mean(axis=2) / 255, rgba[..., 3] == 255
-    occ = shade if doc["negate"] else 1.0 - shade
+    # In single precision with both thresholds inclusive, as map_io compares them.
+    occ = (shade if doc["negate"] else 1.0 - shade).astype(np.float32)
+    occupied, free = np.float32(doc["occupied_thresh"]), np.float32(doc["free_thresh"])
     grid = np.full(occ.shape, -1, dtype=int)
-    if doc["mode"] == "trinary":
-        grid[doc["occupied_thresh"] < occ] = 100
-        grid[occ < doc["free_thresh"]] = 0
-    elif doc["mode"] == "scale":
-        middle = np.rint((occ - doc["free_thresh"]) / (doc["occupied_thresh"] - doc["free_thresh"]) * 100)
-        grid = np.where(doc["occupied_thresh"] < occ, 100, np.where(occ < doc["free_thresh"], 0, middle)).astype(int)
+    grid[occ >= occupied] = 100
+    grid[occ <= free] = 0
+    if doc["mode"] == "scale":
+        between = (occ > free) & (occ < occupied)
+        grid[between] = np.rint((occ[between] - free) / (occupied - free) * 100)
         grid[~alpha] = -1
     return grid[::-1]
 
@@ -89,6 +90,8 @@ def test_map_saver_files_load_to_the_same_cells(small_recording, tmp_path, fmt):
     assert result.exit_code == 0, result.output
     doc = read_map_yaml(tmp_path / "nav2" / "small.yaml")
     assert doc["negate"] == 0 and doc["mode"] == ("scale" if fmt.endswith("scale") else "trinary")
+    # map_saver's own thresholds: fixed by the trinary pixel values, its defaults for a scale image.
+    assert (doc["occupied_thresh"], doc["free_thresh"]) == (0.65, 0.25 if fmt.endswith("scale") else 0.196)
     ours = map_io_load(tmp_path / "ours" / "small.yaml")
     theirs = map_io_load(tmp_path / "nav2" / "small.yaml")
     if fmt == "map-saver":
@@ -96,11 +99,13 @@ def test_map_saver_files_load_to_the_same_cells(small_recording, tmp_path, fmt):
         levels, maxval = read_pgm(tmp_path / "nav2" / "small.pgm")
         assert maxval == 255 and set(np.unique(levels)) <= {0, 205, 254}
     else:
-        # Scale mode keeps grades between the thresholds; 8-bit greys can move a cell right at a threshold.
+        # Scale mode grades the cells between its thresholds, 0.65 and 0.25: occupied where ours are,
+        # free where ours are free or at most 0.25; 8-bit greys can move a cell right at a threshold.
         levels, _ = read_pgm(tmp_path / "ours" / "small.occ.pgm")
-        clear = ~np.isin(levels[::-1], [19, 20, 65, 66])
-        for cell in (100, 0):
-            np.testing.assert_array_equal((ours == cell)[clear], (theirs == cell)[clear])
+        v = levels[::-1]
+        clear = ~np.isin(v, [19, 20, 25, 26, 64, 65, 66])
+        np.testing.assert_array_equal((ours == 100)[clear], (theirs == 100)[clear])
+        np.testing.assert_array_equal((theirs == 0)[clear], ((v <= 25) & (ours != -1))[clear])
         assert ((theirs == -1) <= (ours == -1)).all()
 
 
@@ -120,9 +125,14 @@ def test_every_occupancy_value_reaches_map_server_as_gridmaps_own_map_gives_it(t
         for path, data in saver_files(score, observed, grid, tmp_path, mode, mode=mode).items():
             path.write_bytes(data)
     own, trinary = map_io_load(tmp_path / "own.yaml")[0], map_io_load(tmp_path / "trinary.yaml")[0]
-    want = np.where(values > 65, 100, np.where((values >= 0) & (values < 19.6), 0, -1))  # 65 and 20 stay unknown
+    want = np.where(values >= 65, 100, np.where((values >= 0) & (values <= 25), 0, -1))  # 26 to 64 unknown
     np.testing.assert_array_equal(trinary, want)
     np.testing.assert_array_equal(own, want)
+    scale = map_io_load(tmp_path / "scale.yaml")[0]
+    # map_saver's scale thresholds, 0.65 and 0.25, graded between them (to 1 % through the 8-bit greys)
+    graded = np.where(values >= 65, 100, np.where(values <= 25, 0, np.rint((values - 25) / 40 * 100)))
+    assert np.abs(scale[1:] - graded[1:]).max() <= 1 and scale[0] == -1
+    assert (scale[1:][values[1:] <= 25] == 0).all() and (scale[1:][values[1:] >= 65] == 100).all()
     assert (tmp_path / "trinary.pgm").read_bytes().startswith(b"P5\n# gridmap map_saver trinary\n")  # binary
     rgba = np.asarray(Image.open(tmp_path / "scale.png8.png"))[0]
     np.testing.assert_array_equal(rgba[0], [255, 255, 255, 0])  # never observed: transparent white

@@ -2,10 +2,15 @@
 
 Cells are first turned into an OccupancyGrid's values (-1 never observed,
 else ``round(100 score)``); they are then written with the rules of
-navigation2's ``map_io.cpp`` saveMapToFile. The thresholds are placed so that
-map_server reading these files gets the very occupied, free and unknown cells
-it gets from gridmap's own 100-level map (``occupied_thresh`` 0.65,
-``free_thresh`` 0.196: 205 reads as unknown only below 1 - 205/255).
+navigation2's ``map_io.cpp`` saveMapToFile. A trinary image holds
+what map_saver makes of those values with its default thresholds (free at 25 or
+less, occupied at 65 or more, else unknown), and its YAML the thresholds
+map_saver writes with such an image, 0.65 and 0.196, fixed by the pixel values
+(205 must read as unknown: 1 - 205/255 lies above 0.196). A scale image's YAML
+holds the default thresholds, 0.65 and 0.25, and map_server grades the cells
+between them. Either way map_server gets the occupied and free cells it gets
+from gridmap's own 100-level map and YAML (but for cells of exactly 0.25, which
+map_server's 8-bit reading of a 100-level image puts just above the threshold).
 """
 
 from __future__ import annotations
@@ -19,6 +24,7 @@ from .mapyaml import FREE_THRESH, OCCUPIED_THRESH, map_yaml
 from .pgm import encode_levels
 
 FREE, UNKNOWN, OCCUPIED = 254, 205, 0
+TRINARY_FREE_THRESH = 0.196  # map_saver's with a trinary image: the unknown grey, 205, reads above it
 
 
 def occupancy_values(score: np.ndarray, observed: np.ndarray) -> np.ndarray:
@@ -29,11 +35,12 @@ def occupancy_values(score: np.ndarray, observed: np.ndarray) -> np.ndarray:
 
 
 def trinary_levels(values: np.ndarray) -> np.ndarray:
-    """map_saver's trinary image, top row first: occupied above 0.65, free below 0.196, else unknown."""
+    """map_saver's trinary image, top row first, as its saveMapToFile makes it: free at the free
+    threshold (in whole percent) or less, else occupied at the occupied one or more, else unknown."""
     levels = np.full(values.shape, UNKNOWN, dtype=np.uint8)
     known = values >= 0
-    levels[known & (values > 100 * OCCUPIED_THRESH)] = OCCUPIED
-    levels[known & (values < 100 * FREE_THRESH)] = FREE
+    levels[known & (values >= round(100 * OCCUPIED_THRESH))] = OCCUPIED
+    levels[known & (values <= round(100 * FREE_THRESH))] = FREE
     return levels[::-1]
 
 
@@ -59,5 +66,6 @@ def saver_files(
     else:
         image = outdir / f"{stem}.pgm"
         data = encode_levels(trinary_levels(values), maxval=255, comment="gridmap map_saver trinary")
-    yaml = map_yaml(image.name, grid, negate=0, mode=mode)
+    free_thresh = FREE_THRESH if mode == "scale" else TRINARY_FREE_THRESH
+    yaml = map_yaml(image.name, grid, negate=0, mode=mode, free_thresh=free_thresh)
     return {image: data, outdir / f"{stem}.yaml": yaml}

@@ -12,8 +12,10 @@ from ..errors import InputError
 from ..grid import GridSpec
 from ..yamltext import AliasError, safe_load
 
+# navigation2's defaults (map_saver writes them, map_server's maps carry them): a cell is occupied at
+# 0.65 or more and free at 0.25 or less.
 OCCUPIED_THRESH = 0.65
-FREE_THRESH = 0.196
+FREE_THRESH = 0.25
 MAX_YAML_BYTES = 1 << 20
 
 

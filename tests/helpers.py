@@ -6,12 +6,16 @@ import numpy as np
 
 from gridmap.engine import ReadingPolicy, build_map, prepare
 from gridmap.grid import GridSpec
+from gridmap.models.base import maps_whole_log
 from gridmap.models.registry import THEORIES
 from gridmap.readings import Readings
 from gridmap.reference import reference_map
 
 # Every registered theory under every fusion it takes: the engine tests cover each one.
-PAIRS = [(name, fuse) for name, spec in THEORIES.items() for fuse in spec.fusions if spec.name != "forward"]
+# Every theory and fusion the engine folds reading by reading (the naive reference's kind).
+PAIRS = [
+    (name, fuse) for name, spec in THEORIES.items() for fuse in spec.fusions if not maps_whole_log(spec.make(fuse))
+]
 
 
 def engine(readings: Readings, grid: GridSpec | None, theory, policy: str = "use", **kw):

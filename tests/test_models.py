@@ -178,7 +178,7 @@ def test_p2_product_is_the_fuzzy_model():
         ),
         (
             {"model": "p1", "fuse": "sum"},
-            "unknown fusion 'sum'; choose one of bayes, min, product, dempster, yager, clamped, map",
+            "unknown fusion 'sum'; choose one of bayes, min, product, dempster, yager, costmap, clamped, map",
         ),
         (
             {"model": "p1", "values": {"hit": 0.7}},

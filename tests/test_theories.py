@@ -204,6 +204,91 @@ def test_rsl_clears_like_clear_on_max_reading():
     assert cleared[10] == 0.0 and cleared[20] == 0.0  # sensor value 0: P(occ) 0, as nav2 sets it
 
 
+def nav2_layer(readings_list, grid, res_band, phi_v=1.2, clear=()):
+    """navigation2's RangeSensorLayer::updateCostmap and update_cell, written out again from the C++
+    source in plain Python: the costs (rows, cols) after the readings (x, y, yaw, range, half fov)."""
+    rows, cols, res, x0, y0 = grid.rows, grid.cols, grid.resolution, grid.origin_x, grid.origin_y
+    cost = [[127] * cols for _ in range(rows)]
+
+    def world_to_map(wx, wy):
+        if wx < x0 or wy < y0:
+            return None
+        mx, my = int((wx - x0) / res), int((wy - y0) / res)
+        return (mx, my) if mx < cols and my < rows else None
+
+    for k, (ox, oy, yaw, r, half) in enumerate(readings_list):
+        tx, ty = ox + r * math.cos(yaw), oy + r * math.sin(yaw)
+        cell = world_to_map(tx, ty)
+        if cell:
+            cost[cell[1]][cell[0]] = 233
+        xs, ys = [int((ox - x0) / res)], [int((oy - y0) / res)]
+        for angle in (yaw - half, yaw + half):
+            xs.append(int((ox + math.cos(angle) * r * 1.2 - x0) / res))
+            ys.append(int((oy + math.sin(angle) * r * 1.2 - y0) / res))
+        for x in range(max(0, min(xs)), min(cols, max(xs)) + 1):
+            for y in range(max(0, min(ys)), min(rows, max(ys)) + 1):
+                wx, wy = x0 + (x + 0.5) * res, y0 + (y + 0.5) * res
+                if world_to_map(wx, wy) is None:
+                    continue
+                theta = math.fmod(math.atan2(wy - oy, wx - ox) - yaw + math.pi, 2 * math.pi)
+                theta = theta + math.pi if theta <= 0.0 else theta - math.pi
+                phi = math.hypot(wx - ox, wy - oy)
+                sensor = 0.0 if k in clear else nav2(r, phi, theta, half, res_band, phi_v)
+                prior = cost[y][x] / 254
+                new = sensor * prior / (sensor * prior + (1 - sensor) * (1 - prior))
+                cost[y][x] = int(new * 254)
+    return np.array(cost)
+
+
+@given(
+    st.lists(
+        st.tuples(st.floats(-0.5, 0.5), st.floats(-0.5, 0.5), st.floats(-math.pi, math.pi), st.floats(0.3, 2.5)),
+        min_size=1,
+        max_size=8,
+    )
+)
+def test_rsl_costmap_is_navigation2s_layer_cost_for_cost(shots):
+    grid = GridSpec(-3.0, -3.0, 0.1, 60, 60)
+    n = len(shots)
+    rd = readings(
+        x=np.array([s[0] for s in shots]),
+        y=np.array([s[1] for s in shots]),
+        theta=np.array([s[2] for s in shots]),
+        range=np.array([s[3] for s in shots]),
+    )
+    result = engine(rd, grid, build_model("rsl", "costmap"), "use")
+    want = nav2_layer([(*s, 0.2) for s in shots], grid, 0.1)
+    got = np.where(result.observed, np.rint(result.layers["occ"] * 254), 127).astype(int)
+    np.testing.assert_array_equal(got, want)  # every cost, the 233 targets and the truncation included
+    assert result.cell_updates > 0 and n >= 1
+
+
+def test_rsl_costmap_sets_the_target_before_the_cone_and_clears_like_clear_on_max_reading():
+    # Two readings from one place: the second's end cell is set to 233 first, whatever the first left.
+    grid = GridSpec(-0.05, -1.05, 0.1, 21, 40)
+    rd = readings(x=[0.0, 0.0], y=[0.0, 0.0], theta=[0.0, 0.0], range=[2.0, 1.0], t=[0.0, 1.0])
+    result = engine(rd, grid, build_model("rsl", "costmap"), "use")
+    want = nav2_layer([(0.0, 0.0, 0.0, 2.0, 0.2), (0.0, 0.0, 0.0, 1.0, 0.2)], grid, 0.1)
+    np.testing.assert_array_equal(
+        np.rint(result.layers["occ"] * 254).astype(int)[result.observed], want[result.observed]
+    )
+    assert want[10, 10] != want[10, 9]  # the target cell, set to 233 before its update, stands out
+    cleared = engine(one(r=3.0), GRID, build_model("rsl", "costmap"), "clear").layers["occ"][AXIS]
+    assert cleared[10] == 0.0 and cleared[25] == 0.0  # the whole cone and its end cell: cost 0
+    assert build_model("rsl", "costmap").fusion.order_free is False
+
+
+def test_rsl_costmap_maps_the_bundled_tour_as_navigation2_would(bundled, tmp_path):
+    out = CliRunner().invoke(
+        main, ["compute", str(bundled), "--model", "rsl", "--fuse", "costmap", "--evaluate", "-o", str(tmp_path)]
+    )
+    assert out.exit_code == 0, out.output
+    f1 = float(re.search(r"F1 ([0-9.]+)", out.output).group(1))
+    assert 0.85 < f1 < 0.92  # navigation2's layer: below the floating-point fold (0.92), speckled by its 233s
+    manifest = json.loads((tmp_path / "tour-default-seed0.json").read_text())
+    assert (manifest["model"], manifest["fuse"]) == ("rsl", "costmap")
+
+
 # ---- clamped log-odds and rays -------------------------------------------------------
 
 

@@ -17,7 +17,7 @@ from pathlib import Path
 from typing import Any
 
 from ..errors import GridmapError, InputError, ParameterError
-from ..models.base import maps_whole_log
+from ..models.base import maps_whole_log, theory_label
 from .batch import Job, Outcome, default_jobs, failed_outcome, run_job, written_outcome
 from .compute import Mapped, map_slice, merge_slices
 from .options import ComputeOptions
@@ -134,7 +134,7 @@ def run_on_cluster(
 def slice_check(options: ComputeOptions) -> None:
     theory = options.theory()
     if maps_whole_log(theory):
-        raise ParameterError(f"--split: --model {theory.name} maps all readings at once and cannot be split")
+        raise ParameterError(f"--split: {theory_label(theory)} maps all readings at once and cannot be split")
     if not theory.fusion.order_free:
         raise ParameterError(
             f"--split needs an order-free fusion; {theory.name}/{theory.fusion.name} applies its updates scan by "

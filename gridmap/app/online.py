@@ -51,7 +51,7 @@ class OnlineMapper:
         self.world_text = sim.world.source_text
         theory = options.theory()
         if not isinstance(theory, UpdateRule):
-            name = theory.name
+            name = theory.name if options.fuse is None else f"{theory.name} --fuse {options.fuse}"
             raise ParameterError(
                 f"--model {name} maps a whole recording at once, not step by step: record with `gridmap record` "
                 f"(or `gridmap run --record`) and map it with `gridmap compute --model {name}`"

@@ -419,7 +419,7 @@ class MapAccumulator:
 def extent_of(theory: Theory, prepared: Prepared, resolution: float) -> Box | None:
     """The box holding every cell the readings can update under ``theory`` (None for no readings)."""
     if isinstance(theory, WholeLogMapper):
-        return theory.extent(prepared)
+        return theory.extent(prepared, resolution)
     _, reach = reach_of(theory, prepared, resolution)
     return theory.geometry.extent(prepared, reach)
 

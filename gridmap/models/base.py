@@ -334,8 +334,9 @@ class UpdateRule(TheoryBase, Protocol):
 class WholeLogMapper(TheoryBase, Protocol):
     """A theory that maps all readings at once (a search over maps): the engine hands them over whole."""
 
-    def extent(self, prepared: Prepared) -> Box | None:
-        """The box holding every cell the readings can tell of, for fitting the grid (None: no readings)."""
+    def extent(self, prepared: Prepared, resolution: float) -> Box | None:
+        """The box holding every cell the readings can tell of on a grid of ``resolution`` metres, for
+        fitting the grid (None: no readings)."""
         ...
 
     def map(

@@ -337,9 +337,9 @@ class ForwardModel:
     map_layer: str = "occ"
     preview: tuple[str, ...] = ()
 
-    def extent(self, prepared: Prepared) -> Box | None:
-        """The cones up to each reading's range: what the readings tell of (the window beyond an echo only
-        says where its surface may be, and the map is not grown for it)."""
+    def extent(self, prepared: Prepared, resolution: float) -> Box | None:
+        """The cones up to each reading's range, whatever the resolution: what the readings tell of (the
+        window beyond an echo only says where its surface may be, and the map is not grown for it)."""
         return CONE.extent(prepared, CONE.reach(np.zeros(len(prepared)), prepared))
 
     def outputs(self, fused: Mapping[str, np.ndarray]) -> dict[str, np.ndarray]:

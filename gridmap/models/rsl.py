@@ -9,20 +9,30 @@ quadratic ramp from there to ``r - d``, and ``lambda ((1 - J^2 / 2) - 0.5) + 0.5
 with ``J = (r - phi) / d`` in the band ``r +- d``; cells fuse by Bayes' rule. A
 reading that clears (``--max-range clear`` or ``skip-occupied``, nav2's
 ``clear_on_max_reading``) sets its cells' sensor value to 0, as nav2 does.
-nav2 stores the result as 8-bit costs; gridmap keeps it in floating point.
+This, the default ``bayes`` fusion, keeps the result in floating point and fuses each
+cell's updates in any order. ``--fuse costmap`` runs the layer as navigation2 does
+(``costmap``): reading by reading in time order, the reading's end cell set to
+cost 233 before the cone is fused over it, 8-bit costs truncated after every
+update, the cone's whole bounding box updated.
 """
 
 from __future__ import annotations
 
-from collections.abc import Mapping
+import time
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass
-from typing import ClassVar
+from typing import TYPE_CHECKING, ClassVar
 
 import numpy as np
 
-from ..cells.geometry import CONE, Geometry
-from .base import BAYES, Cells, Fusion, Options, Param, Value
+from ..cells.geometry import CONE, Box, Geometry
+from .base import BAYES, Cells, Fusion, Options, Param, Value, logit, sigmoid
 from .spec import TheorySpec
+
+if TYPE_CHECKING:
+    from ..engine.accumulate import MapResult
+    from ..engine.policy import Counts, Prepared
+    from ..grid import GridSpec
 
 
 @dataclass(frozen=True)
@@ -80,15 +90,101 @@ class RslModel:
         return outputs["occ"]
 
 
+def _applied_in_order(state: dict[str, float], support: Mapping[str, float]) -> dict[str, float]:
+    return dict(state)
+
+
+# The costmap layer folds nothing cell by cell: it applies each reading to the whole grid in time order.
+COSTMAP = Fusion(
+    name="costmap",
+    kind="scan",
+    prior=0.5,
+    encode=logit,
+    decode=sigmoid,
+    combine=_applied_in_order,
+    summary="navigation2's costmap layer as it runs: reading by reading in time order, 8-bit costs",
+)
+
+
+@dataclass(frozen=True)
+class RslCostmap:
+    """``rsl`` as navigation2's RangeSensorLayer runs it (see ``costmap``): the whole log at once, in
+    time order, since each reading's end cell is set before its cone is fused (an order that no
+    per-cell fold can keep)."""
+
+    options: RslOptions
+    fusion: Fusion = COSTMAP
+    name: str = "rsl"
+    layers: tuple[str, ...] = ("occ",)
+    map_layer: str = "occ"
+    preview: tuple[str, ...] = ()
+
+    def extent(self, prepared: Prepared, resolution: float) -> Box | None:
+        """The cones to the end of their band: beyond it the model leaves a cell at its cost."""
+        band = (self.options.resolution or resolution) * prepared.r
+        return CONE.extent(prepared, CONE.reach(band, prepared))
+
+    def outputs(self, fused: Mapping[str, np.ndarray]) -> dict[str, np.ndarray]:
+        return {"occ": fused["occ"], "ept": 1.0 - fused["occ"]}
+
+    def score(self, outputs: Mapping[str, np.ndarray]) -> np.ndarray:
+        return outputs["occ"]
+
+    def map(
+        self,
+        prepared: Prepared,
+        grid: GridSpec,
+        *,
+        counts: Counts | None = None,
+        on_iteration: Callable[[int, float], None] | None = None,
+    ) -> MapResult:
+        from ..engine.accumulate import MapResult
+        from ..engine.policy import Counts
+        from .costmap import LETHAL, START, run_layer
+
+        started = time.perf_counter()
+        order = np.argsort(prepared.t, kind="stable")
+        p = prepared[order]
+        cost = np.full(grid.shape, START, dtype=np.uint8)
+        touched = np.zeros(grid.shape, dtype=bool)
+        updates = run_layer(
+            np.ascontiguousarray(p.x, dtype=np.float64),
+            np.ascontiguousarray(p.y, dtype=np.float64),
+            np.ascontiguousarray(p.theta, dtype=np.float64),
+            np.ascontiguousarray(p.r, dtype=np.float64),
+            np.ascontiguousarray(p.half, dtype=np.float64),
+            np.ascontiguousarray(p.miss, dtype=np.bool_),
+            cost,
+            touched,
+            grid.origin_x,
+            grid.origin_y,
+            grid.resolution,
+            self.options.phi,
+            self.options.resolution or grid.resolution,
+        )
+        occ = np.where(touched, cost / LETHAL, 0.5)
+        return MapResult(
+            grid=grid,
+            layers=self.outputs({"occ": occ}),
+            observed=touched,
+            counts=counts if counts is not None else Counts(used=len(prepared)),
+            cells_touched=int(touched.sum()),
+            cell_updates=int(updates),
+            seconds=time.perf_counter() - started,
+        )
+
+
 SPEC = TheorySpec(
     name="rsl",
-    summary="ROS range_sensor_layer's sonar model (navigation2), Bayes fusion",
+    summary="ROS range_sensor_layer's sonar model (navigation2): Bayes fusion, or its costmap layer as it runs",
     source="navigation2, nav2_costmap_2d/plugins/range_sensor_layer.cpp (after Lu's ROS 1 range_sensor_layer)",
     equation="lambda = (1 - (1 + tanh(2 (rho - phi))) / 2) (1 - (theta / half)^2); free (1 - lambda) / 2, "
     "ramp to r - d, band lambda ((1 - J^2/2) - 0.5) + 0.5, d = resolution r",
-    fusions=("bayes",),
+    fusions=("bayes", "costmap"),
     options=lambda fuse: RslOptions,
     defaults=lambda fuse: {},
-    fusion=lambda fuse, o: BAYES,
-    build=lambda options, fusion: RslModel(options, fusion),  # type: ignore[arg-type]
+    fusion=lambda fuse, o: COSTMAP if fuse == "costmap" else BAYES,
+    build=lambda options, fusion: (
+        RslCostmap(options, fusion) if fusion is COSTMAP else RslModel(options, fusion)  # type: ignore[arg-type]
+    ),
 )

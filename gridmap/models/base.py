@@ -224,6 +224,25 @@ def bayes_rule(p: float, s: float) -> float:
     return num / den if den > 0 else p
 
 
+def _unchanged(state: dict[str, float], support: Mapping[str, float]) -> dict[str, float]:
+    return dict(state)
+
+
+def whole_log_fusion(name: str, summary: str, *, in_order: bool) -> Fusion:
+    """The fusion a whole-log theory (see ``WholeLogMapper``) names: it folds nothing cell by cell and
+    only tells readers of its maps the prior of a cell no reading saw (0.5, as every probability layer
+    here); ``in_order`` when its readings act one after another in time order."""
+    return Fusion(
+        name=name,
+        kind="scan" if in_order else "add",
+        prior=0.5,
+        encode=logit,
+        decode=sigmoid,
+        combine=_unchanged,
+        summary=summary,
+    )
+
+
 BAYES = Fusion(
     name="bayes",
     kind="add",

@@ -48,7 +48,7 @@ from ..cells import kernels as K
 from ..cells.geometry import CONE, Box
 from ..errors import ParameterError
 from ..grid import GridSpec
-from .base import Fusion, Options, Param, logit, sigmoid
+from .base import Fusion, Options, Param, logit, sigmoid, whole_log_fusion
 from .forward_search import GAINS, RECOMPUTE, SWEEP, SensorModel, forward_sweep
 from .spec import TheorySpec
 
@@ -311,20 +311,8 @@ def lines(occupied: np.ndarray) -> int:
     )
 
 
-def _nothing(state: dict[str, float], support: Mapping[str, float]) -> dict[str, float]:
-    return dict(state)
-
-
-# The forward model folds nothing reading by reading; this fusion only tells readers of its
-# maps the prior of a cell no reading saw (0.5, as every probability layer here).
-MAP_FUSION = Fusion(
-    name="map",
-    kind="add",
-    prior=0.5,
-    encode=logit,
-    decode=sigmoid,
-    combine=_nothing,
-    summary="the map that best explains all readings, found by coordinate ascent (MAP)",
+MAP_FUSION = whole_log_fusion(
+    "map", "the map that best explains all readings, found by coordinate ascent (MAP)", in_order=False
 )
 
 

@@ -26,7 +26,7 @@ from typing import TYPE_CHECKING, ClassVar
 import numpy as np
 
 from ..cells.geometry import CONE, Box, Geometry
-from .base import BAYES, Cells, Fusion, Options, Param, Value, logit, sigmoid
+from .base import BAYES, Cells, Fusion, Options, Param, Value, whole_log_fusion
 from .spec import TheorySpec
 
 if TYPE_CHECKING:
@@ -90,19 +90,8 @@ class RslModel:
         return outputs["occ"]
 
 
-def _applied_in_order(state: dict[str, float], support: Mapping[str, float]) -> dict[str, float]:
-    return dict(state)
-
-
-# The costmap layer folds nothing cell by cell: it applies each reading to the whole grid in time order.
-COSTMAP = Fusion(
-    name="costmap",
-    kind="scan",
-    prior=0.5,
-    encode=logit,
-    decode=sigmoid,
-    combine=_applied_in_order,
-    summary="navigation2's costmap layer as it runs: reading by reading in time order, 8-bit costs",
+COSTMAP = whole_log_fusion(
+    "costmap", "navigation2's costmap layer as it runs: reading by reading in time order, 8-bit costs", in_order=True
 )
 
 

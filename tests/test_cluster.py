@@ -132,7 +132,7 @@ def test_a_killed_worker_does_not_lose_the_batch(folder, tmp_path):
     "args, message",
     [
         (["--scheduler", "local", "--split", "2", "--model", "logodds"], "--split needs an order-free fusion"),
-        (["--scheduler", "local", "--split", "2", "--model", "forward"], "--model forward maps all readings"),
+        (["--scheduler", "local", "--split", "2", "--model", "forward"], "forward/map maps all readings"),
         (["--scheduler", "local", "--split", "0"], "Invalid value for '--split'"),
         (["--scheduler", "local", "--split", "2", "--origin", "0", "0"], "--split needs a whole grid"),
         (["--scheduler", "local", "--split", "2", "--pose", "encoders"], "cannot slice --pose encoders"),

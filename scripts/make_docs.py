@@ -42,6 +42,7 @@ SHOWN = [
     ("p1", "bayes", "odom"),
     ("ds", "dempster", "ground-truth"),
     ("rsl", "bayes", "ground-truth"),
+    ("rsl", "costmap", "ground-truth"),
     ("logodds", "clamped", "ground-truth"),
     ("ray", "clamped", "ground-truth"),
     ("forward", "map", "ground-truth"),

@@ -56,8 +56,24 @@ def _lambda(o: RslOptions, c: Cells) -> Value:
     return delta * gamma
 
 
+class _RslMaps:
+    """What both ways of running rsl share: the echo band, and P(occ) as the map and its complement."""
+
+    options: RslOptions
+
+    def band(self, r: Value, resolution: float) -> Value:
+        return (self.options.resolution or resolution) * r
+
+    def outputs(self, fused: Mapping[str, np.ndarray]) -> dict[str, np.ndarray]:
+        occ = fused["occ"]
+        return {"occ": occ, "ept": 1.0 - occ}
+
+    def score(self, outputs: Mapping[str, np.ndarray]) -> np.ndarray:
+        return outputs["occ"]
+
+
 @dataclass(frozen=True)
-class RslModel:
+class RslModel(_RslMaps):
     options: RslOptions
     fusion: Fusion = BAYES
     name: str = "rsl"
@@ -66,9 +82,6 @@ class RslModel:
     geometry: Geometry = CONE
     map_layer: str = "occ"
     preview: tuple[str, ...] = ()
-
-    def band(self, r: Value, resolution: float) -> Value:
-        return (self.options.resolution or resolution) * r
 
     def free(self, c: Cells) -> Mapping[str, Value]:
         lam = _lambda(self.options, c)
@@ -82,13 +95,6 @@ class RslModel:
         j = (c.r - c.rho) / c.band
         return {"occ": lam * ((1.0 - 0.5 * j**2) - 0.5) + 0.5}
 
-    def outputs(self, fused: Mapping[str, np.ndarray]) -> dict[str, np.ndarray]:
-        occ = fused["occ"]
-        return {"occ": occ, "ept": 1.0 - occ}
-
-    def score(self, outputs: Mapping[str, np.ndarray]) -> np.ndarray:
-        return outputs["occ"]
-
 
 COSTMAP = whole_log_fusion(
     "costmap", "navigation2's costmap layer as it runs: reading by reading in time order, 8-bit costs", in_order=True
@@ -96,7 +102,7 @@ COSTMAP = whole_log_fusion(
 
 
 @dataclass(frozen=True)
-class RslCostmap:
+class RslCostmap(_RslMaps):
     """``rsl`` as navigation2's RangeSensorLayer runs it (see ``costmap``): the whole log at once, in
     time order, since each reading's end cell is set before its cone is fused (an order that no
     per-cell fold can keep)."""
@@ -110,14 +116,8 @@ class RslCostmap:
 
     def extent(self, prepared: Prepared, resolution: float) -> Box | None:
         """The cones to the end of their band: beyond it the model leaves a cell at its cost."""
-        band = (self.options.resolution or resolution) * prepared.r
+        band = np.asarray(self.band(prepared.r, resolution), dtype=np.float64)
         return CONE.extent(prepared, CONE.reach(band, prepared))
-
-    def outputs(self, fused: Mapping[str, np.ndarray]) -> dict[str, np.ndarray]:
-        return {"occ": fused["occ"], "ept": 1.0 - fused["occ"]}
-
-    def score(self, outputs: Mapping[str, np.ndarray]) -> np.ndarray:
-        return outputs["occ"]
 
     def map(
         self,
@@ -149,7 +149,7 @@ class RslCostmap:
             grid.origin_y,
             grid.resolution,
             self.options.phi,
-            self.options.resolution or grid.resolution,
+            float(self.band(1.0, grid.resolution)),  # the band's half width per metre of range
         )
         occ = np.where(touched, cost / LETHAL, 0.5)
         return MapResult(

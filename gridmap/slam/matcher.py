@@ -286,13 +286,14 @@ def match(
     # the local map's own windows are that much off from each other.
     quantum = np.diag([res**2, res**2, fine_step**2])
     extent = np.array([n * coarse_res, n * coarse_res, m * step])
-    covariance = _unconstrained(start, prediction, coarse_cov, fine_cov + coarse_cov + quantum, extent)[1]
+    flat = _flat_directions(coarse_cov, extent)
+    covariance = _unknown_along(fine_cov + coarse_cov + quantum, flat, extent)
     if sharper_than is not None:
         deviation = np.sqrt(np.diag(covariance))
         if deviation[2] >= sharper_than[1] or max(deviation[0], deviation[1]) >= sharper_than[0]:
             return None
     pose, top = _refine(full, both, grid, start, float(fine[a, i, j]), res / 2, fine_step / 2)
-    pose = _unconstrained(pose, prediction, coarse_cov, covariance, extent)[0]
+    pose = _kept_along(pose, prediction, flat, extent)
     here = _cube(*full, both, grid, res, prediction, np.array([prediction[2]]), 0)
     scale = max(points.hits, 1e-9) * local.clip
     return Match(pose, top / scale, (top - float(here[0, 0, 0])) / scale, covariance, rival)
@@ -302,24 +303,30 @@ FLAT = 0.5  # of a uniform spread over the search: a direction the scores are th
 UNKNOWN = 1e4  # its variance then, in units of the search's extent: the graph takes the odometry's word
 
 
-def _unconstrained(
-    pose: tuple[float, float, float],
-    prediction: tuple[float, float, float],
-    spread: np.ndarray,
-    covariance: np.ndarray,
-    extent: np.ndarray,
-) -> tuple[tuple[float, float, float], np.ndarray]:
-    """A match seen along the directions it constrains only. Where the coarse scores are about as
-    high across the whole search (along a corridor, say), the best pose along that direction is an
-    accident of the noise: the pose keeps the prediction's value there and the covariance says so."""
+def _flat_directions(spread: np.ndarray, extent: np.ndarray) -> np.ndarray:
+    """The directions ``(3, k)``, in units of the search's ``extent``, along which the coarse scores are
+    about as high across the whole search (along a corridor, say): the best pose along them is an
+    accident of the noise, so a match is seen along the other directions only."""
     unit = np.diag(1.0 / extent)
     values, vectors = np.linalg.eigh(unit @ spread @ unit)
-    flat = vectors[:, values > FLAT / 3.0]
+    return vectors[:, values > FLAT / 3.0]
+
+
+def _unknown_along(covariance: np.ndarray, flat: np.ndarray, extent: np.ndarray) -> np.ndarray:
+    """``covariance`` with the ``flat`` directions unknown: the graph takes the odometry's word there."""
     if not flat.shape[1]:
-        return pose, covariance
-    offset = unit @ (np.array(pose) - np.array(prediction))
+        return covariance
+    unit, back = np.diag(1.0 / extent), np.diag(extent)
+    return back @ (unit @ covariance @ unit + UNKNOWN * (flat @ flat.T)) @ back
+
+
+def _kept_along(
+    pose: tuple[float, float, float], prediction: tuple[float, float, float], flat: np.ndarray, extent: np.ndarray
+) -> tuple[float, float, float]:
+    """``pose`` with the prediction's value along the ``flat`` directions."""
+    if not flat.shape[1]:
+        return pose
+    offset = np.diag(1.0 / extent) @ (np.array(pose) - np.array(prediction))
     offset -= flat @ (flat.T @ offset)
     moved = np.array(prediction) + offset * extent
-    scaled = unit @ covariance @ unit + UNKNOWN * (flat @ flat.T)
-    back = np.diag(extent)
-    return (float(moved[0]), float(moved[1]), float(moved[2])), back @ scaled @ back
+    return float(moved[0]), float(moved[1]), float(moved[2])

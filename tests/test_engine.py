@@ -69,35 +69,37 @@ def cases(draw, *, many=False):
     return grid, readings, mode, clear
 
 
-@pytest.mark.parametrize("model, fuse", PAIRS)
+# Drawing a case costs more than mapping it, so each drawn case is checked under every theory and fusion
+# (each with its own drawn parameters) rather than drawing a fresh case per pair.
 @given(data=st.data())
-def test_engine_equals_the_naive_reference(model, fuse, data):
+def test_engine_equals_the_naive_reference(data):
     """Odd ranges and poses included; with many readings and a small buffer, across kernel calls."""
     grid, readings, mode, clear = data.draw(cases(many=data.draw(st.booleans())))
-    theory = theory_for(model, fuse, data)
     capacity = data.draw(st.sampled_from([7, 100, None]))
     sized = {} if capacity is None else {"capacity": capacity}
-    got = engine(readings, grid, theory, mode, clear_range=clear, **sized).layers
-    want = reference(readings, grid, theory, mode, clear_range=clear)
-    assert got.keys() == want.keys()
-    for name in got:
-        np.testing.assert_allclose(got[name], want[name], rtol=0, atol=1e-9)
+    for model, fuse in PAIRS:
+        theory = theory_for(model, fuse, data)
+        got = engine(readings, grid, theory, mode, clear_range=clear, **sized).layers
+        want = reference(readings, grid, theory, mode, clear_range=clear)
+        assert got.keys() == want.keys()
+        for name in got:
+            np.testing.assert_allclose(got[name], want[name], rtol=0, atol=1e-9, err_msg=f"{model}/{fuse} {name}")
 
 
-@pytest.mark.parametrize("model, fuse", PAIRS)
 @given(data=st.data())
-def test_small_chunks_and_row_bands_change_nothing(model, fuse, data):
+def test_small_chunks_and_row_bands_change_nothing(data):
     """Enough readings to cross many kernel calls (a tiny buffer) and threads on bands of rows."""
     grid, readings, mode, clear = data.draw(cases(many=True))
-    theory = theory_for(model, fuse, data)
-    whole = engine(readings, grid, theory, mode, clear_range=clear)
-    tiny = engine(readings, grid, theory, mode, clear_range=clear, capacity=7)
     prepared, counts = prepare(readings, ReadingPolicy(mode, clear))
-    banded = map_in_rows(prepared, grid, theory, counts=counts, jobs=3, min_updates=0)
-    for other in (tiny, banded):
-        for name in whole.layers:
-            np.testing.assert_array_equal(whole.layers[name], other.layers[name])
-        assert np.array_equal(whole.observed, other.observed)
+    for model, fuse in PAIRS:
+        theory = theory_for(model, fuse, data)
+        whole = engine(readings, grid, theory, mode, clear_range=clear)
+        tiny = engine(readings, grid, theory, mode, clear_range=clear, capacity=7)
+        banded = map_in_rows(prepared, grid, theory, counts=counts, jobs=3, min_updates=0)
+        for other in (tiny, banded):
+            for name in whole.layers:
+                np.testing.assert_array_equal(whole.layers[name], other.layers[name], err_msg=f"{model}/{fuse} {name}")
+            assert np.array_equal(whole.observed, other.observed), f"{model}/{fuse}"
 
 
 @pytest.mark.parametrize("model, fuse", [p for p in PAIRS if build_model(*p).fusion.order_free])
@@ -114,18 +116,18 @@ def test_order_free_fusions_do_not_depend_on_reading_order(model, fuse, data):
         np.testing.assert_allclose(a[name], b[name], rtol=0, atol=1e-12)
 
 
-@pytest.mark.parametrize("model, fuse", PAIRS)
 @given(data=st.data())
-def test_a_growing_grid_gives_the_map_of_the_fitted_grid(model, fuse, data):
+def test_a_growing_grid_gives_the_map_of_the_fitted_grid(data):
     grid, readings, mode, clear = data.draw(cases())
-    theory = theory_for(model, fuse, data)
-    try:
-        grown = engine(readings, None, theory, mode, clear_range=clear, resolution=grid.resolution)
-    except ValueError:
-        return  # nothing usable to map
-    fixed = engine(readings, grown.grid, theory, mode, clear_range=clear)
-    for name in grown.layers:
-        np.testing.assert_array_equal(grown.layers[name], fixed.layers[name])
+    for model, fuse in PAIRS:
+        theory = theory_for(model, fuse, data)
+        try:
+            grown = engine(readings, None, theory, mode, clear_range=clear, resolution=grid.resolution)
+        except ValueError:
+            return  # nothing usable to map, under any theory
+        fixed = engine(readings, grown.grid, theory, mode, clear_range=clear)
+        for name in grown.layers:
+            np.testing.assert_array_equal(grown.layers[name], fixed.layers[name], err_msg=f"{model}/{fuse} {name}")
 
 
 @pytest.fixture(scope="module")

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import math
 
+import numba
 import numpy as np
 
 from ..grid import GridSpec
@@ -30,23 +31,7 @@ class FreeSpace:
 
     def wavefront(self, start: tuple[int, int]) -> np.ndarray:
         """8-connected step distance from ``start`` to every free cell (-1 where unreachable)."""
-        dist = np.full(self.grid.shape, -1, dtype=np.int64)
-        if not self.free[start]:
-            return dist
-        dist[start] = 0
-        frontier = np.zeros(self.grid.shape, dtype=bool)
-        frontier[start] = True
-        step = 0
-        while frontier.any():
-            step += 1
-            grown = frontier.copy()
-            grown[1:, :] |= frontier[:-1, :]
-            grown[:-1, :] |= frontier[1:, :]
-            grown[:, 1:] |= grown[:, :-1].copy()
-            grown[:, :-1] |= grown[:, 1:].copy()
-            frontier = grown & self.free & (dist < 0)
-            dist[frontier] = step
-        return dist
+        return _wavefront(self.free, start[0], start[1])
 
     def descend(self, dist: np.ndarray, goal: tuple[int, int]) -> list[tuple[int, int]]:
         """Cells from the wavefront's source to ``goal``, following decreasing distance."""
@@ -73,6 +58,32 @@ class FreeSpace:
         if not self.grid.contains(rows, cols).all():
             return False
         return bool(self.free[rows, cols].all())
+
+
+@numba.njit(cache=True)
+def _wavefront(free: np.ndarray, start_row: int, start_col: int) -> np.ndarray:
+    # A tour plans a wavefront from every waypoint it reaches: breadth first in compiled code, as a
+    # whole-grid numpy expansion per step costs a second per tour.
+    rows, cols = free.shape
+    dist = np.full((rows, cols), -1, dtype=np.int64)
+    if not free[start_row, start_col]:
+        return dist
+    queue = np.empty(rows * cols, dtype=np.int64)
+    queue[0] = start_row * cols + start_col
+    dist[start_row, start_col] = 0
+    head, tail = 0, 1
+    while head < tail:
+        cell = queue[head]
+        head += 1
+        row, col = cell // cols, cell % cols
+        for dr in range(-1, 2):
+            for dc in range(-1, 2):
+                r, c = row + dr, col + dc
+                if 0 <= r < rows and 0 <= c < cols and free[r, c] and dist[r, c] < 0:
+                    dist[r, c] = dist[row, col] + 1
+                    queue[tail] = r * cols + c
+                    tail += 1
+    return dist
 
 
 def _simplify(space: FreeSpace, points: list[tuple[float, float]]) -> list[tuple[float, float]]:

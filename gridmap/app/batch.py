@@ -23,6 +23,7 @@ class Job:
     path: Path
     outdir: Path
     label: str  # how the summary names it: the path relative to the folder given
+    given: Path | None = None  # the path as the user gave it, when ``path`` was resolved for a worker
 
 
 @dataclass
@@ -154,10 +155,12 @@ def _first(path: Path, taken: set[Path], notes: list[str], shown: str) -> bool:
     return True
 
 
-def run_job(job: Job, options: ComputeOptions) -> Outcome:
-    """Map and write one recording; any failure becomes an outcome, never an exception."""
+def run_job(job: Job, options: ComputeOptions, recorded_as: Path | None = None) -> Outcome:
+    """Map and write one recording; any failure becomes an outcome, never an exception.
+    ``recorded_as``: the path the map names, when ``job.path`` is a copy of it (shipped to a worker)."""
     try:
         mapped = map_recording(job.path, replace(options, jobs=1))
+        mapped.path, mapped.given = recorded_as or mapped.path, job.given
         return written_outcome(job, write_maps(mapped, job.outdir))
     except Exception as exc:  # one broken recording must not stop the batch
         return failed_outcome(job, exc)

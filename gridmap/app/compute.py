@@ -49,6 +49,7 @@ class Mapped:
     seconds_read: float
     world_text: str | None = None  # the recording's attached world, if any
     snapshots: list[tuple[float, MapResult]] = field(default_factory=list)  # (stamp, map so far)
+    given: Path | None = None  # the recording's path as the user gave it, when ``path`` is another spelling
 
     @property
     def label(self) -> str:

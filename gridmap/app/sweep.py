@@ -159,7 +159,7 @@ def run_combination(combo: Combination, s: dict[str, Any], *, write: bool = True
     assert extraction.readings is not None
     prepared, counts = prepare(extraction.readings, options.policy)
     result = build_map(prepared, s["grid"], theory, counts=counts)
-    mapped = Mapped(s["path"], theory, options, extraction, result, 0.0, s["world_text"])
+    mapped = Mapped(s["path"], theory, options, extraction, result, 0.0, s["world_text"], given=s["given"])
     stem = f"{s['stem']}.{combo.label()}"
     files: dict[str, bytes] | None = None
     if write:
@@ -250,6 +250,7 @@ def sweep_state(path: Path, combos: list[Combination], base: ComputeOptions, out
         extractions=extractions,
         grid=grid,
         path=path.resolve(),
+        given=path,
         outdir=outdir,
         stem=path.stem,
         base=base,

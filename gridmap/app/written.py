@@ -53,6 +53,7 @@ def manifest_for(mapped: Mapped, files: dict[str, str]) -> dict[str, Any]:
     return {
         "generator": f"gridmap {__version__}",
         "input": str(mapped.path.resolve()) if mapped.path.exists() else str(mapped.path),
+        "input_given": str(mapped.given or mapped.path),
         **identity(theory, options),
         "map_layer": theory.map_layer,
         "layers": list(result.layers),

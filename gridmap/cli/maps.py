@@ -79,6 +79,12 @@ def _warn_options(options: Any) -> None:
 @click.option(
     "--shared-output", is_flag=True, help="With --scheduler: workers write into -o themselves (a shared filesystem)."
 )
+@click.option(
+    "--ship-inputs",
+    is_flag=True,
+    help="With --scheduler: send the recordings' bytes to the workers (for workers that do not share this "
+    "machine's files; by default they open them at the paths resolved here).",
+)
 def compute(
     paths: tuple[Path, ...],
     outdir: Path,
@@ -97,6 +103,7 @@ def compute(
     scheduler: str | None,
     split: int | None,
     shared_output: bool,
+    ship_inputs: bool,
     **kwargs: Any,
 ) -> None:
     """Map recordings (files or folders) with a sensor model (COMP_GRID_FROM_DATA).
@@ -112,6 +119,8 @@ def compute(
         raise ParameterError("--split needs --scheduler (time slices run on a cluster's workers)")
     if shared_output and scheduler is None:
         raise ParameterError("--shared-output needs --scheduler")
+    if ship_inputs and scheduler is None:
+        raise ParameterError("--ship-inputs needs --scheduler")
     if snapshot_every and not mcap:
         raise ParameterError("--snapshot-every goes with --mcap (the snapshots are written into it)")
     workers = jobs or default_jobs()
@@ -146,7 +155,14 @@ def compute(
                 bar.echo(outcome.line if outcome.ok else f"gridmap: error: {outcome.line}", err=not outcome.ok)
 
             outcomes = run_on_cluster(
-                scheduler, planned, options, split=split, shared_output=shared_output, workers=jobs, on_done=done
+                scheduler,
+                planned,
+                options,
+                split=split,
+                shared_output=shared_output,
+                ship_inputs=ship_inputs,
+                workers=jobs,
+                on_done=done,
             )
         if split is not None and not outcomes[0].ok:
             raise InputError(outcomes[0].line.removeprefix("gridmap: error: "))

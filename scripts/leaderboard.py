@@ -109,8 +109,8 @@ def score_all(cache: Path) -> dict[tuple[str, str, str, str, str], dict[str, flo
     return table
 
 
-def score_generated(cache: Path, count: int, best: dict) -> dict[tuple[int, str, str], float]:
-    """F1[(seed, model, fuse)] on generated floors, ground-truth poses, each theory's policy."""
+def score_generated(cache: Path, count: int, best: dict) -> dict[tuple[int, str, str], dict[str, float]]:
+    """Metrics[(seed, model, fuse)] on generated floors, ground-truth poses, each theory's policy."""
     table = {}
     for seed in range(FIRST_GENERATED, FIRST_GENERATED + count):
         path = generated_recording(seed, GENERATED_STEPS, cache)
@@ -118,7 +118,7 @@ def score_generated(cache: Path, count: int, best: dict) -> dict[tuple[int, str,
         readings = extract_readings(path, pose="ground-truth").readings
         for model, fuse in pairs():
             rule = POLICIES[best[(model, fuse)]]
-            table[(seed, model, fuse)] = scored(readings, grid, truth, model, fuse, rule)["f1"]
+            table[(seed, model, fuse)] = scored(readings, grid, truth, model, fuse, rule)
         print(f"random:{seed}", file=sys.stderr)
     return table
 
@@ -126,23 +126,43 @@ def score_generated(cache: Path, count: int, best: dict) -> dict[tuple[int, str,
 def print_generated(table: dict, generated: dict, best: dict, count: int) -> None:
     groups = distinct(table)
     seeds = range(FIRST_GENERATED, FIRST_GENERATED + count)
-    top = {seed: max(generated[(seed, *g[0])] for g in groups) for seed in seeds}
+    top = {seed: max(generated[(seed, *g[0])]["f1"] for g in groups) for seed in seeds}
+    fewest = {seed: min(_nan_last(generated[(seed, *g[0])]["free_outside"]) for g in groups) for seed in seeds}
     print(
-        f"\nF1 under ground-truth poses, each theory's policy: the three worlds above (mean) and {count} "
+        f"\nUnder ground-truth poses, each theory's policy: F1 on the three worlds above (mean) and on {count} "
         f"generated floors (random:{FIRST_GENERATED} to random:{FIRST_GENERATED + count - 1}, {GENERATED_STEPS}-step "
-        "tours):\n"
+        "tours), and on the generated floors the share of cells called free that lie outside the building, "
+        "and the speckle:\n"
     )
-    print("| model | max-range | three worlds, mean | generated, mean | generated, worst | first on |")
-    print("|---|---|---|---|---|---|")
+    print(
+        "| model | max-range | three worlds, mean | generated, mean | generated, worst | first on "
+        "| free outside, mean | fewest free outside on | speckle/m², mean |"
+    )
+    print("|---|---|---|---|---|---|---|---|---|")
     rows = []
     for group in groups:
         model, fuse = group[0]
-        f1 = [generated[(seed, model, fuse)] for seed in seeds]
+        values = [generated[(seed, model, fuse)] for seed in seeds]
+        f1 = [v["f1"] for v in values]
         builtin = sum(table[(w, model, fuse, best[(model, fuse)], "ground-truth")]["f1"] for w in WORLDS) / len(WORLDS)
         wins = sum(1 for seed, value in zip(seeds, f1, strict=True) if value >= top[seed])
-        rows.append((sum(f1) / len(f1), label(group), best[(model, fuse)], builtin, min(f1), wins))
-    for mean, name, policy, builtin, worst, wins in sorted(rows, key=lambda r: -r[0]):
-        print(f"| {name} | {policy} | {show(builtin, 3)} | {show(mean, 3)} | {show(worst, 3)} | {wins} of {count} |")
+        outside = [_nan_last(v["free_outside"]) for v in values]
+        least = sum(1 for seed, value in zip(seeds, outside, strict=True) if value <= fewest[seed])
+        speckle = sum(v["speckle"] for v in values) / len(values)
+        mean_outside = sum(outside) / len(outside)
+        rows.append(
+            (sum(f1) / len(f1), label(group), best[(model, fuse)], builtin, min(f1), wins, mean_outside, least, speckle)
+        )
+    for mean, name, policy, builtin, worst, wins, outside, least, speckle in sorted(rows, key=lambda r: -r[0]):
+        print(
+            f"| {name} | {policy} | {show(builtin, 3)} | {show(mean, 3)} | {show(worst, 3)} | {wins} of {count} "
+            f"| {show(outside, 3)} | {least} of {count} | {show(speckle, 2)} |"
+        )
+
+
+def _nan_last(value: float) -> float:
+    """A share that is not defined (a map that calls nothing free) ranks as the worst."""
+    return 1.0 if value is None or math.isnan(value) else value
 
 
 def best_policies(table: dict) -> dict[tuple[str, str], str]:

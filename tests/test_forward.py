@@ -447,3 +447,54 @@ def test_the_forward_model_learns_or_does_not():
     assert build_model("forward", values={"iterations": 12.0}).options.iterations == 12
     with pytest.raises(ParameterError, match="whole number"):
         build_model("forward", values={"iterations": 12.5})
+
+
+SIGHT_GRID = GridSpec(0.0, 0.0, 0.1, 10, 10)
+
+
+def _sight(occupied_cells, target, sensor=(0.05, 0.05), grid=SIGHT_GRID):
+    """Whether one reading from ``sensor`` whose cone lists only ``target`` (row, col) sees it."""
+    from gridmap.models.forward import grown_by_a_cell
+    from gridmap.models.forward_search import seen_from_a_sensor
+
+    occ = np.zeros(grid.shape, dtype=np.uint8)
+    for row, col in occupied_cells:
+        occ[row, col] = 1
+    cell = target[0] * grid.cols + target[1]
+    seen = seen_from_a_sensor(
+        np.array([0, 1]),
+        np.array([cell], dtype=np.int32),
+        np.array([0.5]),
+        np.array([sensor[0]]),
+        np.array([sensor[1]]),
+        np.array([5.0]),
+        occ.ravel(),
+        grown_by_a_cell(occ).ravel(),
+        grid.rows,
+        grid.cols,
+        grid.origin_x,
+        grid.origin_y,
+        grid.resolution,
+    )
+    return bool(seen[cell])
+
+
+def test_a_cell_is_seen_only_where_no_wall_stands_between_it_and_the_sensor():
+    assert _sight([], (0, 8))
+    assert _sight([(5, 5)], (0, 8))  # a wall off the line does not hide it
+    assert not _sight([(0, 4)], (0, 8))  # a wall on the line does
+    assert not _sight([(r, 4) for r in range(0, 10, 2)], (1, 8))  # nor can the line slip through a dotted wall
+    assert not _sight([(4, 4)], (8, 8))  # diagonally
+    assert not _sight([(0, 7)], (0, 8))  # right behind a wall cell
+    assert _sight([(1, 8)], (0, 8))  # a wall cell beside it, off the line, does not hide it
+    assert _sight([(0, 0)], (0, 8))  # the sensor's own cell does not hide what it sees
+    assert _sight([], (0, 0))  # the sensor's own cell
+
+
+def test_forward_calls_nothing_outside_the_building_free(bundled, tmp_path):
+    """Grazing cones list cells behind walls and the prior leans free where nothing was explained;
+    neither makes free space where no sensor could have seen."""
+    result = run("compute", bundled, "--model", "forward", "--evaluate", "-o", tmp_path)
+    assert result.exit_code == 0, result.output
+    metrics = json.loads((tmp_path / "tour-default-seed0.json").read_text())["metrics"]
+    assert metrics["free_outside"] < 0.005 and metrics["free_accuracy"] > 0.97 and metrics["f1"] > 0.96

@@ -49,7 +49,7 @@ from ..cells.geometry import CONE, Box
 from ..errors import ParameterError
 from ..grid import GridSpec
 from .base import Fusion, Options, Param, logit, sigmoid, whole_log_fusion
-from .forward_search import GAINS, RECOMPUTE, SWEEP, SensorModel, forward_sweep
+from .forward_search import GAINS, RECOMPUTE, SWEEP, SensorModel, forward_sweep, seen_from_a_sensor
 from .spec import TheorySpec
 
 if TYPE_CHECKING:
@@ -402,7 +402,24 @@ class ForwardModel:
         gains = search.gains()
         # The log-posterior change of making the cell occupied, given the rest of the map.
         llr = np.where(search.occ.astype(bool), -gains, gains)
-        observed = lists.observed.reshape(grid.shape)
+        # A cell the search calls free is free only where some reading could have seen it: a cone
+        # lists the cells behind a wall it grazed, and the prior leans free where nothing was explained.
+        seen = seen_from_a_sensor(
+            lists.r_ptr,
+            lists.r_cell,
+            lists.r_rho,
+            np.ascontiguousarray(prepared.x, dtype=np.float64),
+            np.ascontiguousarray(prepared.y, dtype=np.float64),
+            np.ascontiguousarray(prepared.r, dtype=np.float64),
+            search.occ,
+            grown_by_a_cell(search.occ.reshape(grid.shape)).ravel(),
+            grid.rows,
+            grid.cols,
+            float(grid.origin_x),
+            float(grid.origin_y),
+            float(grid.resolution),
+        )
+        observed = (lists.observed & (search.occ.astype(bool) | seen.astype(bool))).reshape(grid.shape)
         llr = np.clip(llr, -LLR_CLIP, LLR_CLIP).reshape(grid.shape)
         occ_layer = np.where(observed, sigmoid(llr), 0.5)
         llr = np.where(observed, llr, 0.0)
@@ -422,6 +439,13 @@ class ForwardModel:
             seconds=time.perf_counter() - started,
             details=details,
         )
+
+
+def grown_by_a_cell(occupied: np.ndarray) -> np.ndarray:
+    """``occupied`` (uint8, rows x cols) with its 8 neighbours of every occupied cell set too."""
+    from scipy import ndimage
+
+    return ndimage.binary_dilation(occupied.astype(bool), structure=np.ones((3, 3), dtype=bool)).astype(np.uint8)
 
 
 def mixture_details(m: Mixture) -> dict[str, Any]:

@@ -241,3 +241,55 @@ def forward_sweep(
         log_miss, model.w_short, model.norm, model.sigma, model.band, model.line, rows, cols, mode,
     )  # fmt: skip
     return int(flips)
+
+
+@numba.njit(cache=True, nogil=True)
+def seen_from_a_sensor(r_ptr, r_cell, r_rho, x, y, limit, occ, wall, rows, cols, origin_x, origin_y, resolution):
+    """1 for every cell some reading's cone holds nearer than ``limit[i]`` (its range: the cells it
+    says are free) whose segment from that reading's sensor crosses no occupied cell, walked cell
+    by cell (Amanatides and Woo). Within a cell of either end a cell blocks when ``occ`` says it is
+    occupied; farther on, when ``wall`` does (``occ`` grown by a cell, so that a sight line cannot
+    slip through the one-cell gaps of a dotted wall)."""
+    seen = np.zeros(rows * cols, dtype=np.uint8)
+    n = len(r_ptr) - 1
+    for i in range(n):
+        sx, sy = (x[i] - origin_x) / resolution, (y[i] - origin_y) / resolution  # in cells
+        start_col, start_row = math.floor(sx), math.floor(sy)
+        for k in range(r_ptr[i], r_ptr[i + 1]):
+            if r_rho[k] >= limit[i]:
+                break  # sorted by distance: the rest lies past the range
+            cell = r_cell[k]
+            if seen[cell] or occ[cell]:
+                continue
+            row, col = cell // cols, cell % cols
+            tx, ty = col + 0.5, row + 0.5
+            dx, dy = tx - sx, ty - sy
+            step_c = 1 if dx > 0 else -1
+            step_r = 1 if dy > 0 else -1
+            next_x = (start_col + (1 if dx > 0 else 0) - sx) / dx if dx != 0 else math.inf
+            next_y = (start_row + (1 if dy > 0 else 0) - sy) / dy if dy != 0 else math.inf
+            delta_x = abs(1.0 / dx) if dx != 0 else math.inf
+            delta_y = abs(1.0 / dy) if dy != 0 else math.inf
+            c, r = start_col, start_row
+            clear = True
+            while c != col or r != row:
+                if next_x < next_y:
+                    c += step_c
+                    next_x += delta_x
+                else:
+                    r += step_r
+                    next_y += delta_y
+                if c == col and r == row:
+                    break
+                if r < 0 or r >= rows or c < 0 or c >= cols:
+                    continue  # off the grid: nothing there to block
+                by_target = abs(c - col) <= 1 and abs(r - row) <= 1
+                by_sensor = abs(c - start_col) <= 1 and abs(r - start_row) <= 1
+                if (occ if by_target or by_sensor else wall)[r * cols + c]:
+                    clear = False
+                    break
+                if next_x > 1.0 and next_y > 1.0:
+                    break  # past the target (rounding at its corner)
+            if clear:
+                seen[cell] = 1
+    return seen

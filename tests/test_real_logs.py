@@ -14,6 +14,7 @@ from gridmap.evaluate import Truth, metrics
 from gridmap.io.maps import load_map
 from gridmap.world import parse_world
 from tests.bagtools import sonar_messages, write_mcap
+from tests.helpers import ReadBack
 
 ROOM = """
 name: room
@@ -112,6 +113,28 @@ def test_carmen_negative_and_backwards_stamps(tmp_path):
     log.write_text("\n".join(lines) + "\n")
     result = run("import", log, "-o", tmp_path / "nan.mcap")
     assert result.exit_code == 1 and f"{log}:5: time stamp nan is not a finite number" in result.output
+
+
+def test_carmen_odometry_lines_stamped_zero_in_the_middle_are_placeholders(tmp_path):
+    """The public corrected logs follow many scans with an ODOM line stamped 0: kept, those poses
+    would all sit at the start of the odometry track."""
+    body = " ".join(["1.0"] * 5)
+    lines = [
+        "ODOM 0.0 0.0 0.0 0 0 0 0.0 host 0.0",  # a first stamp of 0 is a time
+        f"FLASER 5 {body} 1.0 2.0 0.0 1.0 2.0 0.0 1.0 host 1.0",
+        "ODOM 1.0 0.0 0.0 0 0 0 1.0 host 1.0",
+        "ODOM 7.0 7.0 0.0 0 0 0 0 host 0",  # the placeholder
+        f"FLASER 5 {body} 1.1 2.0 0.0 1.1 2.0 0.0 2.0 host 2.0",
+        "ODOM 2.0 0.0 0.0 0 0 0 2.0 host 2.0",
+    ]
+    log = tmp_path / "zero.clf"
+    log.write_text("\n".join(lines) + "\n")
+    result = run("import", log, "-o", tmp_path / "zero.mcap")
+    assert result.exit_code == 0, result.output
+    assert "3 odometry poses" in result.output and "1 ODOM lines stamped 0 after later stamps left out" in result.output
+    assert "went backwards" not in result.output
+    odometry = ReadBack(tmp_path / "zero.mcap").messages("/mobile_base_controller/odom")
+    assert [m.pose.pose.position.x for m in odometry] == [0.0, 1.0, 2.0]
 
 
 @settings(max_examples=60, suppress_health_check=[HealthCheck.function_scoped_fixture])

@@ -73,6 +73,8 @@ def read_carmen(source: Path, *, policy: RowPolicy, max_range: float = FLASER_MA
     mounts: dict[str, tuple[str, float, float, float]] = {}  # child: parent, x, y, yaw
     measured = False  # whether the laser's mount came from a ROBOTLASER1 line
     counts = {"laser": 0, "odom": 0, "truepos": 0}
+    latest = {"ODOM": 0.0, "TRUEPOS": 0.0}
+    placeholders = {"ODOM": 0, "TRUEPOS": 0}
     for number, raw in enumerate(text.splitlines(), start=1):
         if len(raw) > MAX_LINE:
             policy.bad(source, number, f"a line of {len(raw)} characters")
@@ -159,6 +161,12 @@ def read_carmen(source: Path, *, policy: RowPolicy, max_range: float = FLASER_MA
             stamp = stamp_field(values[-1], source, number, policy)
             if stamp is None or not _finite([x, y, theta], source, number, policy, f"the {kind} pose"):
                 continue
+            # Some corrected logs repeat each scan's pose as an ODOM line stamped 0 right after it: a
+            # placeholder, not a time; kept, it would pile those poses up at the start of the track.
+            if stamp == 0.0 and latest[kind] > 0.0:
+                placeholders[kind] += 1
+                continue
+            latest[kind] = max(latest[kind], stamp)
             topic = TOPIC_ODOM if kind == "ODOM" else TOPIC_GROUND_TRUTH
             frame = "odom" if kind == "ODOM" else "map"
             messages.append((topic, stamp, rosmsg.odometry_msg(stamp, frame, "base_link", (x, y, theta), (0.0, 0.0))))
@@ -174,4 +182,9 @@ def read_carmen(source: Path, *, policy: RowPolicy, max_range: float = FLASER_MA
         if topic not in topics:
             topics[topic] = TYPE_LASER_SCAN if topic.startswith("/scan") else TYPE_ODOMETRY
     notes = [f"{counts['laser']} laser scans, {counts['odom']} odometry poses, {counts['truepos']} true poses"]
+    notes += [
+        f"{n} {kind} lines stamped 0 after later stamps left out (a placeholder, not a time)"
+        for kind, n in placeholders.items()
+        if n
+    ]
     return Converted(topics, messages, {"source": str(source), "source_format": "carmen"}, notes)

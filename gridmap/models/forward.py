@@ -28,6 +28,14 @@ default), after every sweep ``q``, ``w_short`` and ``sigma`` are re-estimated
 from the current map by one EM step: the parameters are learned from the data.
 No step can lower the log-posterior; the manifest lists it per iteration.
 
+What it has seen. A cone lists every cell up to its range, those behind a wall
+it grazed included, and where nothing was explained the prior leans free; so a
+cell the search calls free stays unknown (0.5, not observed) unless some
+reading's straight sight line from its sensor reaches it, nearer than that
+reading's range, past no occupied cell of the final map (walked cell by cell;
+farther than a cell from either end, the occupied cells grown by one, so that a
+line cannot slip through a dotted wall). Cells called occupied are kept.
+
 Layers: ``occ``, the probability of the cell being occupied given the rest of
 the map, ``sigmoid`` of the log-posterior change of flipping it; ``llr``, that
 change in nats (clipped to +-50). The model needs the max-range readings, so

@@ -142,6 +142,18 @@ def test_sweep_lists_models_and_fusions_and_refuses_bad_combinations(small_recor
     assert run("sweep", small_recording, "--model", "fuzzy", "--fuse", "bayes", "-o", tmp_path).exit_code == 1
 
 
+def test_a_sheet_of_models_and_fusions_lays_out_what_was_swept_not_the_defaults_that_follow():
+    """delta's default differs by fusion; as a row variable it would only add rows of empty cells."""
+    combos, refused = combinations(
+        ["p1", "p2", "fuzzy"], ["bayes", "min", "product"], [0.05, 0.1], [None], ["skip"], ["auto"]
+    )
+    assert refused and len({c.delta for c in combos}) > 1
+    vary = sweep_module.varying(combos)
+    assert "delta" in vary and sweep_module.laid_out(combos, vary) == ("model", "fuse", "eps")
+    swept, _ = combinations(["p1"], [None], [0.05, 0.1], [0.02, 0.05], ["skip"], ["auto"])
+    assert set(sweep_module.laid_out(swept, sweep_module.varying(swept))) == {"eps", "delta"}  # swept: laid out
+
+
 def test_sweep_reads_the_recording_once_per_pose_source(small_recording, tmp_path, monkeypatch):
     calls = {"extract": 0}
     real_extract = sweep_module.extract_readings

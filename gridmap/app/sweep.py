@@ -136,6 +136,24 @@ def varying(combos: list[Combination]) -> tuple[str, ...]:
     return tuple(sorted((p for p in PARAMETERS if counts[p] > 1), key=lambda p: (-counts[p], PARAMETERS.index(p))))
 
 
+def laid_out(combos: list[Combination], vary: tuple[str, ...]) -> tuple[str, ...]:
+    """The varying parameters a contact sheet lays out as columns and rows: one whose value follows
+    from the others' (delta, whose default differs by fusion, in a sweep of fusions) would only add
+    rows of empty cells, so it is left to the captions."""
+    kept = list(vary)
+    for parameter in reversed(vary):  # the one with the fewest values first
+        others = [k for k in kept if k != parameter]
+        if not others:
+            continue
+        value_of: dict[tuple[Any, ...], Any] = {}
+        if all(
+            value_of.setdefault(tuple(getattr(c, k) for k in others), getattr(c, parameter)) == getattr(c, parameter)
+            for c in combos
+        ):
+            kept.remove(parameter)
+    return tuple(kept)
+
+
 # Worker state: set once per process by the pool's initializer, so each
 # combination does not ship the readings again.
 _SHARED: dict[str, Any] = {}
@@ -361,8 +379,9 @@ def contact_sheet(results: list[dict[str, Any]], vary: tuple[str, ...], *, title
     """
     from PIL import Image, ImageDraw, ImageFont
 
-    col_key = vary[0] if vary else None
-    row_keys = vary[1:]
+    laid = laid_out([r["combo"] for r in results], vary)
+    col_key = laid[0] if laid else None
+    row_keys = laid[1:]
     col_values = list(dict.fromkeys(getattr(r["combo"], col_key) for r in results)) if col_key else [None]
     row_values = list(dict.fromkeys(tuple(getattr(r["combo"], k) for k in row_keys) for r in results))
     th = max(r["tile"].shape[0] for r in results) * tile_scale

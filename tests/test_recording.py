@@ -203,6 +203,43 @@ def test_info_reports_the_recording(small_recording):
     assert "as ground-truth" in out and "--pose encoders" in out and "world 'apartment' attached" in out
 
 
+def test_info_reads_an_indexed_file_from_its_summary_and_first_seconds(bundled, monkeypatch):
+    """The counts and times are the summary's and the message indexes', to the nanosecond; only the
+    chunks of the first seconds (and /tf_static's) are opened, so info does not grow with the log."""
+    from gridmap.recording.mcap.source import McapSource
+
+    opened = []
+    real_chunk = McapSource._chunk
+
+    def counting(self, at, *args):
+        opened.append(at)
+        return real_chunk(self, at, *args)
+
+    monkeypatch.setattr(McapSource, "_chunk", counting)
+    quick = CliRunner().invoke(main, ["info", str(bundled)])
+    quick_chunks, opened[:] = len(opened), []
+    full = CliRunner().invoke(main, ["info", "--full", str(bundled)])
+    assert quick.exit_code == 0 and full.exit_code == 0
+    assert 0 < quick_chunks < len(opened) / 4
+    lines = quick.output.splitlines()
+    assert any(line.startswith("read: counts and times from the file's summary") for line in lines)
+    assert [line for line in lines if not line.startswith("read: ")] == full.output.splitlines()
+
+
+def test_info_reads_every_message_of_a_file_without_an_index(tmp_path, bundled):
+    from gridmap.recording import open_recording
+
+    cut = tmp_path / "cut.mcap"
+    cut.write_bytes(bundled.read_bytes()[: bundled.stat().st_size // 2])  # no summary
+    source = open_recording(cut)
+    try:
+        assert source.indexed_times() is None
+    finally:
+        source.close()
+    result = CliRunner().invoke(main, ["info", str(cut)])
+    assert "read: " not in result.output and "cut or damaged" in result.output
+
+
 def test_info_on_a_file_that_is_not_mcap(tmp_path):
     junk = tmp_path / "junk.mcap"
     junk.write_text("hello")

@@ -18,6 +18,9 @@ from ..rig import SonarRig
 from ..world import parse_world
 
 STATIC_TF = "/tf_static"
+# With an indexed summary, the counts and times come from it and only the messages of the first
+# QUICK_SECONDS (and every /tf_static) are read, for the frames, mounts and odometry frames.
+QUICK_SECONDS = 30.0
 
 
 def _format(source: object) -> str:
@@ -28,17 +31,29 @@ def _format(source: object) -> str:
 
 
 def describe(
-    path: str | Path, *, pose_topic: str | None = None, rig: SonarRig | None = None
+    path: str | Path, *, pose_topic: str | None = None, rig: SonarRig | None = None, full: bool = False
 ) -> tuple[list[str], list[str]]:
-    """The report, line by line, and the reader's warnings; problems become 'missing' lines, not errors."""
+    """The report, line by line, and the reader's warnings; problems become 'missing' lines, not errors.
+    ``full``: read every message even when the file's summary indexes them."""
     source = open_recording(path)
     try:
-        return _describe(source, pose_topic, rig)
+        return _describe(source, pose_topic, rig, full)
     finally:
         source.close()
 
 
-def _describe(s: Any, pose_topic: str | None, rig: SonarRig | None) -> tuple[list[str], list[str]]:
+def _quick(s: Any) -> tuple[tuple[int, int, frozenset[int]], dict[int, tuple[int, int]]] | None:
+    """What a pass need not read, when the summary indexes every chunk: the span of chunks to read
+    (the first QUICK_SECONDS, and whatever holds /tf_static) and each channel's indexed times."""
+    times = s.indexed_times() if hasattr(s, "indexed_times") else None
+    if not times:
+        return None
+    static = frozenset(cid for cid, c in s.channels.items() if c.topic == STATIC_TF)
+    first = min(lo for lo, _hi in times.values())
+    return (first, first + int(QUICK_SECONDS * 1e9), static), times
+
+
+def _describe(s: Any, pose_topic: str | None, rig: SonarRig | None, full: bool) -> tuple[list[str], list[str]]:
     path = s.path
     lines = [f"recording: {path}"]
     channels: list[Channel] = list(s.channels.values())
@@ -57,8 +72,9 @@ def _describe(s: Any, pose_topic: str | None, rig: SonarRig | None) -> tuple[lis
             or c.typename in TF_TYPES
         )
 
+    quick = None if full else _quick(s)
     try:
-        for batch in s.batches(wanted):
+        for batch in s.batches(wanted, between=quick[0]) if quick else s.batches(wanted):
             kind = batch.channel.typename
             if kind == "nav_msgs/msg/Odometry":
                 if batch.channel.topic not in children and len(batch):
@@ -77,6 +93,10 @@ def _describe(s: Any, pose_topic: str | None, rig: SonarRig | None) -> tuple[lis
         problems.append(str(exc))
     warnings = list(s.warnings)  # the full pass's: a later, shorter pass would not see a cut at the end
     complete = s.complete
+    if quick:
+        for cid, c in s.channels.items():
+            c.count = s.summary_counts.get(cid, c.count)
+            c.first_ns, c.last_ns = quick[1].get(cid, (None, None))
     channels = list(s.channels.values())
     lines[0] += f" ({_format(s)})"
     firsts = [c.first_ns for c in channels if c.topic != STATIC_TF and c.first_ns is not None]
@@ -158,6 +178,11 @@ def _describe(s: Any, pose_topic: str | None, rig: SonarRig | None) -> tuple[lis
         lines.append(
             f"robot: wheel radius {info['wheel_radius'][:20]} m, "
             f"wheel separation {info.get('wheel_separation', '?')[:20]} m"
+        )
+    if quick:
+        lines.append(
+            f"read: counts and times from the file's summary, frames and mounts from the first {QUICK_SECONDS:g} s "
+            "of messages and /tf_static (--full reads every message and checks every chunk)"
         )
     if not complete:
         lines.append(

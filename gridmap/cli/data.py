@@ -15,12 +15,19 @@ from .options import POSE_TOPIC_OPTION, POSITIVE, REPLACE_OPTION, RIG_OPTION, Fi
 @click.argument("path", type=click.Path(path_type=Path))
 @POSE_TOPIC_OPTION
 @RIG_OPTION
-def info(path: Path, pose_topic: str | None, rig_path: Path | None) -> None:
+@click.option(
+    "--full",
+    is_flag=True,
+    help="Read every message and check every chunk, even when the file's summary indexes them "
+    "(by default such a file is described from its summary and its first seconds).",
+)
+def info(path: Path, pose_topic: str | None, rig_path: Path | None, full: bool) -> None:
     """Describe a recording: duration, topics, sonar rig, pose sources and why, ground truth."""
     from ..app.info import describe
     from ..rig import load_rig
 
-    lines, warnings = describe(path, pose_topic=pose_topic, rig=load_rig(rig_path) if rig_path is not None else None)
+    rig = load_rig(rig_path) if rig_path is not None else None
+    lines, warnings = describe(path, pose_topic=pose_topic, rig=rig, full=full)
     for warning in warnings:
         warn(warning)
     click.echo("\n".join(lines))

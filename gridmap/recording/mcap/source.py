@@ -78,6 +78,7 @@ class McapSource(SourceInfo):
         self.chunk_offsets: list[int] = []
         # From the summary's chunk index: each chunk's message time span (ns) and channels.
         self.chunk_spans: dict[int, tuple[int, int, frozenset[int]]] = {}
+        self.message_indexes: dict[int, dict[int, int]] = {}  # chunk offset: channel id: its message index
         self.summary_counts: dict[int, int] = {}
         self.summary = False
         self.footer = False
@@ -94,6 +95,35 @@ class McapSource(SourceInfo):
     @property
     def channels_known(self) -> bool:
         return self.summary
+
+    def indexed_times(self) -> dict[int, tuple[int, int]] | None:
+        """Each channel's first and last log time from the message index records the summary's
+        chunk index points to, without reading a chunk; None when the file does not index every
+        chunk it holds (then only a pass through the data can tell)."""
+        if not self.summary or not self.chunk_spans or len(self.chunk_spans) != len(self.chunk_offsets):
+            return None
+        times: dict[int, tuple[int, int]] = {}
+        for indexes in self.message_indexes.values():
+            for cid, at in indexes.items():
+                span = self._indexed_span(at, cid)
+                if span is None:
+                    return None
+                if span[0] <= span[1]:
+                    lo, hi = times.get(cid, span)
+                    times[cid] = (min(lo, span[0]), max(hi, span[1]))
+        return times
+
+    def _indexed_span(self, at: int, cid: int) -> tuple[int, int] | None:
+        """First and last log time a message index record lists ((1, 0) when it lists none)."""
+        if not len(MAGIC) <= at <= self.data_end - 15 or self._map[at] != OP_MESSAGE_INDEX:
+            return None
+        length, channel, entries = struct.unpack_from("<QHI", self._map, at + 1)
+        if channel != cid or 2 + 4 + entries > length or at + 9 + length > self.data_end or entries % 16:
+            return None
+        if not entries:
+            return (1, 0)
+        listed = np.frombuffer(self._map, dtype="<u8", count=entries // 8, offset=at + 15)[::2]
+        return int(listed.min()), int(listed.max())
 
     def close(self) -> None:
         del self.buf

@@ -76,11 +76,12 @@ def read_summary(source: McapSource) -> None:
                         source.chunk_offsets.append(offset)
                         cur.u64()
                         end = cur.map_end()
-                        ids = []
+                        indexes = {}
                         while cur.pos + 10 <= end:
-                            ids.append(cur.u16())
-                            cur.u64()
-                        source.chunk_spans[offset] = (first, last, frozenset(ids))
+                            cid = cur.u16()
+                            indexes[cid] = cur.u64()
+                        source.chunk_spans[offset] = (first, last, frozenset(indexes))
+                        source.message_indexes[offset] = indexes
             except (struct.error, UnicodeDecodeError, ValueError):
                 continue
     source.chunk_offsets.sort()

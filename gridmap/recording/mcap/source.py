@@ -40,6 +40,10 @@ RELEASE_BYTES = 2 << 20  # file bytes walked between letting their pages go
 MAX_KEPT_ATTACHMENT = 256 << 20
 
 
+class _UnsoundIndex(Exception):
+    """A message index record the summary points to is not one."""
+
+
 class McapSource(SourceInfo):
     """An MCAP file opened for reading (see the module's description)."""
 
@@ -99,19 +103,44 @@ class McapSource(SourceInfo):
     def indexed_times(self) -> dict[int, tuple[int, int]] | None:
         """Each channel's first and last log time from the message index records the summary's
         chunk index points to, without reading a chunk; None when the file does not index every
-        chunk it holds (then only a pass through the data can tell)."""
+        chunk it holds (then only a pass through the data can tell). Chunks are tried in order of
+        their first (last) message, so a channel's first (last) time costs a record or two."""
         if not self.summary or not self.chunk_spans or len(self.chunk_spans) != len(self.chunk_offsets):
             return None
+        spans = [(first, last, offset) for offset, (first, last, _ids) in self.chunk_spans.items()]
+        by_first, by_last = sorted(spans), sorted(spans, key=lambda span: -span[1])
         times: dict[int, tuple[int, int]] = {}
-        for indexes in self.message_indexes.values():
-            for cid, at in indexes.items():
-                span = self._indexed_span(at, cid)
-                if span is None:
-                    return None
-                if span[0] <= span[1]:
-                    lo, hi = times.get(cid, span)
-                    times[cid] = (min(lo, span[0]), max(hi, span[1]))
+        try:
+            for cid in {cid for indexes in self.message_indexes.values() for cid in indexes}:
+                lo = hi = None
+                for first, _last, offset in by_first:
+                    if lo is not None and first > lo:
+                        break
+                    span = self._channel_span(offset, cid)
+                    if span is not None:
+                        lo = span[0] if lo is None else min(lo, span[0])
+                for _first, last, offset in by_last:
+                    if hi is not None and last < hi:
+                        break
+                    span = self._channel_span(offset, cid)
+                    if span is not None:
+                        hi = span[1] if hi is None else max(hi, span[1])
+                if lo is not None and hi is not None:
+                    times[cid] = (lo, hi)
+        except _UnsoundIndex:
+            return None
         return times
+
+    def _channel_span(self, offset: int, cid: int) -> tuple[int, int] | None:
+        """The first and last log time of channel ``cid`` in the chunk at ``offset`` (None: it holds
+        none of it)."""
+        at = self.message_indexes[offset].get(cid)
+        if at is None:
+            return None
+        span = self._indexed_span(at, cid)
+        if span is None:
+            raise _UnsoundIndex
+        return None if span[0] > span[1] else span
 
     def _indexed_span(self, at: int, cid: int) -> tuple[int, int] | None:
         """First and last log time a message index record lists ((1, 0) when it lists none)."""

@@ -26,6 +26,29 @@ if TYPE_CHECKING:
     from .source import McapSource
 
 
+CHUNK_INDEX_HEAD = struct.Struct("<QQQQI")  # first and last log time, offset, length, the index map's bytes
+INDEX_ENTRY = struct.Struct("<HQ")  # channel id, offset of its message index record
+
+
+def _chunk_index(source: McapSource, at: int, n: int) -> None:
+    """One chunk index record: the chunk's offset, time span and channels with their message indexes.
+    A log recorded step by step holds one per few kilobytes, so this is read with plain unpacking,
+    not a cursor per field."""
+    if n < CHUNK_INDEX_HEAD.size:
+        raise ValueError("a short chunk index")
+    first, last, offset, _length, map_bytes = CHUNK_INDEX_HEAD.unpack_from(source._map, at)
+    if not len(MAGIC) <= offset < source.size:
+        return
+    start = at + CHUNK_INDEX_HEAD.size
+    usable = min(map_bytes, n - CHUNK_INDEX_HEAD.size)
+    entries = memoryview(source._map)[start : start + usable - usable % INDEX_ENTRY.size]
+    indexes = dict(INDEX_ENTRY.iter_unpack(entries))
+    entries.release()
+    source.chunk_offsets.append(offset)
+    source.chunk_spans[offset] = (first, last, frozenset(indexes))
+    source.message_indexes[offset] = indexes
+
+
 def read_summary(source: McapSource) -> None:
     """Channels and chunk offsets from ``source``'s summary section, when the file has a sound one."""
     footer_at = source.size - len(MAGIC) - 29
@@ -69,19 +92,7 @@ def read_summary(source: McapSource) -> None:
                         if 9 + body_length <= record_length:
                             source._small_record(source._map, wanted, offset + 9, body_length, "summary")
                 elif op == OP_CHUNK_INDEX:
-                    cur = Cursor(source._map, at, at + n)
-                    first, last = cur.u64(), cur.u64()
-                    offset = cur.u64()
-                    if len(MAGIC) <= offset < source.size:
-                        source.chunk_offsets.append(offset)
-                        cur.u64()
-                        end = cur.map_end()
-                        indexes = {}
-                        while cur.pos + 10 <= end:
-                            cid = cur.u16()
-                            indexes[cid] = cur.u64()
-                        source.chunk_spans[offset] = (first, last, frozenset(indexes))
-                        source.message_indexes[offset] = indexes
+                    _chunk_index(source, at, n)
             except (struct.error, UnicodeDecodeError, ValueError):
                 continue
     source.chunk_offsets.sort()

@@ -117,6 +117,15 @@ def test_split_on_the_cluster_writes_the_same_bytes(scheduler, bundled, tmp_path
     assert one.exit_code == 0 and pgms(tmp_path / "far") == pgms(tmp_path / "one")
 
 
+def test_a_split_run_reports_each_slice_as_it_comes_back(scheduler, bundled, tmp_path):
+    jobs, _ = plan([bundled], tmp_path / "o")
+    finished = []
+    outcomes = cluster.run_on_cluster(
+        scheduler, jobs, ComputeOptions(), split=3, on_slice=lambda: finished.append(time.monotonic())
+    )
+    assert outcomes[0].ok and len(finished) == 3
+
+
 def test_a_killed_worker_does_not_lose_the_batch(folder, tmp_path):
     with (
         distributed.LocalCluster(

@@ -237,9 +237,10 @@ def run_on_cluster(
     ship_inputs: bool = False,
     workers: int | None = None,
     on_done: Callable[[Outcome], None] | None = None,
+    on_slice: Callable[[], None] | None = None,
 ) -> list[Outcome]:
-    """Map ``jobs`` on the cluster, one task each (or ``split`` time slices of the one recording);
-    outcomes in the order of ``jobs``."""
+    """Map ``jobs`` on the cluster, one task each (or ``split`` time slices of the one recording,
+    ``on_slice`` called as each comes back); outcomes in the order of ``jobs``."""
     if split is not None:
         if len(jobs) != 1:
             raise ParameterError(f"--split maps one recording in slices; {len(jobs)} recordings were given")
@@ -249,7 +250,7 @@ def run_on_cluster(
         slice_check(options)
     with connected(scheduler, workers) as client:
         if split is not None:
-            outcome = _split_job(client, jobs[0], options, split, ship_inputs)
+            outcome = _split_job(client, jobs[0], options, split, ship_inputs, on_slice)
             if on_done:
                 on_done(outcome)
             return [outcome]
@@ -364,7 +365,9 @@ def time_slices(path: Path, n: int) -> list[tuple[float, float]]:
     return list(zip(edges[:-1], edges[1:], strict=True))
 
 
-def _split_job(client: Any, job: Job, options: ComputeOptions, n: int, ship_inputs: bool) -> Outcome:
+def _split_job(
+    client: Any, job: Job, options: ComputeOptions, n: int, ship_inputs: bool, on_slice: Callable[[], None] | None
+) -> Outcome:
     sent = for_workers(job, shared_output=False)
     try:
         windows = time_slices(job.path, n)
@@ -374,6 +377,9 @@ def _split_job(client: Any, job: Job, options: ComputeOptions, n: int, ship_inpu
             _remote_slice, [sent.path] * n, [options] * n, windows, [shipped] * n, pure=False, retries=2
         )
         try:
+            for _finished in _dask().as_completed(futures):
+                if on_slice:
+                    on_slice()
             slices = client.gather(futures)
         except Exception as exc:  # our own errors from a slice, or workers that kept dying
             return Outcome(job, False, _task_failure(job.path, exc))

@@ -149,7 +149,8 @@ def compute(
         with Progress(len(planned) if split is None else split, "mapping") as bar:
 
             def done(outcome: Any) -> None:
-                bar.update(1 if split is None else split)
+                if split is None:  # a split run's bar moves per slice
+                    bar.update(1)
                 for warning in outcome.warnings:
                     bar.echo(f"gridmap: warning: {warning}", err=True)
                 bar.echo(outcome.line if outcome.ok else f"gridmap: error: {outcome.line}", err=not outcome.ok)
@@ -163,6 +164,7 @@ def compute(
                 ship_inputs=ship_inputs,
                 workers=jobs,
                 on_done=done,
+                on_slice=lambda: bar.update(1),
             )
         if split is not None and not outcomes[0].ok:
             raise InputError(outcomes[0].line.removeprefix("gridmap: error: "))

@@ -117,6 +117,18 @@ def test_split_on_the_cluster_writes_the_same_bytes(scheduler, bundled, tmp_path
     assert one.exit_code == 0 and pgms(tmp_path / "far") == pgms(tmp_path / "one")
 
 
+def test_a_split_dempster_map_and_its_picture_are_the_one_process_bytes(scheduler, bundled, tmp_path):
+    """Slices merged in another order move a layer by 1e-16; the files, the preview included, do not move."""
+    far = run("compute", bundled, "--model", "ds", "--scheduler", scheduler, "--split", "3", "-o", tmp_path / "far")
+    assert far.exit_code == 0, far.output
+    one = run("compute", bundled, "--model", "ds", "-o", tmp_path / "one")
+    assert one.exit_code == 0, one.output
+    written = sorted(p.name for p in (tmp_path / "one").iterdir() if p.suffix != ".json")
+    assert "tour-default-seed0.png" in written
+    for name in written:
+        assert (tmp_path / "far" / name).read_bytes() == (tmp_path / "one" / name).read_bytes(), name
+
+
 def test_a_split_run_reports_each_slice_as_it_comes_back(scheduler, bundled, tmp_path):
     jobs, _ = plan([bundled], tmp_path / "o")
     finished = []

@@ -102,9 +102,20 @@ def panels_png(panels: Sequence[tuple[str, np.ndarray]], *, scale: int | None = 
     return out.getvalue()
 
 
+def as_written(values: np.ndarray) -> np.ndarray:
+    """``values`` at the levels the map's PGM files hold them: a preview drawn from them is the
+    picture of the written map, so two runs whose map files agree (one process and time slices
+    merged in another order, say) draw it byte for byte alike."""
+    from .pgm import MAXVAL
+
+    return np.clip(np.rint(np.asarray(values, dtype=np.float64) * MAXVAL), 0, MAXVAL) / MAXVAL
+
+
 def map_png(theory: object, layers: Mapping[str, np.ndarray], observed: np.ndarray) -> bytes:
-    """The preview `gridmap compute` writes: the score, and each preview layer of a multi-layer theory."""
-    score = theory.score(layers)  # type: ignore[attr-defined]
+    """The preview `gridmap compute` writes: the score, and each preview layer of a multi-layer theory,
+    at the levels of the written map."""
+    layers = {name: as_written(values) for name, values in layers.items()}
+    score = as_written(theory.score(layers))  # type: ignore[attr-defined]
     preview: tuple[str, ...] = theory.preview  # type: ignore[attr-defined]
     if not preview:
         return encode_png(preview_rgb(score, observed))

@@ -330,3 +330,21 @@ def test_the_command_list_is_not_cut_short():
     listing = CliRunner().invoke(main, ["--help"]).output.split("Commands:")[1]
     lines = [line for line in listing.splitlines() if line.strip()]
     assert len(lines) >= 13 and not any(line.rstrip().endswith("...") for line in lines)
+
+
+def test_help_starts_without_the_numeric_stack():
+    """`gridmap --help` answers at once: numpy, numba and scipy load with the work."""
+    import subprocess
+    import sys
+
+    probe = (
+        "import sys; from gridmap.cli import main\n"
+        "try:\n"
+        "    main(['--help'])\n"
+        "except SystemExit:\n"
+        "    pass\n"
+        "print(sorted(m for m in ('numpy', 'numba', 'scipy') if m in sys.modules))"
+    )
+    done = subprocess.run([sys.executable, "-c", probe], capture_output=True, text=True, timeout=60)
+    assert done.returncode == 0, done.stderr
+    assert done.stdout.strip().splitlines()[-1] == "[]"

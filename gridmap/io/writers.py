@@ -10,9 +10,10 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Protocol
+from typing import TYPE_CHECKING, Protocol
 
-from .mapset import MapSet
+if TYPE_CHECKING:  # the CLI reads the registry's names at start-up: numpy comes with the first map
+    from .mapset import MapSet
 
 Files = dict[Path, bytes]
 

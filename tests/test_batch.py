@@ -154,6 +154,12 @@ def test_a_sheet_of_models_and_fusions_lays_out_what_was_swept_not_the_defaults_
     assert set(sweep_module.laid_out(swept, sweep_module.varying(swept))) == {"eps", "delta"}  # swept: laid out
 
 
+def test_a_sheet_says_how_far_clear_clears():
+    assert sweep_module._value_text("max_range", "clear", 1.5) == "max-range = clear to 1.5 m"
+    assert sweep_module._value_text("max_range", "clear") == "max-range = clear to the max range"
+    assert sweep_module._value_text("max_range", "skip", 1.5) == "max-range = skip"
+
+
 def test_sweep_reads_the_recording_once_per_pose_source(small_recording, tmp_path, monkeypatch):
     calls = {"extract": 0}
     real_extract = sweep_module.extract_readings

@@ -367,7 +367,10 @@ def csv_bytes(rows: list[dict[str, Any]]) -> bytes:
     return out.getvalue().encode()
 
 
-def _value_text(key: str, value: Any) -> str:
+def _value_text(key: str, value: Any, clear_range: float | None = None) -> str:
+    if key == "max_range" and value == "clear":
+        reach = f"{clear_range:g} m" if clear_range is not None else "the max range"
+        return f"{NAMES[key]} = clear to {reach}"
     return f"{NAMES[key]} = {value:g}" if isinstance(value, float) else f"{NAMES[key]} = {value}"
 
 
@@ -393,7 +396,11 @@ def contact_sheet(results: list[dict[str, Any]], vary: tuple[str, ...], *, title
         id(r): textwrap.wrap(r.get("caption") or r["combo"].caption(vary, r.get("clear_range")), chars) for r in results
     }
     caption_h = 16 * max(len(c) for c in captions.values()) + 6
-    row_labels = ["\n".join(_value_text(k, v) for k, v in zip(row_keys, values, strict=True)) for values in row_values]
+    # A sweep clears every "clear" map to one range (--clear-range, or each reading's max range).
+    reach = next((r.get("clear_range") for r in results if r["combo"].max_range == "clear"), None)
+    row_labels = [
+        "\n".join(_value_text(k, v, reach) for k, v in zip(row_keys, values, strict=True)) for values in row_values
+    ]
     row_label_w = (
         int(max(probe.textlength(line, font=font) for label in row_labels for line in label.split("\n"))) + 24
         if row_keys
@@ -408,7 +415,7 @@ def contact_sheet(results: list[dict[str, Any]], vary: tuple[str, ...], *, title
     for j, value in enumerate(col_values):
         x = row_label_w + pad + j * (tw + pad)
         if col_key:
-            draw.text((x, 40), _value_text(col_key, value), fill="black", font=font)
+            draw.text((x, 40), _value_text(col_key, value, reach), fill="black", font=font)
     for i, values in enumerate(row_values):
         y = 40 + header_h + i * (th + caption_h + pad)
         if row_labels[i]:

@@ -333,18 +333,27 @@ def test_the_command_list_is_not_cut_short():
 
 
 def test_help_starts_without_the_numeric_stack():
-    """`gridmap --help` answers at once: numpy, numba and scipy load with the work."""
+    """`gridmap --help` answers at once, without numpy; a command's --help and `gridmap models` load
+    the theory registry (numpy) but not numba or scipy, which come with the work."""
     import subprocess
     import sys
 
     probe = (
         "import sys; from gridmap.cli import main\n"
-        "try:\n"
-        "    main(['--help'])\n"
-        "except SystemExit:\n"
-        "    pass\n"
-        "print(sorted(m for m in ('numpy', 'numba', 'scipy') if m in sys.modules))"
+        "for args in (['--help'], ['compute', '--help'], ['sweep', '--help'], ['run', '--help'], ['models']):\n"
+        "    try:\n"
+        "        main(args)\n"
+        "    except SystemExit:\n"
+        "        pass\n"
+        "    print(args[0], sorted(m for m in ('numpy', 'numba', 'scipy') if m in sys.modules), file=sys.stderr)\n"
     )
     done = subprocess.run([sys.executable, "-c", probe], capture_output=True, text=True, timeout=60)
     assert done.returncode == 0, done.stderr
-    assert done.stdout.strip().splitlines()[-1] == "[]"
+    loaded = dict(line.split(" ", 1) for line in done.stderr.strip().splitlines())
+    assert loaded == {
+        "--help": "[]",
+        "compute": "['numpy']",
+        "sweep": "['numpy']",
+        "run": "['numpy']",
+        "models": "['numpy']",
+    }

@@ -7,16 +7,28 @@ that every cell of the grid has an int32 index.
 
 from __future__ import annotations
 
+from typing import TYPE_CHECKING
+
 import numpy as np
 
 from ..grid import GridSpec
-from . import _loops
+
+if TYPE_CHECKING:
+    from types import ModuleType
 
 f8 = np.float64
 i4 = np.int32
 MAX_CELLS = np.iinfo(np.int32).max  # cell lists hold int32 indices
 
-GridTuple = _loops.GridTuple
+GridTuple = tuple[float, float, float, bool, float, float, int, int, int, int]  # as _loops takes it
+
+
+def _compiled() -> ModuleType:
+    """The compiled loops, imported on the first call: numba's start-up (about a second) is paid by
+    the commands that map, not by --help or the theory registry."""
+    from . import _loops
+
+    return _loops
 
 
 def grid_tuple(grid: GridSpec, rows: tuple[int, int] | None = None) -> GridTuple:
@@ -102,7 +114,7 @@ def cone_cells(
         _column("phi", out.phi, f8, len(out.cell), writable=True)
     if n > MAX_CELLS:
         raise ValueError(f"cone_cells: {n} readings in one call; the lists index them as int32")
-    nf, nb, i, resume_row, resume_col = _loops.cone_cells(
+    nf, nb, i, resume_row, resume_col = _compiled().cone_cells(
         x, y, theta, half, r, d, reach, band_ok, reading, row, col, grid, out.geometry, out.cell, out.reading, out.rho,
         out.phi,
     )  # fmt: skip
@@ -130,7 +142,7 @@ def ray_cells(
         raise ValueError(f"ray_cells: cannot resume at reading {start} of {n}")
     _column("cell", out.cell, i4, writable=True)
     _column("reading", out.reading, i4, len(out.cell), writable=True)
-    nm, nh, i = _loops.ray_cells(x, y, theta, r, hit, start, grid, out.cell, out.reading)
+    nm, nh, i = _compiled().ray_cells(x, y, theta, r, hit, start, grid, out.cell, out.reading)
     if i == start < n:  # not even one ray fits: the caller would ask again forever
         raise ValueError("ray_cells: the buffer cannot hold one reading's cells")
     return nm, nh, i
@@ -162,7 +174,7 @@ def fold(
         _column(f"{prefix}_readings", readings, i4, len(cells))
         _column(f"{prefix}_terms", terms, f8, len(cells) if len(terms) else 0)
         _indices(f"{prefix}_cells", cells, len(layer))
-    _loops.fold2(
+    _compiled().fold2(
         layer, free_cells, free_readings, free_terms, float(free_constant), band_cells, band_readings, band_terms,
         float(band_constant), bool(minimum), observed,
     )  # fmt: skip
@@ -173,7 +185,7 @@ def mark(flags: np.ndarray, cells: np.ndarray) -> None:
     _column("flags", flags, np.uint8, writable=True)
     _column("cells", cells, i4)
     _indices("cells", cells, len(flags))
-    _loops.mark(flags, cells)
+    _compiled().mark(flags, cells)
 
 
 def scan_winners(
@@ -200,7 +212,7 @@ def scan_winners(
     if len(free_cells) != len(free_reading) or len(band_cells) != len(band_reading):
         raise ValueError("scan_winners: cells and readings differ in length")
     keep = np.empty(len(band_cells) + len(free_cells), dtype=np.uint8)
-    _loops.scan_winners(free_cells, free_reading, band_cells, band_reading, scan, stamp, keep)
+    _compiled().scan_winners(free_cells, free_reading, band_cells, band_reading, scan, stamp, keep)
     flags = keep.view(bool)
     return flags[: len(band_cells)], flags[len(band_cells) :]
 

@@ -57,12 +57,20 @@ from ..cells.geometry import CONE, Box
 from ..errors import ParameterError
 from ..grid import GridSpec
 from .base import Fusion, Options, Param, logit, sigmoid, whole_log_fusion
-from .forward_search import GAINS, RECOMPUTE, SWEEP, SensorModel, forward_sweep, seen_from_a_sensor
 from .spec import TheorySpec
 
 if TYPE_CHECKING:
     from ..engine.accumulate import MapResult
     from ..engine.policy import Counts, Prepared
+    from .forward_search import SensorModel
+
+
+def _search_loops() -> Any:
+    """The search's compiled loops, loaded with the first map, not with the theory registry."""
+    from . import forward_search
+
+    return forward_search
+
 
 MAX_PAIRS = 60_000_000  # (reading, cell) pairs held in memory: about 1.5 GB
 LIST_BUFFER = 1 << 20  # (reading, cell) pairs per kernel call while the lists are built
@@ -118,7 +126,7 @@ class Mixture:
     def packed(self, band: float, line: float) -> SensorModel:
         a, b, c = (math.log1p(-q) for q in self.q)  # q < 1: its bound, and _best_q's
         norm = 1.0 / (self.sigma * math.sqrt(2 * math.pi))
-        return SensorModel((a, b, c), self.w_short, norm, self.sigma, band, line)
+        return _search_loops().SensorModel((a, b, c), self.w_short, norm, self.sigma, band, line)
 
 
 @dataclass
@@ -218,11 +226,11 @@ class Search:
         n = len(self.z)
         self.f1, self.k1, self.cur = np.zeros(n, np.int64), np.zeros(n, np.int64), np.zeros(n)
         self.prior_logit = np.ascontiguousarray(logit(self.prior), dtype=np.float64)
-        self._run(RECOMPUTE)
+        self._run(_search_loops().RECOMPUTE)
 
     def _run(self, mode: int, gains: np.ndarray | None = None) -> int:
         L = self.lists
-        return forward_sweep(
+        return _search_loops().forward_sweep(
             (L.r_ptr, L.r_cell, L.r_rho, L.r_bin, L.c_ptr, L.c_read, L.c_pos),
             z=self.z,
             is_max=self.is_max,
@@ -239,11 +247,11 @@ class Search:
         )
 
     def sweep(self) -> int:
-        return self._run(SWEEP)
+        return self._run(_search_loops().SWEEP)
 
     def gains(self) -> np.ndarray:
         out = np.zeros(len(self.occ))
-        self._run(GAINS, out)
+        self._run(_search_loops().GAINS, out)
         return out
 
     def log_posterior(self) -> float:
@@ -285,7 +293,7 @@ class Search:
             silent = ~echo & hit & (bins == b)
             qs.append(_best_q(r[echoes], self.k1[echoes], self.k1[silent], m.q[b]))
         self.mixture = Mixture((qs[0], qs[1], qs[2]), w_short, sigma)
-        self._run(RECOMPUTE)
+        self._run(_search_loops().RECOMPUTE)
 
 
 def _best_q(weight: np.ndarray, k_echo: np.ndarray, k_silent: np.ndarray, q: float) -> float:
@@ -412,7 +420,7 @@ class ForwardModel:
         llr = np.where(search.occ.astype(bool), -gains, gains)
         # A cell the search calls free is free only where some reading could have seen it: a cone
         # lists the cells behind a wall it grazed, and the prior leans free where nothing was explained.
-        seen = seen_from_a_sensor(
+        seen = _search_loops().seen_from_a_sensor(
             lists.r_ptr,
             lists.r_cell,
             lists.r_rho,

@@ -13,7 +13,7 @@ for ``gridmap info``.
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-from typing import Protocol
+from typing import TYPE_CHECKING, Protocol
 
 from ..constants import (
     POSE_TYPES,
@@ -28,7 +28,9 @@ from ..constants import (
     TYPE_POSE_COVARIANCE,
 )
 from ..errors import RecordingError
-from ..recording.source import Channel
+
+if TYPE_CHECKING:  # the CLI reads the pose names at start-up; the readers come with the first file
+    from ..recording.source import Channel
 
 
 def looks_like_truth(name: str) -> bool:

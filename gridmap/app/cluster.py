@@ -284,24 +284,25 @@ def run_on_cluster(
             if on_done:
                 on_done(outcome)
 
+        def settled(i: int, future: Any, *, may_retry: bool) -> bool:
+            """Finish job ``i`` with its task's outcome; False, and nothing finished, when its worker
+            died and it may run again."""
+            try:
+                outcome = future.result()
+            except Exception as exc:
+                if may_retry and _killed(exc):
+                    return False
+                outcome = Outcome(jobs[i], False, _task_failure(jobs[i].path, exc))
+            finish(i, outcome)
+            return True
+
         # Dask counts a worker's death against every task it held, so a recording that kills its
         # workers can take others down with it; those run again one at a time, so that only the
         # recording that kills every worker it meets fails.
-        again = []
-        for i, future in enumerate(submitted(list(range(len(jobs))))):
-            try:
-                finish(i, future.result())
-            except Exception as exc:
-                if _killed(exc):
-                    again.append(i)
-                else:
-                    finish(i, Outcome(jobs[i], False, _task_failure(jobs[i].path, exc)))
+        first = submitted(list(range(len(jobs))))
+        again = [i for i, future in enumerate(first) if not settled(i, future, may_retry=True)]
         for i in again:
-            (future,) = submitted([i])
-            try:
-                finish(i, future.result())
-            except Exception as exc:
-                finish(i, Outcome(jobs[i], False, _task_failure(jobs[i].path, exc)))
+            settled(i, submitted([i])[0], may_retry=False)
         return [outcome for outcome in outcomes if outcome is not None]
 
 

@@ -112,24 +112,26 @@ class McapSource(SourceInfo):
         times: dict[int, tuple[int, int]] = {}
         try:
             for cid in {cid for indexes in self.message_indexes.values() for cid in indexes}:
-                lo = hi = None
-                for first, _last, offset in by_first:
-                    if lo is not None and first > lo:
-                        break
-                    span = self._channel_span(offset, cid)
-                    if span is not None:
-                        lo = span[0] if lo is None else min(lo, span[0])
-                for _first, last, offset in by_last:
-                    if hi is not None and last < hi:
-                        break
-                    span = self._channel_span(offset, cid)
-                    if span is not None:
-                        hi = span[1] if hi is None else max(hi, span[1])
+                lo, hi = self._extreme(cid, by_first, 0), self._extreme(cid, by_last, 1)
                 if lo is not None and hi is not None:
                     times[cid] = (lo, hi)
         except _UnsoundIndex:
             return None
         return times
+
+    def _extreme(self, cid: int, chunks: list[tuple[int, int, int]], end: int) -> int | None:
+        """Channel ``cid``'s first (``end`` 0) or last (1) log time, from ``chunks`` (first, last,
+        offset) in order of that end: a chunk that begins after the first time found (ends before
+        the last) cannot hold an earlier (later) one."""
+        sign = 1 if end == 0 else -1
+        best: int | None = None
+        for chunk in chunks:
+            if best is not None and sign * chunk[end] > sign * best:
+                break
+            span = self._channel_span(chunk[2], cid)
+            if span is not None and (best is None or sign * span[end] < sign * best):
+                best = span[end]
+        return best
 
     def _channel_span(self, offset: int, cid: int) -> tuple[int, int] | None:
         """The first and last log time of channel ``cid`` in the chunk at ``offset`` (None: it holds

@@ -137,6 +137,33 @@ def test_carmen_odometry_lines_stamped_zero_in_the_middle_are_placeholders(tmp_p
     assert [m.pose.pose.position.x for m in odometry] == [0.0, 1.0, 2.0]
 
 
+@pytest.mark.parametrize("stamp", ["0", "1.13486e+09"])
+def test_carmen_log_whose_stamps_cannot_order_its_scans_is_stamped_by_line(tmp_path, stamp):
+    """Public logs such as Orebro's stamp every scan 0, and CSAIL's print stamps to six digits, so a
+    whole run shares one value: the lines are in time order, and they are stamped by it."""
+    body = " ".join(["2.0"] * 5)
+    lines = ["PARAM robot_width 0.5"]
+    for k in range(6):
+        lines.append(f"FLASER 5 {body} {0.5 * k} 0.0 0.0 {0.5 * k} 0.0 0.0 {stamp} host {stamp}")
+        lines.append(f"ODOM {0.5 * k} 0.0 0.0 0 0 0 {stamp} host {stamp}")
+    log = tmp_path / "flat.clf"
+    log.write_text("\n".join(lines) + "\n")
+    result = run("import", log, "-o", tmp_path / "flat.mcap")
+    assert result.exit_code == 0, result.output
+    assert "the log's stamps cannot order its scans (only 0 of 5 rise" in result.output
+    recording = ReadBack(tmp_path / "flat.mcap")
+    scans = [rosmsg_stamp(m) for m in recording.messages("/scan")]
+    assert scans == pytest.approx([0.2 + 0.2 * k for k in range(6)])  # lines 2, 4, ... 0.1 s apart
+    poses = recording.messages("/corrected_odom")
+    assert [m.pose.pose.position.x for m in poses] == pytest.approx([0.5 * k for k in range(6)])
+    mapped = run("compute", tmp_path / "flat.mcap", "-o", tmp_path / "maps", "--resolution", "0.2")
+    assert mapped.exit_code == 0, mapped.output
+
+
+def rosmsg_stamp(message):
+    return message.header.stamp.sec + message.header.stamp.nanosec * 1e-9
+
+
 @settings(max_examples=60, suppress_health_check=[HealthCheck.function_scoped_fixture])
 @given(
     kind=st.sampled_from(["carmen", "text"]),

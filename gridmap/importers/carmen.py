@@ -22,17 +22,22 @@ Every line either parses or is reported with its line number.
 
 from __future__ import annotations
 
+import itertools
 import math
 from pathlib import Path
 
 from ..constants import TOPIC_GROUND_TRUTH, TOPIC_ODOM, TOPIC_TF_STATIC, TYPE_LASER_SCAN, TYPE_ODOMETRY, TYPE_TF
 from ..errors import InputError
 from ..recording import rosmsg
-from .common import MAX_LINE, Converted, RowPolicy, float_fields, stamp_field
+from .common import MAX_LINE, Converted, RowPolicy, float_fields, restamped, stamp_field
 
 TOPIC_CORRECTED = "/corrected_odom"
 FLASER_MAX_RANGE = 81.0  # metres: the SICK LMS's "no return" in old CARMEN logs reads 81.83
 MAX_BEAMS = 100_000
+# Some public logs carry stamps that cannot order their scans (all 0, or printed to six digits so that a
+# whole run shares two values); their lines are in time order, so they are stamped by that order.
+LINE_TICK = 0.1  # seconds between consecutive lines of such a log
+ORDERED_SHARE = 0.5  # of consecutive scans whose stamps increase, below which the stamps cannot order them
 
 
 def _count(parts: list[str], index: int, source: Path, line: int, policy: RowPolicy, what: str) -> int | None:
@@ -62,6 +67,23 @@ def _tail(parts: list[str], source: Path, line: int, policy: RowPolicy, count: i
     return float_fields(parts[-(count + 2) : -2], source, line, policy)
 
 
+def _stamped_by_line(messages: list[tuple[str, float, object]], lines: list[int]) -> str | None:
+    """Stamp every message by its line, ``LINE_TICK`` apart, when the log's own stamps cannot order its
+    scans; what was done, for the notes (None when the stamps were kept)."""
+    scans = [t for topic, t, _ in messages if topic.startswith("/scan")]
+    if len(scans) < 2:
+        return None
+    rising = sum(b > a for a, b in itertools.pairwise(scans))
+    if rising >= ORDERED_SHARE * (len(scans) - 1):
+        return None
+    for k, ((topic, _, message), line) in enumerate(zip(messages, lines, strict=True)):
+        messages[k] = (topic, line * LINE_TICK, restamped(message, line * LINE_TICK))
+    return (
+        f"the log's stamps cannot order its scans (only {rising} of {len(scans) - 1} rise from the scan before), "
+        f"so each line is stamped by its place in the log, {LINE_TICK} s apart"
+    )
+
+
 def read_carmen(source: Path, *, policy: RowPolicy, max_range: float = FLASER_MAX_RANGE) -> Converted:
     if not (math.isfinite(max_range) and max_range > 0):
         raise InputError(f"--scan-max-range must be a positive number of metres, got {max_range}")
@@ -70,6 +92,12 @@ def read_carmen(source: Path, *, policy: RowPolicy, max_range: float = FLASER_MA
     except OSError as exc:
         raise InputError(f"cannot read {source}: {exc.strerror or exc}") from None
     messages: list[tuple[str, float, object]] = []
+    lines: list[int] = []  # the line each message came from
+
+    def emit(topic: str, stamp: float, message: object) -> None:
+        messages.append((topic, stamp, message))
+        lines.append(number)
+
     mounts: dict[str, tuple[str, float, float, float]] = {}  # child: parent, x, y, yaw
     measured = False  # whether the laser's mount came from a ROBOTLASER1 line
     counts = {"laser": 0, "odom": 0, "truepos": 0}
@@ -100,25 +128,19 @@ def read_carmen(source: Path, *, policy: RowPolicy, max_range: float = FLASER_MA
                 continue
             increment = math.pi / (n - 1) if n > 1 else 0.0
             if kind == "FLASER":
-                messages.append(
-                    (
-                        "/scan",
-                        stamp,
-                        rosmsg.laser_scan_msg(stamp, "laser", -math.pi / 2, increment, 0.0, max_range, ranges),
-                    )
+                emit(
+                    "/scan",
+                    stamp,
+                    rosmsg.laser_scan_msg(stamp, "laser", -math.pi / 2, increment, 0.0, max_range, ranges),
                 )
                 # The front laser's pose is the track; the rear laser hangs off it, facing back.
-                messages.append(
-                    (TOPIC_CORRECTED, stamp, rosmsg.odometry_msg(stamp, "map", "laser", (x, y, theta), (0.0, 0.0)))
-                )
+                emit(TOPIC_CORRECTED, stamp, rosmsg.odometry_msg(stamp, "map", "laser", (x, y, theta), (0.0, 0.0)))
                 mounts.setdefault("laser", ("base_link", 0.0, 0.0, 0.0))
             else:
-                messages.append(
-                    (
-                        "/scan_rear",
-                        stamp,
-                        rosmsg.laser_scan_msg(stamp, "laser_rear", -math.pi / 2, increment, 0.0, max_range, ranges),
-                    )
+                emit(
+                    "/scan_rear",
+                    stamp,
+                    rosmsg.laser_scan_msg(stamp, "laser_rear", -math.pi / 2, increment, 0.0, max_range, ranges),
                 )
                 mounts.setdefault("laser_rear", ("laser", 0.0, 0.0, math.pi))
             counts["laser"] += 1
@@ -140,12 +162,8 @@ def read_carmen(source: Path, *, policy: RowPolicy, max_range: float = FLASER_MA
             if not laser_max > 0:
                 policy.bad(source, number, f"ROBOTLASER1 max range {laser_max} is not positive")
                 continue
-            messages.append(
-                ("/scan", stamp, rosmsg.laser_scan_msg(stamp, "laser", start, resolution, 0.0, laser_max, beams))
-            )
-            messages.append(
-                (TOPIC_CORRECTED, stamp, rosmsg.odometry_msg(stamp, "map", "laser", (lx, ly, lth), (0.0, 0.0)))
-            )
+            emit("/scan", stamp, rosmsg.laser_scan_msg(stamp, "laser", start, resolution, 0.0, laser_max, beams))
+            emit(TOPIC_CORRECTED, stamp, rosmsg.odometry_msg(stamp, "map", "laser", (lx, ly, lth), (0.0, 0.0)))
             # The robot pose only tells where the laser sits on the robot, for ODOM-based maps.
             c, s = math.cos(rth), math.sin(rth)
             dx, dy = lx - rx, ly - ry
@@ -169,10 +187,11 @@ def read_carmen(source: Path, *, policy: RowPolicy, max_range: float = FLASER_MA
             latest[kind] = max(latest[kind], stamp)
             topic = TOPIC_ODOM if kind == "ODOM" else TOPIC_GROUND_TRUTH
             frame = "odom" if kind == "ODOM" else "map"
-            messages.append((topic, stamp, rosmsg.odometry_msg(stamp, frame, "base_link", (x, y, theta), (0.0, 0.0))))
+            emit(topic, stamp, rosmsg.odometry_msg(stamp, frame, "base_link", (x, y, theta), (0.0, 0.0)))
             counts["odom" if kind == "ODOM" else "truepos"] += 1
     if not counts["laser"]:
         raise InputError(f"{source}: no usable FLASER, RLASER or ROBOTLASER1 lines: not a CARMEN laser log")
+    restamped_by_line = _stamped_by_line(messages, lines)
     transforms = [
         rosmsg.transform_stamped(0.0, parent, frame, x, y, yaw) for frame, (parent, x, y, yaw) in mounts.items()
     ]
@@ -187,4 +206,6 @@ def read_carmen(source: Path, *, policy: RowPolicy, max_range: float = FLASER_MA
         for kind, n in placeholders.items()
         if n
     ]
+    if restamped_by_line:
+        notes.append(restamped_by_line)
     return Converted(topics, messages, {"source": str(source), "source_format": "carmen"}, notes)

@@ -81,7 +81,7 @@ def settle_stamps(converted: Converted) -> None:
         if max(stamps) + shift > rosmsg.MAX_STAMP:
             raise InputError("the log's stamps span more than 2^31 s")
         converted.messages = [
-            (topic, t if topic.endswith("tf_static") else t + shift, _restamp(m, t + shift))
+            (topic, t if topic.endswith("tf_static") else t + shift, restamped(m, t + shift))
             for topic, t, m in converted.messages
         ]
         converted.notes.append(f"stamps shifted by +{shift:.3f} s: the log has negative stamps")
@@ -98,7 +98,7 @@ def settle_stamps(converted: Converted) -> None:
     converted.messages.sort(key=lambda m: m[1])
 
 
-def _restamp(message: Any, t: float) -> Any:
+def restamped(message: Any, t: float) -> Any:
     header = getattr(message, "header", None)
     if header is not None:
         ns = rosmsg.stamp_ns(t)

@@ -160,6 +160,32 @@ def test_carmen_log_whose_stamps_cannot_order_its_scans_is_stamped_by_line(tmp_p
     assert mapped.exit_code == 0, mapped.output
 
 
+def test_carmen_stamps_past_2_31_are_an_error_only_where_the_stamps_are_kept(tmp_path):
+    """MIT's Infinite Corridor log counts its stamps down from 0 and wraps them past 2^32: stamped by
+    line it maps; in a log whose stamps are kept, such a stamp is still a bad row with its line."""
+    body = " ".join(["2.0"] * 5)
+    wrapped = ["ODOM 0 0 0 0 0 0 0 host 0"]
+    for k in range(4):
+        stamp = f"-{0.1 * (k + 1):.1f}"
+        wrapped.append(f"FLASER 5 {body} {0.5 * k} 0.0 0.0 {0.5 * k} 0.0 0.0 {stamp} host {stamp}")
+        wrapped.append(f"ODOM {0.5 * k} 0.0 0.0 0 0 0 4.29497e+09 host 4.29497e+09")
+    log = tmp_path / "wrapped.clf"
+    log.write_text("\n".join(wrapped) + "\n")
+    result = run("import", log, "-o", tmp_path / "wrapped.mcap")
+    assert result.exit_code == 0, result.output
+    assert "stamped by its place in the log" in result.output
+    assert len(ReadBack(tmp_path / "wrapped.mcap").messages("/mobile_base_controller/odom")) == 5
+    rising = [f"FLASER 5 {body} {0.5 * k} 0.0 0.0 {0.5 * k} 0.0 0.0 {k + 1} host {k + 1}" for k in range(4)]
+    rising.insert(2, "ODOM 0 0 0 0 0 0 4.29497e+09 host 4.29497e+09")
+    log.write_text("\n".join(rising) + "\n")
+    result = run("import", log, "-o", tmp_path / "kept.mcap")
+    assert result.exit_code == 1 and f"{log}:3: time stamp 4294970000.0 is not a finite number" in result.output
+    assert not (tmp_path / "kept.mcap").exists()
+    result = run("import", log, "-o", tmp_path / "kept.mcap", "--skip-bad-rows")
+    assert result.exit_code == 0, result.output
+    assert not ReadBack(tmp_path / "kept.mcap").messages("/mobile_base_controller/odom")
+
+
 def rosmsg_stamp(message):
     return message.header.stamp.sec + message.header.stamp.nanosec * 1e-9
 

@@ -29,6 +29,7 @@ from pathlib import Path
 from ..constants import TOPIC_GROUND_TRUTH, TOPIC_ODOM, TOPIC_TF_STATIC, TYPE_LASER_SCAN, TYPE_ODOMETRY, TYPE_TF
 from ..errors import InputError
 from ..recording import rosmsg
+from ..recording.rosmsg import MAX_STAMP
 from .common import MAX_LINE, Converted, RowPolicy, float_fields, restamped, stamp_field
 
 TOPIC_CORRECTED = "/corrected_odom"
@@ -94,8 +95,17 @@ def read_carmen(source: Path, *, policy: RowPolicy, max_range: float = FLASER_MA
     messages: list[tuple[str, float, object]] = []
     lines: list[int] = []  # the line each message came from
 
+    raw_stamps: dict[int, float] = {}  # line: a finite stamp a recording cannot hold, kept for now
+    # Such stamps (32-bit clocks wrapped past zero) are an error only if the log's stamps are kept.
+
+    def stamped(value: float) -> float | None:
+        if math.isfinite(value) and abs(value) > MAX_STAMP:
+            raw_stamps[number] = value
+            return MAX_STAMP  # a stand-in the messages can hold
+        return stamp_field(value, source, number, policy)
+
     def emit(topic: str, stamp: float, message: object) -> None:
-        messages.append((topic, stamp, message))
+        messages.append((topic, raw_stamps.get(number, stamp), message))
         lines.append(number)
 
     mounts: dict[str, tuple[str, float, float, float]] = {}  # child: parent, x, y, yaw
@@ -123,7 +133,7 @@ def read_carmen(source: Path, *, policy: RowPolicy, max_range: float = FLASER_MA
             if values is None:
                 continue
             ranges, (x, y, theta, _ox, _oy, _oth, t) = values[:n], values[n:]
-            stamp = stamp_field(t, source, number, policy)
+            stamp = stamped(t)
             if stamp is None or not _finite([x, y, theta], source, number, policy, f"the {kind} pose"):
                 continue
             increment = math.pi / (n - 1) if n > 1 else 0.0
@@ -156,7 +166,7 @@ def read_carmen(source: Path, *, policy: RowPolicy, max_range: float = FLASER_MA
                 continue
             start, _fov, resolution, laser_max, _accuracy = head
             lx, ly, lth, rx, ry, rth = tail[:6]
-            stamp = stamp_field(tail[11], source, number, policy)
+            stamp = stamped(tail[11])
             if stamp is None or not _finite([*head, *tail[:6]], source, number, policy, "the ROBOTLASER1 geometry"):
                 continue
             if not laser_max > 0:
@@ -176,7 +186,7 @@ def read_carmen(source: Path, *, policy: RowPolicy, max_range: float = FLASER_MA
             if values is None:
                 continue
             x, y, theta = values[:3]
-            stamp = stamp_field(values[-1], source, number, policy)
+            stamp = stamped(values[-1])
             if stamp is None or not _finite([x, y, theta], source, number, policy, f"the {kind} pose"):
                 continue
             # Some corrected logs repeat each scan's pose as an ODOM line stamped 0 right after it: a
@@ -192,6 +202,11 @@ def read_carmen(source: Path, *, policy: RowPolicy, max_range: float = FLASER_MA
     if not counts["laser"]:
         raise InputError(f"{source}: no usable FLASER, RLASER or ROBOTLASER1 lines: not a CARMEN laser log")
     restamped_by_line = _stamped_by_line(messages, lines)
+    if raw_stamps and not restamped_by_line:
+        for bad_line, value in raw_stamps.items():
+            stamp_field(value, source, bad_line, policy)  # stops the import, or the row is skipped
+        kept = [k for k, n in enumerate(lines) if n not in raw_stamps]
+        messages = [messages[k] for k in kept]
     transforms = [
         rosmsg.transform_stamped(0.0, parent, frame, x, y, yaw) for frame, (parent, x, y, yaw) in mounts.items()
     ]

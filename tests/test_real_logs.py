@@ -144,7 +144,7 @@ def test_carmen_log_whose_stamps_cannot_order_its_scans_is_stamped_by_line(tmp_p
     body = " ".join(["2.0"] * 5)
     lines = ["PARAM robot_width 0.5"]
     for k in range(6):
-        lines.append(f"FLASER 5 {body} {0.5 * k} 0.0 0.0 {0.5 * k} 0.0 0.0 {stamp} host {stamp}")
+        lines.append(f"FLASER 5 {body} {0.5 * k} 0.0 0.0 {0.5 * k + 0.5} 0.0 0.0 {stamp} host {stamp}")
         lines.append(f"ODOM {0.5 * k} 0.0 0.0 0 0 0 {stamp} host {stamp}")
     log = tmp_path / "flat.clf"
     log.write_text("\n".join(lines) + "\n")
@@ -156,6 +156,11 @@ def test_carmen_log_whose_stamps_cannot_order_its_scans_is_stamped_by_line(tmp_p
     assert scans == pytest.approx([0.2 + 0.2 * k for k in range(6)])  # lines 2, 4, ... 0.1 s apart
     poses = recording.messages("/corrected_odom")
     assert [m.pose.pose.position.x for m in poses] == pytest.approx([0.5 * k for k in range(6)])
+    # The odometry is each scan's own (its line's odometry fields, here 0.5 m ahead of the scan's pose), at
+    # the scan's stamp: the ODOM lines after the scans would sit 0.1 s off them.
+    odometry = recording.messages("/mobile_base_controller/odom")
+    assert [rosmsg_stamp(m) for m in odometry] == pytest.approx(scans)
+    assert [m.pose.pose.position.x for m in odometry] == pytest.approx([0.5 * k + 0.5 for k in range(6)])
     mapped = run("compute", tmp_path / "flat.mcap", "-o", tmp_path / "maps", "--resolution", "0.2")
     assert mapped.exit_code == 0, mapped.output
 
@@ -174,7 +179,7 @@ def test_carmen_stamps_past_2_31_are_an_error_only_where_the_stamps_are_kept(tmp
     result = run("import", log, "-o", tmp_path / "wrapped.mcap")
     assert result.exit_code == 0, result.output
     assert "stamped by its place in the log" in result.output
-    assert len(ReadBack(tmp_path / "wrapped.mcap").messages("/mobile_base_controller/odom")) == 5
+    assert len(ReadBack(tmp_path / "wrapped.mcap").messages("/mobile_base_controller/odom")) == 4  # one a scan
     rising = [f"FLASER 5 {body} {0.5 * k} 0.0 0.0 {0.5 * k} 0.0 0.0 {k + 1} host {k + 1}" for k in range(4)]
     rising.insert(2, "ODOM 0 0 0 0 0 0 4.29497e+09 host 4.29497e+09")
     log.write_text("\n".join(rising) + "\n")

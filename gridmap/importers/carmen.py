@@ -68,20 +68,33 @@ def _tail(parts: list[str], source: Path, line: int, policy: RowPolicy, count: i
     return float_fields(parts[-(count + 2) : -2], source, line, policy)
 
 
-def _stamped_by_line(messages: list[tuple[str, float, object]], lines: list[int]) -> str | None:
+def _stamped_by_line(
+    messages: list[tuple[str, float, object]],
+    lines: list[int],
+    scan_odometry: list[tuple[int, tuple[float, float, float]]],
+) -> str | None:
     """Stamp every message by its line, ``LINE_TICK`` apart, when the log's own stamps cannot order its
-    scans; what was done, for the notes (None when the stamps were kept)."""
+    scans; what was done, for the notes (None when the stamps were kept). The odometry is then each
+    FLASER line's own: an ODOM line's place between two scans says nothing of when it was taken."""
     scans = [t for topic, t, _ in messages if topic.startswith("/scan")]
     if len(scans) < 2:
         return None
     rising = sum(b > a for a, b in itertools.pairwise(scans))
     if rising >= ORDERED_SHARE * (len(scans) - 1):
         return None
-    for k, ((topic, _, message), line) in enumerate(zip(messages, lines, strict=True)):
-        messages[k] = (topic, line * LINE_TICK, restamped(message, line * LINE_TICK))
+    kept = [(topic, message, line) for (topic, _, message), line in zip(messages, lines, strict=True)]
+    if scan_odometry:
+        kept = [m for m in kept if m[0] != TOPIC_ODOM]
+        kept += [
+            (TOPIC_ODOM, rosmsg.odometry_msg(0.0, "odom", "base_link", pose, (0.0, 0.0)), line)
+            for line, pose in scan_odometry
+        ]
+    messages[:] = [(topic, line * LINE_TICK, restamped(message, line * LINE_TICK)) for topic, message, line in kept]
+    lines[:] = [line for _, _, line in kept]
+    odometry = ", and the odometry is each FLASER line's own" if scan_odometry else ""
     return (
         f"the log's stamps cannot order its scans (only {rising} of {len(scans) - 1} rise from the scan before), "
-        f"so each line is stamped by its place in the log, {LINE_TICK} s apart"
+        f"so each line is stamped by its place in the log, {LINE_TICK} s apart{odometry}"
     )
 
 
@@ -94,6 +107,7 @@ def read_carmen(source: Path, *, policy: RowPolicy, max_range: float = FLASER_MA
         raise InputError(f"cannot read {source}: {exc.strerror or exc}") from None
     messages: list[tuple[str, float, object]] = []
     lines: list[int] = []  # the line each message came from
+    scan_odometry: list[tuple[int, tuple[float, float, float]]] = []  # FLASER lines' odometry fields
 
     raw_stamps: dict[int, float] = {}  # line: a finite stamp a recording cannot hold, kept for now
     # Such stamps (32-bit clocks wrapped past zero) are an error only if the log's stamps are kept.
@@ -132,7 +146,7 @@ def read_carmen(source: Path, *, policy: RowPolicy, max_range: float = FLASER_MA
             values = float_fields(parts[2 : 2 + n] + parts[2 + n : 2 + n + 7], source, number, policy)
             if values is None:
                 continue
-            ranges, (x, y, theta, _ox, _oy, _oth, t) = values[:n], values[n:]
+            ranges, (x, y, theta, ox, oy, oth, t) = values[:n], values[n:]
             stamp = stamped(t)
             if stamp is None or not _finite([x, y, theta], source, number, policy, f"the {kind} pose"):
                 continue
@@ -145,6 +159,8 @@ def read_carmen(source: Path, *, policy: RowPolicy, max_range: float = FLASER_MA
                 )
                 # The front laser's pose is the track; the rear laser hangs off it, facing back.
                 emit(TOPIC_CORRECTED, stamp, rosmsg.odometry_msg(stamp, "map", "laser", (x, y, theta), (0.0, 0.0)))
+                if all(math.isfinite(v) for v in (ox, oy, oth)):
+                    scan_odometry.append((number, (ox, oy, oth)))
                 mounts.setdefault("laser", ("base_link", 0.0, 0.0, 0.0))
             else:
                 emit(
@@ -201,7 +217,7 @@ def read_carmen(source: Path, *, policy: RowPolicy, max_range: float = FLASER_MA
             counts["odom" if kind == "ODOM" else "truepos"] += 1
     if not counts["laser"]:
         raise InputError(f"{source}: no usable FLASER, RLASER or ROBOTLASER1 lines: not a CARMEN laser log")
-    restamped_by_line = _stamped_by_line(messages, lines)
+    restamped_by_line = _stamped_by_line(messages, lines, scan_odometry)
     if raw_stamps and not restamped_by_line:
         for bad_line, value in raw_stamps.items():
             stamp_field(value, source, bad_line, policy)  # stops the import, or the row is skipped
@@ -215,6 +231,8 @@ def read_carmen(source: Path, *, policy: RowPolicy, max_range: float = FLASER_MA
     for topic, _, _ in messages:
         if topic not in topics:
             topics[topic] = TYPE_LASER_SCAN if topic.startswith("/scan") else TYPE_ODOMETRY
+    if restamped_by_line and scan_odometry:  # the ODOM lines gave way to the scans' own odometry
+        counts["odom"], placeholders["ODOM"] = len(scan_odometry), 0
     notes = [f"{counts['laser']} laser scans, {counts['odom']} odometry poses, {counts['truepos']} true poses"]
     notes += [
         f"{n} {kind} lines stamped 0 after later stamps left out (a placeholder, not a time)"

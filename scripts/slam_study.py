@@ -41,11 +41,13 @@ from typing import Any
 from unittest import mock
 
 import numpy as np
+import yaml
 
 from gridmap.app.compute import evaluation, map_recording
 from gridmap.app.evaluate import recording_track
 from gridmap.app.options import ComputeOptions, GridOptions
 from gridmap.app.written import write_maps
+from gridmap.errors import ParameterError
 from gridmap.evaluate.trajectory import alignment, trajectory_errors
 from gridmap.inputs.extract import InputStream
 from gridmap.sim.drift import OdometryDrift
@@ -197,7 +199,13 @@ def lidar_row(log: Path, seed: int, cache: Path) -> dict[str, object]:
     grid = GridOptions(resolution=0.05)
     reference = cache / f"reference-{stem}"
     if not (reference / f"{stem}.yaml").exists():
-        write_maps(map_recording(path, ComputeOptions(pose="ground-truth", grid=grid)), reference)
+        try:
+            write_maps(map_recording(path, ComputeOptions(pose="ground-truth", grid=grid)), reference)
+        except ParameterError:  # a building too large for a grid of 0.05 m (MIT's Infinite Corridor)
+            grid = GridOptions(resolution=0.1)
+            write_maps(map_recording(path, ComputeOptions(pose="ground-truth", grid=grid)), reference)
+    else:
+        grid = GridOptions(resolution=float(yaml.safe_load((reference / f"{stem}.yaml").read_text())["resolution"]))
     opts = ComputeOptions(pose="slam", grid=grid, evaluate=True, truth_map=reference / f"{stem}.yaml")
     _, truth = recording_track(path)
     f1, aligned_f1, mapped, seconds = _corrected(path, opts, truth)
@@ -207,6 +215,7 @@ def lidar_row(log: Path, seed: int, cache: Path) -> dict[str, object]:
     return {
         "log": stem,
         "beams": readings,
+        "resolution": grid.resolution,
         "f1_vs_reference": f1,
         "f1_aligned": aligned_f1,
         "ate_odom": odo.raw_rmse,

@@ -171,54 +171,6 @@ def test_a_featureless_corridor_does_not_shrink(tmp_path):
     assert trajectory_errors(corrected, truth).raw_rmse <= trajectory_errors(odometry, truth).raw_rmse
 
 
-def simulated_lidar_log(path: Path, recording: Path, *, seed: int, beams: int = 181) -> Path:
-    """A CARMEN log of a 180 deg lidar (1 cm range noise) driven along the true path of ``recording``
-    in its world, one scan a step, its odometry made to drift (seeded) from the true poses."""
-    from gridmap.world import load_world
-
-    _, truth = recording_track(recording)
-    world = load_world("default")
-    rng = np.random.default_rng(seed)
-    angles = np.linspace(-np.pi / 2, np.pi / 2, beams)
-    ox, oy, oth = drifted(truth[:, 1], truth[:, 2], truth[:, 3], model=OdometryDrift(), seed=seed)
-    lines = []
-    for (t, x, y, th), odometry in zip(truth, zip(ox, oy, oth, strict=True), strict=True):
-        directions = np.stack([np.cos(th + angles), np.sin(th + angles)], axis=1)
-        distance, _ = world.raycast(np.array([x, y]), directions)
-        ranges = np.where(np.isfinite(distance) & (distance < 30.0), distance + rng.normal(0.0, 0.01, beams), 81.83)
-        body = " ".join(f"{r:.3f}" for r in ranges)
-        a, b, c = odometry
-        lines.append(f"ODOM {a:.6f} {b:.6f} {c:.6f} 0 0 0 {t:.3f} sim {t:.3f}")
-        lines.append(f"FLASER {beams} {body} {x:.6f} {y:.6f} {th:.6f} {a:.6f} {b:.6f} {c:.6f} {t:.3f} sim {t:.3f}")
-    path.write_text("\n".join(lines) + "\n")
-    return path
-
-
-def test_lidar_scans_hold_the_first_heading(tmp_path):
-    """A lidar scan places itself against the scans before it to a tenth of a degree, so the corrected
-    map keeps the frame of its first pose: the odometry's turn errors of the first metres must not
-    enter the submap (they did when windows went in where the graph, weighing odometry, put them)."""
-    tour = run(
-        "record", "--world", "default", "--motion", "tour", "--steps", "260", "--seed", "11", "-o", tmp_path / "t.mcap"
-    )
-    assert tour.exit_code == 0, tour.output
-    log = simulated_lidar_log(tmp_path / "lidar.clf", tmp_path / "t.mcap", seed=4)
-    assert run("import", log, "-o", tmp_path / "lidar.mcap").exit_code == 0
-    result = run("compute", tmp_path / "lidar.mcap", "--pose", "slam", "--resolution", "0.05", "-o", tmp_path / "out")
-    assert result.exit_code == 0, result.output
-    corrected = read_tum(tmp_path / "out" / "lidar.tum")
-    _, truth = recording_track(tmp_path / "lidar.mcap")
-    _, odometry = recording_track(tmp_path / "lidar.mcap", "/mobile_base_controller/odom")
-    errors, drift = trajectory_errors(corrected, truth), trajectory_errors(odometry, truth)
-    assert drift.raw_rmse > 0.3  # the odometry is off
-    # the corrected path, as it is, in the first pose's frame (0.071 m and 0.53 deg before that)
-    assert errors.raw_rmse <= 0.05, errors
-    heading = np.degrees(
-        np.abs(wrap(corrected[:, 3] - np.interp(corrected[:, 0], truth[:, 0], np.unwrap(truth[:, 3]))))
-    )
-    assert float(np.median(heading)) <= 0.4
-
-
 def test_run_corrects_at_the_end_and_maps_as_compute_does(tmp_path):
     result = run("run", "--steps", "300", "--pose", "slam", "--record", tmp_path / "r.mcap", "-o", tmp_path / "live")
     assert result.exit_code == 0, result.output

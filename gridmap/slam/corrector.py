@@ -174,9 +174,8 @@ class Corrector:
         drawn = Drawn.of(window, resolution=o.resolution, clip=o.clip, free_ratio=FREE_RATIO)
         points = drawn.points if drawn is not None else None
         closed = False
-        matched = None
         if points is not None:
-            matched = self._local(k, points, prediction)
+            self._local(k, points, prediction)
             if self.path[k] - self.path[self._searched] >= o.loop_every:
                 self._searched = k
                 closed = self._loops(k, points)
@@ -188,7 +187,7 @@ class Corrector:
             self._updated = k
         if refresh:
             self._refreshed = k
-        self._insert(k, drawn, matched)
+        self._insert(k, drawn)
 
     def _in_frame(self, submap: Submap, pose: tuple[float, float, float]) -> tuple[float, float, float]:
         """A pose of the graph's current estimate in the frame of ``submap``."""
@@ -196,13 +195,10 @@ class Corrector:
         x, y, th = compose(submap.frame, between((a[0], a[1], a[2]), pose))
         return float(x), float(y), float(th)
 
-    def _insert(self, k: int, drawn: Drawn | None, matched: tuple[float, float, float] | None = None) -> None:
-        """Window ``k`` into the active submaps, a new submap begun every half submap of path. A window
-        placed by local matching goes in where the match placed it (Cartographer's local SLAM: the
-        submap is built from matched poses), not where the graph puts it after weighing the odometry:
-        the odometry's error would enter the submap and every match against it after."""
+    def _insert(self, k: int, drawn: Drawn | None) -> None:
+        """Window ``k`` into the active submaps, a new submap begun every half submap of path."""
         o = self.options
-        here = self.graph.poses[k] if matched is None else matched
+        here = self.graph.poses[k]
         pose = (float(here[0]), float(here[1]), float(here[2]))
         step = self.path[k] - (self.path[k - 1] if k else 0.0)
         if not self.active or self.path[k] - self.path[self.active[-1].anchor] >= o.submap / 2:
@@ -243,9 +239,7 @@ class Corrector:
             rival_below=rival_below,
         )
 
-    def _local(
-        self, k: int, points: Points, prediction: tuple[float, float, float]
-    ) -> tuple[float, float, float] | None:
+    def _local(self, k: int, points: Points, prediction: tuple[float, float, float]) -> None:
         """Match against the oldest active submap, the path just before. The match is taken only when it
         scores clearly above the prediction and places the window sharply (within SHARP): a sonar
         window seldom does (its cones are too wide to place it as well as a few metres of odometry
@@ -254,7 +248,7 @@ class Corrector:
         submap = self.active[0] if self.active else None
         local = submap.local_map() if submap is not None else None
         if submap is None or local is None:
-            return None
+            return
         self.figures.local_tried += 1
         guess = self._in_frame(submap, prediction)
         found = match(
@@ -267,14 +261,11 @@ class Corrector:
             sharper_than=SHARP,
         )
         if found is None or found.score < o.min_score or found.gain < o.local_gain:
-            return None
+            return
         relative = between(submap.frame, found.pose)
         pose = (float(relative[0]), float(relative[1]), float(relative[2]))
         self.graph.add_match(submap.anchor, k, pose, in_axes(submap.frame, found.covariance), robust=True)
         self.figures.local_matches += 1
-        a = self.graph.pose(submap.anchor)
-        x, y, th = compose((float(a[0]), float(a[1]), float(a[2])), pose)
-        return float(x), float(y), float(th)
 
     def _tie_start(self) -> None:
         """Match the first windows against the local maps of later ones that pass by them.

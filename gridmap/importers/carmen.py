@@ -17,7 +17,9 @@ lines (simulator logs) ``/ground_truth_odom``. FLASER and RLASER scans span
 the robot base of ``/corrected_odom`` (and of ``/mobile_base_controller/odom``,
 taken as the laser's too), and the rear laser faces back from it. ROBOTLASER1
 carries both poses, and the laser's mount is taken from the first such line.
-Every line either parses or is reported with its line number.
+Every line either parses or is reported with its line number. A log whose
+stamps cannot order its scans is stamped by line order instead, its odometry
+taken from the FLASER lines.
 """
 
 from __future__ import annotations

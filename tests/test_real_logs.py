@@ -137,14 +137,20 @@ def test_carmen_odometry_lines_stamped_zero_in_the_middle_are_placeholders(tmp_p
     assert [m.pose.pose.position.x for m in odometry] == [0.0, 1.0, 2.0]
 
 
+def flaser_line(x: float, stamp: object, *, odometry_x: float | None = None) -> str:
+    """A FLASER line of five 2 m readings, the laser at (x, 0) facing +x, its odometry at
+    (``odometry_x``, 0) (default: the same), stamped ``stamp`` as written."""
+    ox = x if odometry_x is None else odometry_x
+    return f"FLASER 5 {' '.join(['2.0'] * 5)} {x} 0.0 0.0 {ox} 0.0 0.0 {stamp} host {stamp}"
+
+
 @pytest.mark.parametrize("stamp", ["0", "1.13486e+09"])
 def test_carmen_log_whose_stamps_cannot_order_its_scans_is_stamped_by_line(tmp_path, stamp):
     """Public logs such as Orebro's stamp every scan 0, and CSAIL's print stamps to six digits, so a
     whole run shares one value: the lines are in time order, and they are stamped by it."""
-    body = " ".join(["2.0"] * 5)
     lines = ["PARAM robot_width 0.5"]
     for k in range(6):
-        lines.append(f"FLASER 5 {body} {0.5 * k} 0.0 0.0 {0.5 * k + 0.5} 0.0 0.0 {stamp} host {stamp}")
+        lines.append(flaser_line(0.5 * k, stamp, odometry_x=0.5 * k + 0.5))
         lines.append(f"ODOM {0.5 * k} 0.0 0.0 0 0 0 {stamp} host {stamp}")
     log = tmp_path / "flat.clf"
     log.write_text("\n".join(lines) + "\n")
@@ -168,11 +174,9 @@ def test_carmen_log_whose_stamps_cannot_order_its_scans_is_stamped_by_line(tmp_p
 def test_carmen_stamps_past_2_31_are_an_error_only_where_the_stamps_are_kept(tmp_path):
     """MIT's Infinite Corridor log counts its stamps down from 0 and wraps them past 2^32: stamped by
     line it maps; in a log whose stamps are kept, such a stamp is still a bad row with its line."""
-    body = " ".join(["2.0"] * 5)
     wrapped = ["ODOM 0 0 0 0 0 0 0 host 0"]
     for k in range(4):
-        stamp = f"-{0.1 * (k + 1):.1f}"
-        wrapped.append(f"FLASER 5 {body} {0.5 * k} 0.0 0.0 {0.5 * k} 0.0 0.0 {stamp} host {stamp}")
+        wrapped.append(flaser_line(0.5 * k, f"-{0.1 * (k + 1):.1f}"))
         wrapped.append(f"ODOM {0.5 * k} 0.0 0.0 0 0 0 4.29497e+09 host 4.29497e+09")
     log = tmp_path / "wrapped.clf"
     log.write_text("\n".join(wrapped) + "\n")
@@ -180,7 +184,7 @@ def test_carmen_stamps_past_2_31_are_an_error_only_where_the_stamps_are_kept(tmp
     assert result.exit_code == 0, result.output
     assert "stamped by its place in the log" in result.output
     assert len(ReadBack(tmp_path / "wrapped.mcap").messages("/mobile_base_controller/odom")) == 4  # one a scan
-    rising = [f"FLASER 5 {body} {0.5 * k} 0.0 0.0 {0.5 * k} 0.0 0.0 {k + 1} host {k + 1}" for k in range(4)]
+    rising = [flaser_line(0.5 * k, k + 1) for k in range(4)]
     rising.insert(2, "ODOM 0 0 0 0 0 0 4.29497e+09 host 4.29497e+09")
     log.write_text("\n".join(rising) + "\n")
     result = run("import", log, "-o", tmp_path / "kept.mcap")

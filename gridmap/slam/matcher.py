@@ -14,7 +14,11 @@ where the score is flat along one axis, gives a long axis the pose graph then tr
 from __future__ import annotations
 
 import math
+import os
+from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
+from functools import cache
+from typing import Any
 
 import numpy as np
 
@@ -147,6 +151,31 @@ class Match:
     rival: float = 0.0  # the best coarse score of another place in the search, as a share of the best
 
 
+# Below this many point-cell reads a second thread costs more than it saves (a few tens of
+# microseconds to hand over against about 2 ns a read).
+MIN_SHARED_READS = 100_000
+
+
+@cache
+def _pool() -> ThreadPoolExecutor | None:
+    """Threads for the kernels (they release the GIL): one per core the process may use, at most
+    two, as a search's poses split evenly and each part is summed as it would be alone."""
+    cores = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else (os.cpu_count() or 1)
+    return ThreadPoolExecutor(2) if cores >= 2 else None
+
+
+def _shared(kernel: Any, poses: np.ndarray, reads: int, *args: Any) -> np.ndarray:
+    """``kernel(*args, poses)`` along the first axis of ``poses``, in two halves on two threads when
+    the work is worth it; the same numbers either way, each pose's sum taken in the same order."""
+    pool = _pool()
+    if pool is None or reads < MIN_SHARED_READS or len(poses) < 2:
+        return kernel(*args, poses)
+    half = len(poses) // 2
+    first = pool.submit(kernel, *args, poses[:half])
+    second = kernel(*args, poses[half:])
+    return np.concatenate([first.result(), second])
+
+
 def _cube(
     x: np.ndarray,
     y: np.ndarray,
@@ -158,8 +187,21 @@ def _cube(
     angles: np.ndarray,
     half: int,
 ) -> np.ndarray:
-    return score_cube(
-        x, y, w, values[0], values[1], grid.origin_x, grid.origin_y, resolution, centre[0], centre[1], angles, half
+    side = 2 * half + 1
+    return _shared(
+        lambda *args: score_cube(*args, half),
+        angles,
+        len(x) * side * side * len(angles),
+        x,
+        y,
+        w,
+        values[0],
+        values[1],
+        grid.origin_x,
+        grid.origin_y,
+        resolution,
+        centre[0],
+        centre[1],
     )
 
 
@@ -215,7 +257,16 @@ def _refine(
     )
     for _ in range(REFINE_STEPS):
         candidates = best + offsets * np.array([step_xy, step_xy, step_theta])
-        scores = score_poses(*points, *maps, grid.origin_x, grid.origin_y, grid.resolution, candidates)
+        scores = _shared(
+            score_poses,
+            candidates,
+            len(points[0]) * len(candidates),
+            *points,
+            *maps,
+            grid.origin_x,
+            grid.origin_y,
+            grid.resolution,
+        )
         k = int(np.argmax(scores))
         if scores[k] > top:
             best, top = candidates[k], float(scores[k])
@@ -261,14 +312,23 @@ def match(
     tau = tau_per_weight * max(points.hits, 1e-9)
     coarse_cov = _spread(cube, angles, prediction[0] + offsets, prediction[1] + offsets, tau)
     fine_step = step / COARSE
+    # No match places a window better than a cell and the turn that moves its farthest point by one:
+    # the local map's own windows are that much off from each other.
+    quantum = np.diag([res**2, res**2, fine_step**2])
+    extent = np.array([n * coarse_res, n * coarse_res, m * step])
+    flat = _flat_directions(coarse_cov, extent)
+    # The fine search only adds to the variances, so a match already too vague without it is refused
+    # before it is searched.
+    if sharper_than is not None and not _sharp(_unknown_along(coarse_cov + quantum, flat, extent), sharper_than):
+        return None
     fine_angles = fine_step * np.arange(-COARSE, COARSE + 1)
     fine_offsets = res * np.arange(-COARSE, COARSE + 1)
     full, both = (points.x, points.y, points.w), (local.values, local.free)
     best: tuple[np.ndarray, tuple[float, float, float]] | None = None
     flat_cube = cube.ravel()
     peaks = np.argpartition(-flat_cube, PEAKS - 1)[:PEAKS] if flat_cube.size > PEAKS else np.arange(flat_cube.size)
-    for flat in peaks[np.argsort(-flat_cube[peaks], kind="stable")]:
-        a, i, j = np.unravel_index(flat, cube.shape)
+    for flat_index in peaks[np.argsort(-flat_cube[peaks], kind="stable")]:
+        a, i, j = np.unravel_index(flat_index, cube.shape)
         centre = (float(prediction[0] + offsets[j]), float(prediction[1] + offsets[i]), float(angles[a]))
         fine = _cube(*full, both, grid, res, centre, centre[2] + fine_angles, COARSE)
         if best is None or fine.max() > best[0].max():
@@ -282,21 +342,20 @@ def match(
         float(centre[2] + fine_angles[a]),
     )
     fine_cov = _spread(fine, centre[2] + fine_angles, centre[0] + fine_offsets, centre[1] + fine_offsets, tau)
-    # No match places a window better than a cell and the turn that moves its farthest point by one:
-    # the local map's own windows are that much off from each other.
-    quantum = np.diag([res**2, res**2, fine_step**2])
-    extent = np.array([n * coarse_res, n * coarse_res, m * step])
-    flat = _flat_directions(coarse_cov, extent)
     covariance = _unknown_along(fine_cov + coarse_cov + quantum, flat, extent)
-    if sharper_than is not None:
-        deviation = np.sqrt(np.diag(covariance))
-        if deviation[2] >= sharper_than[1] or max(deviation[0], deviation[1]) >= sharper_than[0]:
-            return None
+    if sharper_than is not None and not _sharp(covariance, sharper_than):
+        return None
     pose, top = _refine(full, both, grid, start, float(fine[a, i, j]), res / 2, fine_step / 2)
     pose = _kept_along(pose, prediction, flat, extent)
     here = _cube(*full, both, grid, res, prediction, np.array([prediction[2]]), 0)
     scale = max(points.hits, 1e-9) * local.clip
     return Match(pose, top / scale, (top - float(here[0, 0, 0])) / scale, covariance, rival)
+
+
+def _sharp(covariance: np.ndarray, sharper_than: tuple[float, float]) -> bool:
+    """Whether the standard deviations are below ``sharper_than`` (metres, radians)."""
+    deviation = np.sqrt(np.diag(covariance))
+    return bool(deviation[2] < sharper_than[1] and max(deviation[0], deviation[1]) < sharper_than[0])
 
 
 FLAT = 0.5  # of a uniform spread over the search: a direction the scores are that flat along is not known

@@ -42,7 +42,7 @@ def test_run_maps_online_and_its_recording_computes_to_the_same_map(tmp_path):
         assert (out / f"r.{suffix}").read_bytes() == (tmp_path / "offline" / f"r.{suffix}").read_bytes(), suffix
 
 
-@pytest.mark.parametrize("pose, model", [("encoders", "fuzzy"), ("odom", "p1")])
+@pytest.mark.parametrize("pose, model", [("encoders", "fuzzy"), ("odom", "p1"), ("ground-truth", "rsl")])
 def test_online_equals_offline_for_other_pose_sources(tmp_path, pose, model):
     result = run(
         "default",
@@ -63,6 +63,30 @@ def test_online_equals_offline_for_other_pose_sources(tmp_path, pose, model):
     assert run("compute", tmp_path / "s.mcap", "-o", tmp_path / "off", "--pose", pose, "--model", model).exit_code == 0
     for suffix in MAP_FILES:
         assert (tmp_path / "on" / f"s.{suffix}").read_bytes() == (tmp_path / "off" / f"s.{suffix}").read_bytes()
+
+
+def test_run_maps_rsl_as_navigation2s_layer_with_snapshots(tmp_path, monkeypatch):
+    # rsl's default runs the costmap layer reading by reading in time order: a run maps it from the
+    # readings so far at each snapshot, and ends with the map compute makes of its recording.
+    import gridmap.app.online as online
+
+    seen = []
+    result_of = online.HeldReadings.result
+
+    def counted(self, pose_topic):
+        mapped = result_of(self, pose_topic)
+        seen.append(mapped.counts.used)
+        return mapped
+
+    monkeypatch.setattr(online.HeldReadings, "result", counted)
+    out = tmp_path / "on"
+    result = run("run", "--steps", 30, "--model", "rsl", "--snapshot-every", 10, "--record", out / "r.mcap", "-o", out)
+    assert result.exit_code == 0, result.output
+    assert "rsl/costmap" in result.output
+    assert len(seen) >= 3 and seen == sorted(seen) and seen[0] < seen[-1]  # each snapshot maps the readings so far
+    assert run("compute", out / "r.mcap", "--model", "rsl", "-o", tmp_path / "off").exit_code == 0
+    for suffix in MAP_FILES:
+        assert (out / f"r.{suffix}").read_bytes() == (tmp_path / "off" / f"r.{suffix}").read_bytes(), suffix
 
 
 def test_run_without_recording_writes_maps(tmp_path):

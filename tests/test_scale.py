@@ -31,12 +31,12 @@ def test_peak_memory_does_not_grow_with_the_log(logs, tmp_path):
     assert long < 250
 
 
-@pytest.mark.parametrize("model", ["p1", "rsl", "ds"])
+@pytest.mark.parametrize("model", ["p1", "rsl --fuse bayes", "ds"])
 def test_two_jobs_write_the_same_bytes(logs, tmp_path, model):
     written = {}
     for jobs in (1, 2):
         out = tmp_path / f"jobs{jobs}"
-        cmd = ["compute", logs[20000], "--model", model, "--jobs", jobs, "-o", out]
+        cmd = ["compute", logs[20000], "--model", *model.split(), "--jobs", jobs, "-o", out]
         result = CliRunner().invoke(main, [str(a) for a in cmd])
         assert result.exit_code == 0, result.output
         written[jobs] = {p.name: p.read_bytes() for p in sorted(out.glob("*.pgm"))}

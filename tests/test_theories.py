@@ -186,21 +186,21 @@ def nav2(r, phi, theta, half, res, phi_v=1.2):
 
 @pytest.mark.parametrize("col", [5, 10, 15, 16, 17, 19, 20, 21, 22])
 def test_rsl_matches_navigation2_on_the_axis(col):
-    occ = engine(one(), GRID, build_model("rsl"), "use").layers["occ"]
+    occ = engine(one(), GRID, build_model("rsl", "bayes"), "use").layers["occ"]
     rho = 0.1 * col
     expected = nav2(2.0, rho, 0.0, 0.2, 0.1)  # one Bayes update from 0.5 gives the sensor value itself
     assert occ[AXIS, col] == pytest.approx(expected, abs=1e-12)
 
 
 def test_rsl_off_axis_cell_and_its_own_band():
-    occ = engine(one(), GRID, build_model("rsl", values={"resolution": 0.05}), "use").layers["occ"]
+    occ = engine(one(), GRID, build_model("rsl", "bayes", values={"resolution": 0.05}), "use").layers["occ"]
     rho, theta = math.hypot(1.0, 0.1), math.atan2(0.1, 1.0)  # cell (row 2, col 10)
     assert occ[2, 10] == pytest.approx(nav2(2.0, rho, theta, 0.2, 0.05), abs=1e-12)
     assert occ[AXIS, 21] == 0.5  # band r +- 0.05 r = 1.9 .. 2.1: rho 2.1 is its edge, where the model gives 0.5
 
 
 def test_rsl_clears_like_clear_on_max_reading():
-    cleared = engine(one(r=3.0), GRID, build_model("rsl"), "clear").layers["occ"][AXIS]
+    cleared = engine(one(r=3.0), GRID, build_model("rsl", "bayes"), "clear").layers["occ"][AXIS]
     assert cleared[10] == 0.0 and cleared[20] == 0.0  # sensor value 0: P(occ) 0, as nav2 sets it
 
 
@@ -256,7 +256,7 @@ def test_rsl_costmap_is_navigation2s_layer_cost_for_cost(shots):
         theta=np.array([s[2] for s in shots]),
         range=np.array([s[3] for s in shots]),
     )
-    result = engine(rd, grid, build_model("rsl", "costmap"), "use")
+    result = engine(rd, grid, build_model("rsl"), "use")  # the default: navigation2's layer
     want = nav2_layer([(*s, 0.2) for s in shots], grid, 0.1)
     got = np.where(result.observed, np.rint(result.layers["occ"] * 254), 127).astype(int)
     np.testing.assert_array_equal(got, want)  # every cost, the 233 targets and the truncation included
@@ -278,10 +278,8 @@ def test_rsl_costmap_sets_the_target_before_the_cone_and_clears_like_clear_on_ma
     assert build_model("rsl", "costmap").fusion.order_free is False
 
 
-def test_rsl_costmap_maps_the_bundled_tour_as_navigation2_would(bundled, tmp_path):
-    out = CliRunner().invoke(
-        main, ["compute", str(bundled), "--model", "rsl", "--fuse", "costmap", "--evaluate", "-o", str(tmp_path)]
-    )
+def test_rsl_maps_the_bundled_tour_as_navigation2_would(bundled, tmp_path):
+    out = CliRunner().invoke(main, ["compute", str(bundled), "--model", "rsl", "--evaluate", "-o", str(tmp_path)])
     assert out.exit_code == 0, out.output
     f1 = float(re.search(r"F1 ([0-9.]+)", out.output).group(1))
     assert 0.85 < f1 < 0.92  # navigation2's layer: below the floating-point fold (0.92), speckled by its 233s

@@ -23,6 +23,7 @@ from typing import Any
 
 from ..errors import GridmapError, InputError, ParameterError
 from ..models.base import maps_whole_log, theory_label
+from ..models.registry import THEORIES
 from .batch import Job, Outcome, default_jobs, failed_outcome, run_job, written_outcome
 from .compute import Mapped, map_slice, merge_slices
 from .options import ComputeOptions
@@ -306,14 +307,25 @@ def run_on_cluster(
         return [outcome for outcome in outcomes if outcome is not None]
 
 
+def _splittable(name: str) -> str:
+    """A hint naming the theory's fusions that a split can use, if it has any."""
+    spec = THEORIES.get(name)
+    if spec is None:
+        return ""
+    usable = [f for f in spec.fusions if not maps_whole_log(m := spec.make(f)) and m.fusion.order_free]
+    return f"; --fuse {' or --fuse '.join(usable)} can be" if usable else ""
+
+
 def slice_check(options: ComputeOptions) -> None:
     theory = options.theory()
     if maps_whole_log(theory):
-        raise ParameterError(f"--split: {theory_label(theory)} maps all readings at once and cannot be split")
+        raise ParameterError(
+            f"--split: {theory_label(theory)} maps all readings at once and cannot be split{_splittable(theory.name)}"
+        )
     if not theory.fusion.order_free:
         raise ParameterError(
             f"--split needs an order-free fusion; {theory.name}/{theory.fusion.name} applies its updates scan by "
-            "scan in time order (map it without --split)"
+            f"scan in time order (map it without --split{_splittable(theory.name)})"
         )
     if options.grid.partial:
         raise ParameterError("--split needs a whole grid: give both --origin and --size, or neither")

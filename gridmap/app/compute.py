@@ -199,7 +199,7 @@ def map_recording(
     extraction, accumulator = read.extraction, read.accumulator
     if accumulator is None:
         whole_log = Prepared.concatenate(read.parts) if read.parts else None
-        result = _map_whole(whole_log, read.counts, theory, options, str(path), extraction.pose_topic, on_iteration)
+        result = map_whole(whole_log, read.counts, theory, options, str(path), extraction.pose_topic, on_iteration)
     else:
         if accumulator.grid is None:
             raise InputError(_nothing_to_map(str(path), accumulator.counts, extraction.pose_topic))
@@ -260,7 +260,7 @@ def _nothing_to_map(source: str, counts: Counts, pose_topic: str) -> str:
     return f"{source}: no sonar readings inside the time span of the poses ({pose_topic})"
 
 
-def _map_whole(
+def map_whole(
     prepared: Prepared | None,
     counts: Counts,
     theory: Theory,

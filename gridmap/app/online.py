@@ -15,21 +15,44 @@ import numpy as np
 
 from ..constants import POSE_TOPICS, TOPIC_SONAR, TOPIC_TF_STATIC, WHEEL_LEFT_JOINT, WHEEL_RIGHT_JOINT
 from ..engine import MapAccumulator, MapResult, prepare
+from ..engine.policy import Counts, Prepared
 from ..errors import ParameterError
 from ..inputs.builder import ReadingsBuilder
 from ..inputs.extract import Extraction
 from ..inputs.messages import decode_poses, decode_ranges, decode_transforms, decode_wheels
 from ..inputs.tf import Mounts
-from ..models.base import UpdateRule
+from ..models.base import Theory, UpdateRule
 from ..poses.sources import PoseChoice
 from ..recording import rosmsg
 from ..recording.source import Batch, Channel
 from ..recording.writer import EncodedMessage, RecordingWriter
 from ..sim.messages import TOPIC_TYPES, encode_step, mounts_encoded, recording_metadata
 from ..sim.simulator import Simulator, Step
-from .compute import Mapped
+from .compute import Mapped, map_whole
 from .options import ComputeOptions
 from .record import stop_on_signals
+
+
+class HeldReadings:
+    """The readings so far, for a theory that maps them whole but in time order, as they came (rsl's
+    costmap layer): each map is the one its readings up to then make, as `gridmap compute` of the
+    run's recording up to then would."""
+
+    def __init__(self, theory: Theory, options: ComputeOptions) -> None:
+        self.theory, self.options = theory, options
+        self.parts: list[Prepared] = []
+        self.counts = Counts()
+
+    def add(self, prepared: Prepared, counts: Counts) -> None:
+        self.parts.append(prepared)
+        self.counts += counts
+
+    @property
+    def ready(self) -> bool:
+        return any(len(part) for part in self.parts)
+
+    def result(self, pose_topic: str) -> MapResult:
+        return map_whole(Prepared.concatenate(self.parts), self.counts, self.theory, self.options, "run", pose_topic)
 
 
 @dataclass
@@ -50,7 +73,7 @@ class OnlineMapper:
         self.options = options
         self.world_text = sim.world.source_text
         theory = options.theory()
-        if not isinstance(theory, UpdateRule):
+        if not isinstance(theory, UpdateRule) and theory.fusion.order_free:
             name = theory.name if options.fuse is None else f"{theory.name} --fuse {options.fuse}"
             raise ParameterError(
                 f"--model {name} maps a whole recording at once, not step by step: record with `gridmap record` "
@@ -71,7 +94,11 @@ class OnlineMapper:
             keep_path=options.mcap,
         )
         self.theory = theory
-        self.accumulator = MapAccumulator(theory, options.grid.fixed(), resolution=options.grid.resolution)
+        self.accumulator: MapAccumulator | HeldReadings = (
+            MapAccumulator(theory, options.grid.fixed(), resolution=options.grid.resolution)
+            if isinstance(theory, UpdateRule)
+            else HeldReadings(theory, options)
+        )
         self.last_time = 0.0  # stamp of the latest reading mapped
         self.feed([mounts_encoded(sim.rig)])
 
@@ -115,9 +142,13 @@ class OnlineMapper:
             self.accumulator.add(prepared, counts)
 
     def ready(self) -> bool:
+        if isinstance(self.accumulator, HeldReadings):
+            return self.accumulator.ready
         return self.accumulator.grid is not None
 
     def result(self) -> MapResult:
+        if isinstance(self.accumulator, HeldReadings):
+            return self.accumulator.result(self.pose_topic)
         return self.accumulator.result()
 
     def mapped(self, label: Path) -> Mapped:

@@ -345,7 +345,8 @@ def model_options(f: Any, *, recorded: bool = True) -> Any:
         click.option(
             "--fuse",
             type=RegistryChoice(fusion_names),
-            help="Fusion [default: the theory's first: bayes for p1/p2, product for fuzzy, dempster for ds].",
+            help="Fusion [default: the theory's first: bayes for p1/p2, product for fuzzy, dempster for ds, "
+            "costmap for rsl].",
         ),
         click.option(
             "--eps",

@@ -9,11 +9,13 @@ quadratic ramp from there to ``r - d``, and ``lambda ((1 - J^2 / 2) - 0.5) + 0.5
 with ``J = (r - phi) / d`` in the band ``r +- d``; cells fuse by Bayes' rule. A
 reading that clears (``--max-range clear`` or ``skip-occupied``, nav2's
 ``clear_on_max_reading``) sets its cells' sensor value to 0, as nav2 does.
-This, the default ``bayes`` fusion, keeps the result in floating point and fuses each
-cell's updates in any order. ``--fuse costmap`` runs the layer as navigation2 does
-(``costmap``): reading by reading in time order, the reading's end cell set to
-cost 233 before the cone is fused over it, 8-bit costs truncated after every
-update, the cone's whole bounding box updated.
+The default fusion, ``costmap``, runs the layer as navigation2 does: reading by
+reading in time order, the reading's end cell set to cost 233 before the cone
+is fused over it, 8-bit costs truncated after every update, the cone's whole
+bounding box updated; a map of rsl is the map a navigation2 user gets.
+``--fuse bayes`` keeps the same formulas in floating point and fuses each
+cell's updates in any order (so a log can be split, and no 233 is left where
+no later cone clears it).
 """
 
 from __future__ import annotations
@@ -165,11 +167,11 @@ class RslCostmap(_RslMaps):
 
 SPEC = TheorySpec(
     name="rsl",
-    summary="ROS range_sensor_layer's sonar model (navigation2): Bayes fusion, or its costmap layer as it runs",
+    summary="ROS range_sensor_layer's sonar model (navigation2): its costmap layer as it runs, or Bayes fusion",
     source="navigation2, nav2_costmap_2d/plugins/range_sensor_layer.cpp (after Lu's ROS 1 range_sensor_layer)",
     equation="lambda = (1 - (1 + tanh(2 (rho - phi))) / 2) (1 - (theta / half)^2); free (1 - lambda) / 2, "
     "ramp to r - d, band lambda ((1 - J^2/2) - 0.5) + 0.5, d = resolution r",
-    fusions=("bayes", "costmap"),
+    fusions=("costmap", "bayes"),
     options=lambda fuse: RslOptions,
     defaults=lambda fuse: {},
     fusion=lambda fuse, o: COSTMAP if fuse == "costmap" else BAYES,

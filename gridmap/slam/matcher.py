@@ -15,10 +15,10 @@ from __future__ import annotations
 
 import math
 import os
+from collections.abc import Callable
 from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
 from functools import cache
-from typing import Any
 
 import numpy as np
 
@@ -164,15 +164,15 @@ def _pool() -> ThreadPoolExecutor | None:
     return ThreadPoolExecutor(2) if cores >= 2 else None
 
 
-def _shared(kernel: Any, poses: np.ndarray, reads: int, *args: Any) -> np.ndarray:
-    """``kernel(*args, poses)`` along the first axis of ``poses``, in two halves on two threads when
-    the work is worth it; the same numbers either way, each pose's sum taken in the same order."""
+def _shared(score: Callable[[np.ndarray], np.ndarray], poses: np.ndarray, reads: int) -> np.ndarray:
+    """``score(poses)`` along the first axis of ``poses``, in two halves on two threads when the work
+    is worth it; the same numbers either way, each pose's sum taken in the same order."""
     pool = _pool()
     if pool is None or reads < MIN_SHARED_READS or len(poses) < 2:
-        return kernel(*args, poses)
+        return score(poses)
     half = len(poses) // 2
-    first = pool.submit(kernel, *args, poses[:half])
-    second = kernel(*args, poses[half:])
+    first = pool.submit(score, poses[:half])
+    second = score(poses[half:])
     return np.concatenate([first.result(), second])
 
 
@@ -188,21 +188,12 @@ def _cube(
     half: int,
 ) -> np.ndarray:
     side = 2 * half + 1
-    return _shared(
-        lambda *args: score_cube(*args, half),
-        angles,
-        len(x) * side * side * len(angles),
-        x,
-        y,
-        w,
-        values[0],
-        values[1],
-        grid.origin_x,
-        grid.origin_y,
-        resolution,
-        centre[0],
-        centre[1],
-    )
+
+    def score(part: np.ndarray) -> np.ndarray:
+        origin = (grid.origin_x, grid.origin_y)
+        return score_cube(x, y, w, values[0], values[1], *origin, resolution, centre[0], centre[1], part, half)
+
+    return _shared(score, angles, len(x) * side * side * len(angles))
 
 
 def _rival(cube: np.ndarray) -> float:
@@ -258,14 +249,9 @@ def _refine(
     for _ in range(REFINE_STEPS):
         candidates = best + offsets * np.array([step_xy, step_xy, step_theta])
         scores = _shared(
-            score_poses,
+            lambda part: score_poses(*points, *maps, grid.origin_x, grid.origin_y, grid.resolution, part),
             candidates,
             len(points[0]) * len(candidates),
-            *points,
-            *maps,
-            grid.origin_x,
-            grid.origin_y,
-            grid.resolution,
         )
         k = int(np.argmax(scores))
         if scores[k] > top:

@@ -363,9 +363,9 @@ def time_slices(path: Path, n: int) -> list[tuple[float, float]]:
 
     source = open_recording(path)
     try:
-        spans = getattr(source, "chunk_spans", {})
-        if spans:
-            first, last = min(s[0] for s in spans.values()), max(s[1] for s in spans.values())
+        indexed = source.chunks.time_range() if hasattr(source, "chunks") else None
+        if indexed is not None:
+            first, last = indexed
         else:
             for _ in source.batches(lambda _c: False):
                 pass

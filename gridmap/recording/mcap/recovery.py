@@ -5,15 +5,18 @@ from __future__ import annotations
 import struct
 from typing import Any
 
+import numpy as np
+
 from .records import COMPRESSIONS, MAX_CHUNK_BYTES, OP_CHUNK
 
 
-def next_chunk(data: Any, pos: int, data_end: int, chunk_offsets: list[int]) -> int | None:
-    """Where reading can resume after damage at ``pos``: the next chunk the summary lists that looks like
-    one, else the next byte run that parses as a chunk record's header (None: no chunk follows)."""
-    for offset in chunk_offsets:
-        if offset > pos and plausible_chunk(data, offset, data_end):
-            return offset
+def next_chunk(data: Any, pos: int, data_end: int, chunk_offsets: np.ndarray) -> int | None:
+    """Where reading can resume after damage at ``pos``: the next chunk the summary lists (``chunk_offsets``,
+    sorted) that looks like one, else the next byte run that parses as a chunk record's header (None: no
+    chunk follows)."""
+    for offset in chunk_offsets[np.searchsorted(chunk_offsets, pos, side="right") :].tolist():
+        if plausible_chunk(data, offset, data_end):
+            return int(offset)
     find = data.find
     at = pos + 1
     while True:

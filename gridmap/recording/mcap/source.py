@@ -32,7 +32,7 @@ from .records import (
     Cursor,
 )
 from .recovery import next_chunk
-from .summary import read_summary
+from .summary import ChunkIndex, read_summary
 
 BATCH_MESSAGES = 16384  # messages held before they are decoded together: enough for numpy to pay off
 HELD_BYTES = 4 << 20  # ... or this many bytes of decompressed chunks
@@ -79,10 +79,7 @@ class McapSource(SourceInfo):
         self.attachments: dict[str, bytes] = {}
         self.attachment_names: list[str] = []
         self.warnings: list[str] = []
-        self.chunk_offsets: list[int] = []
-        # From the summary's chunk index: each chunk's message time span (ns) and channels.
-        self.chunk_spans: dict[int, tuple[int, int, frozenset[int]]] = {}
-        self.message_indexes: dict[int, dict[int, int]] = {}  # chunk offset: channel id: its message index
+        self.chunks = ChunkIndex.empty()  # the summary's chunk index
         self.summary_counts: dict[int, int] = {}
         self.summary = False
         self.footer = False
@@ -105,13 +102,13 @@ class McapSource(SourceInfo):
         chunk index points to, without reading a chunk; None when the file does not index every
         chunk it holds (then only a pass through the data can tell). Chunks are tried in order of
         their first (last) message, so a channel's first (last) time costs a record or two."""
-        if not self.summary or not self.chunk_spans or len(self.chunk_spans) != len(self.chunk_offsets):
+        if not self.summary or not len(self.chunks):
             return None
-        spans = [(first, last, offset) for offset, (first, last, _ids) in self.chunk_spans.items()]
+        spans = self.chunks.spans()
         by_first, by_last = sorted(spans), sorted(spans, key=lambda span: -span[1])
         times: dict[int, tuple[int, int]] = {}
         try:
-            for cid in {cid for indexes in self.message_indexes.values() for cid in indexes}:
+            for cid in self.chunks.channel_ids():
                 lo, hi = self._extreme(cid, by_first, 0), self._extreme(cid, by_last, 1)
                 if lo is not None and hi is not None:
                     times[cid] = (lo, hi)
@@ -136,7 +133,7 @@ class McapSource(SourceInfo):
     def _channel_span(self, offset: int, cid: int) -> tuple[int, int] | None:
         """The first and last log time of channel ``cid`` in the chunk at ``offset`` (None: it holds
         none of it)."""
-        at = self.message_indexes[offset].get(cid)
+        at = self.chunks.message_index(offset, cid)
         if at is None:
             return None
         span = self._indexed_span(at, cid)
@@ -300,7 +297,7 @@ class McapSource(SourceInfo):
                 )
 
     def _outside(self, offset: int, between: tuple[int, int, frozenset[int]]) -> bool:
-        span = self.chunk_spans.get(offset)
+        span = self.chunks.span(offset)
         if span is None:
             return False
         first, last, ids = span
@@ -332,7 +329,7 @@ class McapSource(SourceInfo):
         return total if j > k + 1 else None
 
     def _resync(self, pos: int) -> int | None:
-        return next_chunk(self._map, pos, self.data_end, self.chunk_offsets)
+        return next_chunk(self._map, pos, self.data_end, self.chunks.offset)
 
     def _chunk(
         self,

@@ -7,6 +7,8 @@ import struct
 import zlib
 from typing import TYPE_CHECKING
 
+import numpy as np
+
 from .index import index_records
 from .records import (
     MAGIC,
@@ -26,27 +28,109 @@ if TYPE_CHECKING:
     from .source import McapSource
 
 
-CHUNK_INDEX_HEAD = struct.Struct("<QQQQI")  # first and last log time, offset, length, the index map's bytes
-INDEX_ENTRY = struct.Struct("<HQ")  # channel id, offset of its message index record
+CHUNK_INDEX_HEAD = np.dtype(
+    [("first", "<u8"), ("last", "<u8"), ("offset", "<u8"), ("length", "<u8"), ("map_bytes", "<u4")]
+)  # first and last log time, the chunk's offset and length, the bytes of its map of message indexes
+INDEX_ENTRY = 10  # bytes of one entry of that map: channel id (u16), offset of its message index (u64)
+GATHER_BLOCK = 8192  # records gathered at once: the byte positions of a block take 8 bytes per byte read
 
 
-def _chunk_index(source: McapSource, at: int, n: int) -> None:
-    """One chunk index record: the chunk's offset, time span and channels with their message indexes.
-    A log recorded step by step holds one per few kilobytes, so this is read with plain unpacking,
-    not a cursor per field."""
-    if n < CHUNK_INDEX_HEAD.size:
-        raise ValueError("a short chunk index")
-    first, last, offset, _length, map_bytes = CHUNK_INDEX_HEAD.unpack_from(source._map, at)
-    if not len(MAGIC) <= offset < source.size:
-        return
-    start = at + CHUNK_INDEX_HEAD.size
-    usable = min(map_bytes, n - CHUNK_INDEX_HEAD.size)
-    entries = memoryview(source._map)[start : start + usable - usable % INDEX_ENTRY.size]
-    indexes = dict(INDEX_ENTRY.iter_unpack(entries))
-    entries.release()
-    source.chunk_offsets.append(offset)
-    source.chunk_spans[offset] = (first, last, frozenset(indexes))
-    source.message_indexes[offset] = indexes
+def _gathered(buf: np.ndarray, starts: np.ndarray, width: int) -> np.ndarray:
+    """``(len(starts), width)`` uint8: the bytes at each of ``starts``, a block at a time."""
+    out = np.empty((len(starts), width), dtype=np.uint8)
+    steps = np.arange(width)
+    for lo in range(0, len(starts), GATHER_BLOCK):
+        out[lo : lo + GATHER_BLOCK] = buf[starts[lo : lo + GATHER_BLOCK, None] + steps]
+    return out
+
+
+class ChunkIndex:
+    """The summary's chunk index as arrays, by chunk offset: each chunk's message time span (ns), and
+    each of its channels with the offset of that channel's message index record. A log recorded step
+    by step holds a chunk per step; as Python objects 100 000 of them would hold 75 MB."""
+
+    def __init__(
+        self, offset: np.ndarray, first: np.ndarray, last: np.ndarray, ptr: np.ndarray, cid: np.ndarray, at: np.ndarray
+    ) -> None:
+        self.offset, self.first, self.last = offset, first, last  # (chunks,), by offset
+        self.ptr, self.cid, self.at = ptr, cid, at  # chunk k's channels: cid[ptr[k]:ptr[k + 1]]
+
+    @classmethod
+    def empty(cls) -> ChunkIndex:
+        none = np.zeros(0, dtype=np.int64)
+        return cls(none, none, none, np.zeros(1, dtype=np.int64), none.astype(np.uint16), none)
+
+    def __len__(self) -> int:
+        return len(self.offset)
+
+    def _row(self, offset: int) -> int | None:
+        k = int(np.searchsorted(self.offset, offset))
+        return k if k < len(self.offset) and int(self.offset[k]) == offset else None
+
+    def span(self, offset: int) -> tuple[int, int, frozenset[int]] | None:
+        """The chunk at ``offset``: its first and last log time and its channels (None: not indexed)."""
+        k = self._row(offset)
+        if k is None:
+            return None
+        ids = frozenset(self.cid[self.ptr[k] : self.ptr[k + 1]].tolist())
+        return int(self.first[k]), int(self.last[k]), ids
+
+    def message_index(self, offset: int, cid: int) -> int | None:
+        """Where the chunk at ``offset`` has channel ``cid``'s message index record (None: it has none)."""
+        k = self._row(offset)
+        if k is None:
+            return None
+        lo, hi = int(self.ptr[k]), int(self.ptr[k + 1])
+        ids = self.cid[lo:hi].tolist()
+        if cid not in ids:
+            return None
+        return int(self.at[hi - 1 - ids[::-1].index(cid)])  # a channel listed twice: the last says
+
+    def spans(self) -> list[tuple[int, int, int]]:
+        """(first, last, offset) of every chunk."""
+        return list(zip(self.first.tolist(), self.last.tolist(), self.offset.tolist(), strict=True))
+
+    def channel_ids(self) -> set[int]:
+        return set(np.unique(self.cid).tolist())
+
+    def time_range(self) -> tuple[int, int] | None:
+        return (int(self.first.min()), int(self.last.max())) if len(self) else None
+
+    @classmethod
+    def parse(cls, buf: np.ndarray, size: int, at: np.ndarray, n: np.ndarray) -> ChunkIndex:
+        """The chunk index records whose bodies lie at ``at`` (``n`` bytes each), all at once. A record too
+        short for its head, or naming a chunk outside the file, is left out; of two for one chunk the
+        later counts."""
+        at, n = at[n >= CHUNK_INDEX_HEAD.itemsize], n[n >= CHUNK_INDEX_HEAD.itemsize]
+        if not len(at):
+            return cls.empty()
+        head = _gathered(buf, at, CHUNK_INDEX_HEAD.itemsize).view(CHUNK_INDEX_HEAD).ravel()
+        offset = head["offset"]
+        keep = (offset >= len(MAGIC)) & (offset < size)
+        head, at, n = head[keep], at[keep], n[keep]
+        # The last record of each chunk offset, in order of offset.
+        order = np.lexsort((np.arange(len(head)), head["offset"]))
+        last_of = np.r_[head["offset"][order][1:] != head["offset"][order][:-1], True] if len(order) else order
+        order = order[last_of.astype(bool)]
+        head, at, n = head[order], at[order], n[order]
+        usable = np.minimum(head["map_bytes"].astype(np.int64), n - CHUNK_INDEX_HEAD.itemsize)
+        count = usable // INDEX_ENTRY
+        ptr = np.zeros(len(head) + 1, dtype=np.int64)
+        np.cumsum(count, out=ptr[1:])
+        start = np.repeat(at + CHUNK_INDEX_HEAD.itemsize, count) + INDEX_ENTRY * (
+            np.arange(int(ptr[-1])) - np.repeat(ptr[:-1], count)
+        )
+        entries = _gathered(buf, start, INDEX_ENTRY)
+        cid = np.ascontiguousarray(entries[:, :2]).view("<u2").ravel()
+        index_at = np.ascontiguousarray(entries[:, 2:]).view("<u8").ravel()
+        return cls(
+            head["offset"].astype(np.int64),
+            head["first"].astype(np.int64),
+            head["last"].astype(np.int64),
+            ptr,
+            cid.astype(np.uint16),
+            index_at.astype(np.int64),
+        )
 
 
 def read_summary(source: McapSource) -> None:
@@ -66,8 +150,17 @@ def read_summary(source: McapSource) -> None:
         return
     source.data_end = summary_start
     records = list(index_records(source.buf, summary_start, footer_at))
+    indexed = [(body[ops == OP_CHUNK_INDEX], length[ops == OP_CHUNK_INDEX]) for ops, body, length, *_ in records]
+    if indexed:
+        source.chunks = ChunkIndex.parse(
+            source.buf,
+            source.size,
+            np.concatenate([at for at, _n in indexed]).astype(np.int64),
+            np.concatenate([n for _at, n in indexed]).astype(np.int64),
+        )
     for ops, body, length, _channel, _log, _stop, _status in records:
-        for op, at, n in zip(ops.tolist(), body.tolist(), length.tolist(), strict=True):
+        others = ops != OP_CHUNK_INDEX
+        for op, at, n in zip(ops[others].tolist(), body[others].tolist(), length[others].tolist(), strict=True):
             try:
                 if op == OP_SCHEMA:
                     source._schema(Cursor(source._map, at, at + n))
@@ -91,11 +184,8 @@ def read_summary(source: McapSource) -> None:
                         body_length = struct.unpack_from("<Q", source._map, offset + 1)[0]
                         if 9 + body_length <= record_length:
                             source._small_record(source._map, wanted, offset + 9, body_length, "summary")
-                elif op == OP_CHUNK_INDEX:
-                    _chunk_index(source, at, n)
             except (struct.error, UnicodeDecodeError, ValueError):
                 continue
-    source.chunk_offsets.sort()
     for cid, channel in source.channels.items():
         channel.count = source.summary_counts.get(cid, -1)  # -1: not counted yet
     # A summary without the channels (written with repeat_channels off) does not say what

@@ -248,6 +248,7 @@ class McapSource(SourceInfo):
         self.last_ns: int | None = None
         for channel in self.channels.values():
             channel.count, channel.first_ns, channel.last_ns = 0, None, None
+        skipped = self.chunks.outside(*between) if between is not None else frozenset()
         pos = len(MAGIC)
         lost_after: int | None = None
         while pos < self.data_end:
@@ -263,7 +264,7 @@ class McapSource(SourceInfo):
                 for k in np.flatnonzero((ops[:last] != OP_MESSAGE) & (ops[:last] != OP_MESSAGE_INDEX)).tolist():
                     op, at, n = int(ops[k]), int(body[k]), int(length[k])
                     if op == OP_CHUNK:
-                        if between is not None and self._outside(at - 9, between):
+                        if at - 9 in skipped:
                             continue
                         yield from self._chunk(at, n, select, selected, self._lister(ops, length, k))
                         self._release_behind(at + n)
@@ -295,13 +296,6 @@ class McapSource(SourceInfo):
                     f"{self.path} ends early at offset {lost_after} (cut off, e.g. by a crash): "
                     f"read the {read} messages before it"
                 )
-
-    def _outside(self, offset: int, between: tuple[int, int, frozenset[int]]) -> bool:
-        span = self.chunks.span(offset)
-        if span is None:
-            return False
-        first, last, ids = span
-        return (last < between[0] or first > between[1]) and not (ids & between[2])
 
     def _release_behind(self, pos: int) -> None:
         """Let the pages of the file already walked leave this process's memory (they stay in the

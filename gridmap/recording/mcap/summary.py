@@ -86,6 +86,15 @@ class ChunkIndex:
             return None
         return int(self.at[hi - 1 - ids[::-1].index(cid)])  # a channel listed twice: the last says
 
+    def outside(self, first: int, last: int, ids: frozenset[int]) -> frozenset[int]:
+        """The offsets of the chunks whose messages all lie outside ``first``..``last`` (ns) and that hold
+        none of the channels ``ids``: what a read of that span can pass by."""
+        listed = np.isin(self.cid, np.fromiter(ids, dtype=np.int64, count=len(ids)))
+        held = np.r_[0, np.cumsum(listed)]
+        holds = held[self.ptr[1:]] > held[self.ptr[:-1]]
+        away = ((self.last < first) | (self.first > last)) & ~holds
+        return frozenset(self.offset[away].tolist())
+
     def spans(self) -> list[tuple[int, int, int]]:
         """(first, last, offset) of every chunk."""
         return list(zip(self.first.tolist(), self.last.tolist(), self.offset.tolist(), strict=True))

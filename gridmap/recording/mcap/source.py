@@ -133,7 +133,7 @@ class McapSource(SourceInfo):
     def _channel_span(self, offset: int, cid: int) -> tuple[int, int] | None:
         """The first and last log time of channel ``cid`` in the chunk at ``offset`` (None: it holds
         none of it)."""
-        at = self.chunks.message_index(offset, cid)
+        at = self.chunks.message_index(self.buf, offset, cid)
         if at is None:
             return None
         span = self._indexed_span(at, cid)
@@ -300,16 +300,25 @@ class McapSource(SourceInfo):
     def _release_behind(self, pos: int) -> None:
         """Let the pages of the file already walked leave this process's memory (they stay in the
         page cache; a later read faults them in again): a long log must not fill RSS as it is read."""
-        if pos - self._released < RELEASE_BYTES or not hasattr(mmap, "MADV_DONTNEED"):
+        if pos - self._released < RELEASE_BYTES:
             return
+        if self.release(self._released, pos):
+            self._released = (pos // mmap.PAGESIZE) * mmap.PAGESIZE
+
+    def release(self, start: int, stop: int) -> bool:
+        """Let the whole pages of the file's bytes ``start``..``stop`` leave this process's memory (see
+        ``_release_behind``); whether the system took the advice."""
+        if not hasattr(mmap, "MADV_DONTNEED"):
+            return False
         page = mmap.PAGESIZE
-        start, stop = (self._released // page) * page, (pos // page) * page
-        if stop > start:
-            try:
-                self._map.madvise(mmap.MADV_DONTNEED, start, stop - start)
-            except (OSError, ValueError):  # advice only: a system that refuses it reads the same
-                return
-            self._released = stop
+        first, end = (start // page) * page, (stop // page) * page
+        if end <= first:
+            return False
+        try:
+            self._map.madvise(mmap.MADV_DONTNEED, first, end - first)
+        except (OSError, ValueError):  # advice only: a system that refuses it reads the same
+            return False
+        return True
 
     def _lister(self, ops: np.ndarray, length: np.ndarray, k: int) -> Callable[[], int | None]:
         return lambda: self._listed(ops, length, k)

@@ -32,7 +32,7 @@ CHUNK_INDEX_HEAD = np.dtype(
     [("first", "<u8"), ("last", "<u8"), ("offset", "<u8"), ("length", "<u8"), ("map_bytes", "<u4")]
 )  # first and last log time, the chunk's offset and length, the bytes of its map of message indexes
 INDEX_ENTRY = 10  # bytes of one entry of that map: channel id (u16), offset of its message index (u64)
-GATHER_BLOCK = 8192  # records gathered at once: the byte positions of a block take 8 bytes per byte read
+GATHER_BLOCK = 8192  # chunks gathered at once: a block's byte positions take 8 bytes per byte read
 
 
 def _gathered(buf: np.ndarray, starts: np.ndarray, width: int) -> np.ndarray:
@@ -45,15 +45,23 @@ def _gathered(buf: np.ndarray, starts: np.ndarray, width: int) -> np.ndarray:
 
 
 class ChunkIndex:
-    """The summary's chunk index as arrays, by chunk offset: each chunk's message time span (ns), and
-    each of its channels with the offset of that channel's message index record. A log recorded step
-    by step holds a chunk per step; as Python objects 100 000 of them would hold 75 MB."""
+    """The summary's chunk index as arrays, by chunk offset: each chunk's message time span (ns) and
+    channels. Where each channel's message index record lies stays in the file (``message_index``
+    reads it). A log recorded step by step holds a chunk per step; as Python objects 100 000 of them
+    held 75 MB, as these arrays 4 MB."""
 
     def __init__(
-        self, offset: np.ndarray, first: np.ndarray, last: np.ndarray, ptr: np.ndarray, cid: np.ndarray, at: np.ndarray
+        self,
+        offset: np.ndarray,
+        first: np.ndarray,
+        last: np.ndarray,
+        ptr: np.ndarray,
+        cid: np.ndarray,
+        entries_at: np.ndarray,
     ) -> None:
         self.offset, self.first, self.last = offset, first, last  # (chunks,), by offset
-        self.ptr, self.cid, self.at = ptr, cid, at  # chunk k's channels: cid[ptr[k]:ptr[k + 1]]
+        self.ptr, self.cid = ptr, cid  # chunk k's channels: cid[ptr[k]:ptr[k + 1]]
+        self.entries_at = entries_at  # (chunks,): where in the file chunk k's entries begin
 
     @classmethod
     def empty(cls) -> ChunkIndex:
@@ -75,8 +83,9 @@ class ChunkIndex:
         ids = frozenset(self.cid[self.ptr[k] : self.ptr[k + 1]].tolist())
         return int(self.first[k]), int(self.last[k]), ids
 
-    def message_index(self, offset: int, cid: int) -> int | None:
-        """Where the chunk at ``offset`` has channel ``cid``'s message index record (None: it has none)."""
+    def message_index(self, buf: np.ndarray, offset: int, cid: int) -> int | None:
+        """Where the chunk at ``offset`` has channel ``cid``'s message index record (None: it has none),
+        read from the file ``buf``."""
         k = self._row(offset)
         if k is None:
             return None
@@ -84,7 +93,8 @@ class ChunkIndex:
         ids = self.cid[lo:hi].tolist()
         if cid not in ids:
             return None
-        return int(self.at[hi - 1 - ids[::-1].index(cid)])  # a channel listed twice: the last says
+        entry = int(self.entries_at[k]) + INDEX_ENTRY * (len(ids) - 1 - ids[::-1].index(cid))  # listed twice: the last
+        return int.from_bytes(buf[entry + 2 : entry + INDEX_ENTRY].tobytes(), "little")
 
     def outside(self, first: int, last: int, ids: frozenset[int]) -> frozenset[int]:
         """The offsets of the chunks whose messages all lie outside ``first``..``last`` (ns) and that hold
@@ -114,32 +124,28 @@ class ChunkIndex:
         if not len(at):
             return cls.empty()
         head = _gathered(buf, at, CHUNK_INDEX_HEAD.itemsize).view(CHUNK_INDEX_HEAD).ravel()
-        offset = head["offset"]
+        offset = head["offset"].astype(np.int64)  # a chunk past 2^63 is past the file, and left out
+        first, last, map_bytes = head["first"].astype(np.int64), head["last"].astype(np.int64), head["map_bytes"]
+        del head
         keep = (offset >= len(MAGIC)) & (offset < size)
-        head, at, n = head[keep], at[keep], n[keep]
         # The last record of each chunk offset, in order of offset.
-        order = np.lexsort((np.arange(len(head)), head["offset"]))
-        last_of = np.r_[head["offset"][order][1:] != head["offset"][order][:-1], True] if len(order) else order
-        order = order[last_of.astype(bool)]
-        head, at, n = head[order], at[order], n[order]
-        usable = np.minimum(head["map_bytes"].astype(np.int64), n - CHUNK_INDEX_HEAD.itemsize)
-        count = usable // INDEX_ENTRY
-        ptr = np.zeros(len(head) + 1, dtype=np.int64)
+        order = np.flatnonzero(keep)
+        order = order[np.argsort(offset[order], kind="stable")]
+        if len(order):
+            order = order[np.r_[offset[order][1:] != offset[order][:-1], True]]
+        offset, first, last, at, n = offset[order], first[order], last[order], at[order], n[order]
+        count = np.minimum(map_bytes[order].astype(np.int64), n - CHUNK_INDEX_HEAD.itemsize) // INDEX_ENTRY
+        ptr = np.zeros(len(order) + 1, dtype=np.int64)
         np.cumsum(count, out=ptr[1:])
-        start = np.repeat(at + CHUNK_INDEX_HEAD.itemsize, count) + INDEX_ENTRY * (
-            np.arange(int(ptr[-1])) - np.repeat(ptr[:-1], count)
-        )
-        entries = _gathered(buf, start, INDEX_ENTRY)
-        cid = np.ascontiguousarray(entries[:, :2]).view("<u2").ravel()
-        index_at = np.ascontiguousarray(entries[:, 2:]).view("<u8").ravel()
-        return cls(
-            head["offset"].astype(np.int64),
-            head["first"].astype(np.int64),
-            head["last"].astype(np.int64),
-            ptr,
-            cid.astype(np.uint16),
-            index_at.astype(np.int64),
-        )
+        entries_at = at + CHUNK_INDEX_HEAD.itemsize
+        cid = np.empty(int(ptr[-1]), dtype=np.uint16)
+        for lo in range(0, len(order), GATHER_BLOCK):
+            hi = min(lo + GATHER_BLOCK, len(order))
+            block = count[lo:hi]
+            within = np.arange(int(ptr[hi] - ptr[lo])) - np.repeat(ptr[lo:hi] - ptr[lo], block)
+            start = np.repeat(entries_at[lo:hi], block) + INDEX_ENTRY * within
+            cid[ptr[lo] : ptr[hi]] = buf[start] | (buf[start + 1].astype(np.uint16) << 8)
+        return cls(offset, first, last, ptr, cid, entries_at)
 
 
 def read_summary(source: McapSource) -> None:
@@ -154,21 +160,16 @@ def read_summary(source: McapSource) -> None:
     source.data_end = footer_at
     if summary_start == 0 or not len(MAGIC) <= summary_start <= footer_at:
         return
-    if crc and zlib.crc32(source._map[summary_start : footer_at + 9 + 16]) != crc:
+    if crc and zlib.crc32(source.buf[summary_start : footer_at + 9 + 16]) != crc:  # a view: no copy
         source.warnings.append(f"{source.path}: the summary's checksum does not match; reading without it")
         return
     source.data_end = summary_start
-    records = list(index_records(source.buf, summary_start, footer_at))
-    indexed = [(body[ops == OP_CHUNK_INDEX], length[ops == OP_CHUNK_INDEX]) for ops, body, length, *_ in records]
-    if indexed:
-        source.chunks = ChunkIndex.parse(
-            source.buf,
-            source.size,
-            np.concatenate([at for at, _n in indexed]).astype(np.int64),
-            np.concatenate([n for _at, n in indexed]).astype(np.int64),
-        )
-    for ops, body, length, _channel, _log, _stop, _status in records:
-        others = ops != OP_CHUNK_INDEX
+    chunk_at, chunk_n = [], []
+    for ops, body, length, _channel, _log, _stop, _status in index_records(source.buf, summary_start, footer_at):
+        indexes = ops == OP_CHUNK_INDEX
+        chunk_at.append(body[indexes])
+        chunk_n.append(length[indexes])
+        others = ~indexes
         for op, at, n in zip(ops[others].tolist(), body[others].tolist(), length[others].tolist(), strict=True):
             try:
                 if op == OP_SCHEMA:
@@ -195,8 +196,14 @@ def read_summary(source: McapSource) -> None:
                             source._small_record(source._map, wanted, offset + 9, body_length, "summary")
             except (struct.error, UnicodeDecodeError, ValueError):
                 continue
+    if chunk_at:
+        at, n = np.concatenate(chunk_at), np.concatenate(chunk_n)
+        del chunk_at, chunk_n
+        source.chunks = ChunkIndex.parse(source.buf, source.size, at.astype(np.int64), n.astype(np.int64))
     for cid, channel in source.channels.items():
         channel.count = source.summary_counts.get(cid, -1)  # -1: not counted yet
     # A summary without the channels (written with repeat_channels off) does not say what
     # the file holds: the channel records are then found on a pass through the data.
     source.summary = bool(source.channels)
+    # A step-by-step log's summary runs to megabytes, read once: its pages need not stay resident.
+    source.release(summary_start, source.size)

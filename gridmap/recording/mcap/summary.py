@@ -160,9 +160,12 @@ def read_summary(source: McapSource) -> None:
     source.data_end = footer_at
     if summary_start == 0 or not len(MAGIC) <= summary_start <= footer_at:
         return
-    if crc and zlib.crc32(source.buf[summary_start : footer_at + 9 + 16]) != crc:  # a view: no copy
-        source.warnings.append(f"{source.path}: the summary's checksum does not match; reading without it")
-        return
+    if crc:
+        with memoryview(source._map) as whole, whole[summary_start : footer_at + 9 + 16] as summary:
+            sound = zlib.crc32(summary) == crc  # over a view: a long summary is not copied
+        if not sound:
+            source.warnings.append(f"{source.path}: the summary's checksum does not match; reading without it")
+            return
     source.data_end = summary_start
     chunk_at, chunk_n = [], []
     for ops, body, length, _channel, _log, _stop, _status in index_records(source.buf, summary_start, footer_at):

@@ -240,6 +240,57 @@ def test_info_reads_every_message_of_a_file_without_an_index(tmp_path, bundled):
     assert "read: " not in result.output and "cut or damaged" in result.output
 
 
+def test_a_summary_that_fails_its_checksum_is_not_trusted_and_the_file_still_maps(tmp_path, small_recording):
+    import struct
+
+    from gridmap.recording import open_recording
+
+    data = bytearray(small_recording.read_bytes())
+    footer = len(data) - 8 - 29
+    summary_start = struct.unpack_from("<Q", data, footer + 9)[0]
+    data[summary_start + 20] ^= 0xFF  # inside the summary: its CRC no longer matches
+    bad = tmp_path / "bad.mcap"
+    bad.write_bytes(bytes(data))
+    source = open_recording(bad)
+    try:
+        assert not len(source.chunks) and source.indexed_times() is None
+        assert any("summary's checksum does not match" in w for w in source.warnings)
+    finally:
+        source.close()
+    good = CliRunner().invoke(main, ["compute", str(small_recording), "-o", str(tmp_path / "good")])
+    result = CliRunner().invoke(main, ["compute", str(bad), "-o", str(tmp_path / "bad")])
+    assert result.exit_code == 0 and good.exit_code == 0, result.output
+    assert (tmp_path / "bad" / "bad.occ.pgm").read_bytes() == (
+        tmp_path / "good" / f"{small_recording.stem}.occ.pgm"
+    ).read_bytes()
+
+
+def test_the_chunk_index_knows_each_chunk_as_the_chunks_themselves_do(bundled):
+    from gridmap.recording import open_recording
+
+    source = open_recording(bundled)
+    try:
+        index = source.chunks
+        assert len(index) > 10 and list(index.offset) == sorted(index.offset)
+        for _ in source.batches(lambda c: True):
+            pass
+        lo, hi = index.time_range()
+        assert lo <= source.first_ns and source.last_ns <= hi
+        # A window past every chunk's end passes by all of them but those holding the named channels.
+        tf = next(cid for cid, c in source.channels.items() if c.topic == "/tf_static")
+        passed = index.outside(hi + 1, hi + 2, frozenset({tf}))
+        holding = {int(o) for o in index.offset if tf in index.span(int(o))[2]}
+        assert passed == frozenset(int(o) for o in index.offset) - holding and holding
+        # Each channel's message index record, where the index says it is, is one for that channel.
+        offset = int(index.offset[len(index) // 2])
+        for cid in index.span(offset)[2]:
+            at = index.message_index(source.buf, offset, cid)
+            assert source._map[at] == 0x07 and int.from_bytes(source._map[at + 9 : at + 11], "little") == cid
+        assert index.message_index(source.buf, offset, 999) is None and index.span(offset + 1) is None
+    finally:
+        source.close()
+
+
 def test_info_on_a_file_that_is_not_mcap(tmp_path):
     junk = tmp_path / "junk.mcap"
     junk.write_text("hello")

@@ -64,3 +64,37 @@ def test_two_jobs_fold_a_long_log_in_two_threads(logs, monkeypatch):
     assert pools and set(pools) == {2}
     for a, b in zip(one.layers.values(), two.layers.values(), strict=True):
         assert (a == b).all()
+
+
+@pytest.mark.parametrize("model", ["p1", "ds"])
+def test_two_jobs_map_a_long_log_in_two_processes_to_the_same_bytes(logs, tmp_path, monkeypatch, model):
+    from gridmap.app import slices
+
+    monkeypatch.setattr(slices, "MIN_SPLIT_BYTES", 0)  # the 20 000-step log counts as long
+    one = CliRunner().invoke(
+        main, ["compute", str(logs[20000]), "--model", model, "--jobs", "1", "-o", str(tmp_path / "one")]
+    )
+    two = CliRunner().invoke(
+        main, ["compute", str(logs[20000]), "--model", model, "--jobs", "2", "-o", str(tmp_path / "two")]
+    )
+    assert one.exit_code == 0 and two.exit_code == 0, two.output
+    assert "(2 slices in 2 processes)" in two.output and "slices" not in one.output
+    files = sorted(p.name for p in (tmp_path / "one").iterdir() if p.suffix != ".json")
+    assert any(name.endswith(".png") for name in files)
+    for name in files:  # the preview too
+        assert (tmp_path / "two" / name).read_bytes() == (tmp_path / "one" / name).read_bytes(), name
+
+
+def test_a_long_log_is_mapped_in_one_process_where_its_slices_could_not_be_merged(logs, monkeypatch):
+    from gridmap.app import slices
+    from gridmap.app.options import ComputeOptions
+
+    monkeypatch.setattr(slices, "MIN_SPLIT_BYTES", 0)
+    assert len(slices.local_slices(logs[20000], ComputeOptions(jobs=2))) == 2
+    assert slices.local_slices(logs[20000], ComputeOptions(jobs=1)) == []
+    assert slices.local_slices(logs[20000], ComputeOptions(jobs=2, mcap=True)) == []  # its path needs every pose
+    assert slices.local_slices(logs[20000], ComputeOptions(jobs=2, pose="slam")) == []  # corrected: the whole log
+    assert slices.local_slices(logs[20000], ComputeOptions(jobs=2, model="ray", fuse="clamped")) == []  # in order
+    assert slices.local_slices(logs[20000], ComputeOptions(jobs=2, model="forward")) == []  # whole log
+    monkeypatch.setattr(slices, "MIN_SPLIT_BYTES", 1 << 40)
+    assert slices.local_slices(logs[20000], ComputeOptions(jobs=2)) == []  # short: not worth the processes

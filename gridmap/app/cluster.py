@@ -357,11 +357,13 @@ def _manifest_of(files: dict[Path, bytes]) -> dict[str, Any]:
     return dict(json.loads(files[manifest]))
 
 
-def time_slices(path: Path, n: int) -> list[tuple[float, float]]:
-    """``n`` windows of equal length over the recording's messages; the first and last are open-ended."""
+def time_slices(path: Path, n: int, *, source: Any = None) -> list[tuple[float, float]]:
+    """``n`` windows of equal length over the recording's messages; the first and last are open-ended.
+    ``source``: the recording, already open."""
     from ..recording import open_recording
 
-    source = open_recording(path)
+    opened = source is None
+    source = open_recording(path) if opened else source
     try:
         indexed = source.chunks.time_range() if hasattr(source, "chunks") else None
         if indexed is not None:
@@ -371,7 +373,8 @@ def time_slices(path: Path, n: int) -> list[tuple[float, float]]:
                 pass
             first, last = source.first_ns or 0, source.last_ns or 0
     finally:
-        source.close()
+        if opened:
+            source.close()
     t0, t1 = first * 1e-9, last * 1e-9
     cuts = [t0 + (t1 - t0) * k / n for k in range(1, n)]
     edges = [-math.inf, *cuts, math.inf]

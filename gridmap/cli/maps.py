@@ -173,21 +173,30 @@ def compute(
     if len(planned) == 1 and not notes:
         # One recording: its errors are the command's errors.
         from ..app.compute import map_recording
-        from ..app.written import summary_line, write_maps
+        from ..app.slices import local_slices, map_in_slices
+        from ..app.written import check_overwrite, summary_line, write_maps
 
         job = planned[0]
+        windows = local_slices(job.path, options)
+        replaced = None
         search = _SearchBar(int(options.theory().options.as_dict().get("iterations", 0)))
         try:
-            with Progress(sensor_messages(job.path), "reading") as bar:
-                mapped = map_recording(
-                    job.path, options, on_progress=lambda done, _total: bar.to(done), on_iteration=search
-                )
+            if windows:  # a long log: its time slices decoded in processes of their own
+                replaced = check_overwrite(job.outdir, job.path.stem, options.theory(), options)  # before the work
+                with Progress(len(windows), "mapping") as bar:
+                    mapped = map_in_slices(job.path, options, windows, on_slice=lambda: bar.update(1))
+            else:
+                with Progress(sensor_messages(job.path), "reading") as bar:
+                    mapped = map_recording(
+                        job.path, options, on_progress=lambda done, _total: bar.to(done), on_iteration=search
+                    )
         finally:
             search.close()
-        written = write_maps(mapped, job.outdir)
+        written = write_maps(mapped, job.outdir, replaced=replaced)
         for warning in mapped.extraction.warnings:
             warn(warning)
-        click.echo(f"{summary_line(written)} -> {job.outdir / written.stem}.*")
+        sliced = f" ({len(windows)} slices in {len(windows)} processes)" if windows else ""
+        click.echo(f"{summary_line(written)}{sliced} -> {job.outdir / written.stem}.*")
         return
     outcomes = []
     with Progress(len(planned), "mapping") as bar:

@@ -264,9 +264,8 @@ class McapSource(SourceInfo):
                 for k in np.flatnonzero((ops[:last] != OP_MESSAGE) & (ops[:last] != OP_MESSAGE_INDEX)).tolist():
                     op, at, n = int(ops[k]), int(body[k]), int(length[k])
                     if op == OP_CHUNK:
-                        if at - 9 in skipped:
-                            continue
-                        yield from self._chunk(at, n, select, selected, self._lister(ops, length, k))
+                        if at - 9 not in skipped:  # a skipped chunk's header was still walked over
+                            yield from self._chunk(at, n, select, selected, self._lister(ops, length, k))
                         self._release_behind(at + n)
                     else:
                         self._small_record(self._map, op, at, n, f"offset {at - 9}")

@@ -365,7 +365,7 @@ def time_slices(path: Path, n: int, *, source: Any = None) -> list[tuple[float, 
     opened = source is None
     source = open_recording(path) if opened else source
     try:
-        indexed = source.chunks.time_range() if hasattr(source, "chunks") else None
+        indexed = source.indexed_span() if hasattr(source, "indexed_span") else None
         if indexed is not None:
             first, last = indexed
         else:

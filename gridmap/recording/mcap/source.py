@@ -79,7 +79,9 @@ class McapSource(SourceInfo):
         self.attachments: dict[str, bytes] = {}
         self.attachment_names: list[str] = []
         self.warnings: list[str] = []
-        self.chunks = ChunkIndex.empty()  # the summary's chunk index
+        # The summary's chunk index records (body offsets, lengths), parsed when a read needs them.
+        self.chunk_records: tuple[np.ndarray, np.ndarray] | None = None
+        self._chunk_index: ChunkIndex | None = None
         self.summary_counts: dict[int, int] = {}
         self.summary = False
         self.footer = False
@@ -88,6 +90,23 @@ class McapSource(SourceInfo):
         self.library = ""
         self._decompressor: Any = None
         read_summary(self)
+
+    @property
+    def chunks(self) -> ChunkIndex:
+        """The summary's chunk index (empty when the file has none): parsed on first use, as a plain
+        read of the whole file needs none of it."""
+        if self._chunk_index is None:
+            at_n = self.chunk_records
+            self._chunk_index = ChunkIndex.empty() if at_n is None else ChunkIndex.parse(self.buf, self.size, *at_n)
+            self.chunk_records = None
+        return self._chunk_index
+
+    def indexed_span(self) -> tuple[int, int] | None:
+        """The first and last log time (ns) the summary's chunk index gives the file's chunks, without
+        parsing the rest of the index (None: it has none)."""
+        if self._chunk_index is not None or self.chunk_records is None:
+            return self.chunks.time_range()
+        return ChunkIndex.span_of(self.buf, self.size, *self.chunk_records)
 
     @property
     def complete(self) -> bool:

@@ -115,6 +115,16 @@ class ChunkIndex:
     def time_range(self) -> tuple[int, int] | None:
         return (int(self.first.min()), int(self.last.max())) if len(self) else None
 
+    @staticmethod
+    def span_of(buf: np.ndarray, size: int, at: np.ndarray, n: np.ndarray) -> tuple[int, int] | None:
+        """``parse(...).time_range()`` without the index: only each record's times and offset are read."""
+        at = at[n >= CHUNK_INDEX_HEAD.itemsize]
+        if not len(at):
+            return None
+        head = _gathered(buf, at, 24).view("<u8").reshape(-1, 3).astype(np.int64)  # first, last, offset
+        keep = (head[:, 2] >= len(MAGIC)) & (head[:, 2] < size)
+        return (int(head[keep, 0].min()), int(head[keep, 1].max())) if keep.any() else None
+
     @classmethod
     def parse(cls, buf: np.ndarray, size: int, at: np.ndarray, n: np.ndarray) -> ChunkIndex:
         """The chunk index records whose bodies lie at ``at`` (``n`` bytes each), all at once. A record too
@@ -202,7 +212,7 @@ def read_summary(source: McapSource) -> None:
     if chunk_at:
         at, n = np.concatenate(chunk_at), np.concatenate(chunk_n)
         del chunk_at, chunk_n
-        source.chunks = ChunkIndex.parse(source.buf, source.size, at.astype(np.int64), n.astype(np.int64))
+        source.chunk_records = (at.astype(np.int64), n.astype(np.int64))
     for cid, channel in source.channels.items():
         channel.count = source.summary_counts.get(cid, -1)  # -1: not counted yet
     # A summary without the channels (written with repeat_channels off) does not say what

@@ -291,6 +291,21 @@ def test_the_chunk_index_knows_each_chunk_as_the_chunks_themselves_do(bundled):
         source.close()
 
 
+def test_the_statistics_give_a_files_time_span_as_its_chunk_index_does(bundled, tmp_path):
+    from gridmap.recording import open_recording
+    from gridmap.recording.mcap.summary import statistics_span
+
+    source = open_recording(bundled)
+    try:
+        assert statistics_span(bundled) == source.chunks.time_range() == source.indexed_span()
+    finally:
+        source.close()
+    cut = tmp_path / "cut.mcap"
+    cut.write_bytes(bundled.read_bytes()[: bundled.stat().st_size // 2])
+    assert statistics_span(cut) is None  # no summary: a split reads the file to find its span
+    assert statistics_span(tmp_path / "none.mcap") is None
+
+
 def test_info_on_a_file_that_is_not_mcap(tmp_path):
     junk = tmp_path / "junk.mcap"
     junk.write_text("hello")

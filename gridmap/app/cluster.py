@@ -12,6 +12,8 @@ Dask elsewhere; one whose workers keep dying is one failed recording, not a lost
 
 from __future__ import annotations
 
+import ctypes
+import functools
 import math
 import socket
 import struct
@@ -135,9 +137,26 @@ def _probe(scheduler: str) -> None:
 
 # ---- tasks (run on the workers) ------------------------------------------------------
 
+M_TRIM_THRESHOLD, M_MMAP_THRESHOLD = -1, -3  # glibc's mallopt parameters
+
+
+@functools.cache
+def _worker_allocation() -> None:
+    """Let glibc keep freed memory for reuse in this worker, as it does in a process of its own. Dask's
+    nanny starts workers with MALLOC_TRIM_THRESHOLD_=65536, which also stops glibc from raising its
+    mmap threshold: every buffer a chunk of a recording is decoded into then comes as fresh pages,
+    and a slice takes 1.5 times as long as in a plain process."""
+    try:
+        libc = ctypes.CDLL("libc.so.6")
+        libc.mallopt(M_MMAP_THRESHOLD, 32 << 20)
+        libc.mallopt(M_TRIM_THRESHOLD, 64 << 20)
+    except (OSError, AttributeError):  # not glibc: its allocator has its own ways
+        return
+
 
 def _remote_job(job: Job, options: ComputeOptions, shared_output: bool, shipped: Any = None) -> Outcome:
     """A recording mapped on a worker: written there (shared output), or its files sent back."""
+    _worker_allocation()
     if shipped is None and not job.path.exists():
         return Outcome(job, False, unreachable(job.path))
     with _opened(job.path, shipped) as local:
@@ -155,6 +174,7 @@ def _remote_job(job: Job, options: ComputeOptions, shared_output: bool, shipped:
 
 
 def _remote_slice(path: Path, options: ComputeOptions, window: tuple[float, float], shipped: Any = None) -> Any:
+    _worker_allocation()
     if shipped is None and not path.exists():
         raise InputError(unreachable(path))
     with _opened(path, shipped) as local:
@@ -361,7 +381,11 @@ def time_slices(path: Path, n: int, *, source: Any = None) -> list[tuple[float, 
     """``n`` windows of equal length over the recording's messages; the first and last are open-ended.
     ``source``: the recording, already open."""
     from ..recording import open_recording
+    from ..recording.mcap.summary import statistics_span
 
+    stated = statistics_span(path) if source is None and path.suffix.lower() == ".mcap" else None
+    if stated is not None:
+        return _windows_over(stated, n)
     opened = source is None
     source = open_recording(path) if opened else source
     try:
@@ -375,7 +399,11 @@ def time_slices(path: Path, n: int, *, source: Any = None) -> list[tuple[float, 
     finally:
         if opened:
             source.close()
-    t0, t1 = first * 1e-9, last * 1e-9
+    return _windows_over((first, last), n)
+
+
+def _windows_over(span: tuple[int, int], n: int) -> list[tuple[float, float]]:
+    t0, t1 = span[0] * 1e-9, span[1] * 1e-9
     cuts = [t0 + (t1 - t0) * k / n for k in range(1, n)]
     edges = [-math.inf, *cuts, math.inf]
     return list(zip(edges[:-1], edges[1:], strict=True))
@@ -448,6 +476,7 @@ def sweep_on_cluster(
 def _remote_combo(combo: Any, state: dict[str, Any], shared_output: bool) -> dict[str, Any]:
     from .sweep import run_combination
 
+    _worker_allocation()
     return run_combination(combo, state, write=shared_output)
 
 

@@ -25,6 +25,7 @@ OP_MESSAGE_INDEX, OP_CHUNK_INDEX, OP_ATTACHMENT, OP_STATISTICS, OP_METADATA, OP_
     )
 )
 OP_ATTACHMENT_INDEX, OP_METADATA_INDEX = int(Opcode.ATTACHMENT_INDEX), int(Opcode.METADATA_INDEX)
+OP_SUMMARY_OFFSET = int(Opcode.SUMMARY_OFFSET)
 MAX_CHUNK_BYTES = 1 << 30  # uncompressed: larger chunks are damage (writers use a few MB)
 COMPRESSIONS = (b"", b"zstd", b"lz4")
 

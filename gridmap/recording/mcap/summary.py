@@ -3,8 +3,10 @@ sound one (its footer, and a checksum that matches)."""
 
 from __future__ import annotations
 
+import mmap
 import struct
 import zlib
+from pathlib import Path
 from typing import TYPE_CHECKING
 
 import numpy as np
@@ -21,6 +23,7 @@ from .records import (
     OP_METADATA_INDEX,
     OP_SCHEMA,
     OP_STATISTICS,
+    OP_SUMMARY_OFFSET,
     Cursor,
 )
 
@@ -156,6 +159,47 @@ class ChunkIndex:
             start = np.repeat(entries_at[lo:hi], block) + INDEX_ENTRY * within
             cid[ptr[lo] : ptr[hi]] = buf[start] | (buf[start + 1].astype(np.uint16) << 8)
         return cls(offset, first, last, ptr, cid, entries_at)
+
+
+# Statistics: message, schema, channel, attachment, metadata and chunk counts, then the first and last
+# message log time.
+STATISTICS_TIMES = struct.Struct("<QHIIIIQQ")
+
+
+def statistics_span(path: Path) -> tuple[int, int] | None:
+    """The first and last log time (ns) of an MCAP file's messages from its Statistics record, found
+    through the summary offsets: a few small reads, no walk of the summary and no compiled loops (None
+    when the file has no sound summary, no offsets or no statistics)."""
+    try:
+        with path.open("rb") as f, mmap.mmap(f.fileno(), 0, access=mmap.ACCESS_READ) as data:
+            return _statistics_span(data)
+    except (OSError, ValueError, struct.error):
+        return None
+
+
+def _statistics_span(data: mmap.mmap) -> tuple[int, int] | None:
+    size = len(data)
+    footer_at = size - len(MAGIC) - 29
+    if footer_at < len(MAGIC) or data[size - len(MAGIC) :] != MAGIC or data[footer_at] != OP_FOOTER:
+        return None
+    summary_start, offsets_start, crc = struct.unpack_from("<QQI", data, footer_at + 9)
+    if not (len(MAGIC) <= summary_start <= offsets_start < footer_at):
+        return None
+    if crc:
+        with memoryview(data) as whole, whole[summary_start : footer_at + 9 + 16] as summary:
+            if zlib.crc32(summary) != crc:
+                return None
+    at = offsets_start
+    while at + 9 + 17 <= footer_at:
+        op, length = struct.unpack_from("<BQ", data, at)
+        if op == OP_SUMMARY_OFFSET and length >= 17:
+            group, start, group_length = struct.unpack_from("<BQQ", data, at + 9)
+            fits = summary_start <= start and start + 9 + STATISTICS_TIMES.size <= footer_at
+            if group == OP_STATISTICS and fits and data[start] == OP_STATISTICS:
+                messages, *_counts, first, last = STATISTICS_TIMES.unpack_from(data, start + 9)
+                return (int(first), int(last)) if messages else None
+        at += 9 + length
+    return None
 
 
 def read_summary(source: McapSource) -> None:

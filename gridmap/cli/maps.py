@@ -61,7 +61,8 @@ def _warn_options(options: Any) -> None:
     "-j",
     "--jobs",
     type=WholeNumber(1, 256, what="a number of jobs from 1 to 256"),
-    help="Processes for a batch, threads for one large log [default: the number of cores].",
+    help="Processes for a batch; for one long MCAP log, a time slice per process (order-free theories), "
+    "else threads [default: the number of cores].",
 )
 @truth_options
 @click.option(

@@ -306,6 +306,30 @@ def test_the_statistics_give_a_files_time_span_as_its_chunk_index_does(bundled, 
     assert statistics_span(tmp_path / "none.mcap") is None
 
 
+def test_a_time_window_read_jumps_between_the_chunks_it_needs_and_reads_what_a_full_read_does(bundled):
+    from gridmap.recording import open_recording
+
+    def stamps(source, **kwargs):
+        out = []
+        for batch in source.batches(lambda c: c.topic == "/sonar_base", **kwargs):
+            out.extend(batch.log_ns.tolist())
+        return sorted(out)
+
+    source = open_recording(bundled)
+    try:
+        every = stamps(source)
+        lo, hi = every[len(every) // 3], every[2 * len(every) // 3]
+        tf = frozenset(cid for cid, c in source.channels.items() if c.topic == "/tf_static")
+        window = stamps(source, between=(lo, hi, tf))
+        spans = source._spans(source.chunks.outside(lo, hi, tf))
+    finally:
+        source.close()
+    inside = [t for t in every if lo <= t <= hi]
+    assert set(inside) <= set(window) and len(window) < len(every)  # the window's chunks whole, no others
+    walked = sum(end - start for start, end in spans)
+    assert len(spans) >= 2 and walked < 0.5 * source.data_end  # /tf_static's chunk, then the window's run
+
+
 def test_info_on_a_file_that_is_not_mcap(tmp_path):
     junk = tmp_path / "junk.mcap"
     junk.write_text("hello")

@@ -6,7 +6,7 @@ import mmap
 import os
 import struct
 import zlib
-from collections.abc import Callable, Iterator
+from collections.abc import Callable, Generator, Iterator
 from pathlib import Path
 from typing import Any
 
@@ -83,6 +83,7 @@ class McapSource(SourceInfo):
         self.chunk_records: tuple[np.ndarray, np.ndarray] | None = None
         self._chunk_index: ChunkIndex | None = None
         self.summary_counts: dict[int, int] = {}
+        self.summary_chunks = -1  # the chunks the summary's statistics count (-1: none said)
         self.summary = False
         self.footer = False
         self.damaged = False
@@ -268,11 +269,56 @@ class McapSource(SourceInfo):
         for channel in self.channels.values():
             channel.count, channel.first_ns, channel.last_ns = 0, None, None
         skipped = self.chunks.outside(*between) if between is not None else frozenset()
-        pos = len(MAGIC)
+        pos, lost_after = len(MAGIC), None
+        # Jumping from chunk to chunk is safe only when the index lists every chunk the file holds.
+        listed = bool(skipped) and self.summary_chunks == len(self.chunks)
+        for start, end in self._spans(skipped) if listed else [(len(MAGIC), self.data_end)]:
+            pos, lost_after = yield from self._walk(start, end, skipped, select, selected)
+            if lost_after is not None:
+                break
+        yield from self._flush(select, selected)
+        if lost_after is None and not self.footer:
+            lost_after = pos  # cut at a record's end: no damage to see, but no summary and footer either
+        if lost_after is not None:
+            read = sum(c.count for c in self.channels.values())
+            if not self.footer or lost_after < self.data_end:
+                self.warnings.append(
+                    f"{self.path} ends early at offset {lost_after} (cut off, e.g. by a crash): "
+                    f"read the {read} messages before it"
+                )
+
+    def _spans(self, skipped: frozenset[int]) -> list[tuple[int, int]]:
+        """The byte spans of the data that hold the chunks a read cannot pass by, each run of them
+        up to the next chunk (so their message indexes too): a read of a time window walks no
+        headers of the chunks between, which on a long log are most of its pages."""
+        offsets = self.chunks.offset
+        needed = np.flatnonzero(~np.isin(offsets, np.fromiter(skipped, dtype=np.int64, count=len(skipped))))
+        if not len(needed):
+            return []
+        breaks = np.flatnonzero(np.diff(needed) > 1)
+        firsts = needed[np.r_[0, breaks + 1]]
+        lasts = needed[np.r_[breaks, len(needed) - 1]]
+        spans = []
+        for k0, k1 in zip(firsts.tolist(), lasts.tolist(), strict=True):
+            end = int(offsets[k1 + 1]) if k1 + 1 < len(offsets) else self.data_end
+            spans.append((int(offsets[k0]), min(end, self.data_end)))
+        return spans
+
+    def _walk(
+        self,
+        start: int,
+        end: int,
+        skipped: frozenset[int],
+        select: Callable[[Channel], bool],
+        selected: dict[int, bool],
+    ) -> Generator[Batch, None, tuple[int, int | None]]:
+        """Walk the records of ``start``..``end``, yielding the batches of the chunks not ``skipped``;
+        returns where the walk stopped and, if the data were lost from some offset on, that offset."""
+        pos = start
         lost_after: int | None = None
-        while pos < self.data_end:
+        while pos < end:
             stop_walk = False
-            for ops, body, length, channel_ids, log_times, stop, _status in index_records(self.buf, pos, self.data_end):
+            for ops, body, length, channel_ids, log_times, stop, _status in index_records(self.buf, pos, end):
                 ends = np.flatnonzero((ops == OP_FOOTER) | (ops == OP_DATA_END))
                 last = int(ends[0]) if len(ends) else len(ops)
                 loose = np.flatnonzero(ops[:last] == OP_MESSAGE)
@@ -292,7 +338,7 @@ class McapSource(SourceInfo):
                 if len(ends):
                     stop_walk = True
                     break
-            if stop_walk or pos >= self.data_end:
+            if stop_walk or pos >= end:
                 break
             # The walk stopped on a record that does not fit, or on zeros: find the next chunk.
             self.damaged = True
@@ -304,16 +350,7 @@ class McapSource(SourceInfo):
                 f"{self.path}: damaged data at offset {pos} (bytes {pos}-{after}); reading resumes at the next chunk"
             )
             pos = after
-        yield from self._flush(select, selected)
-        if lost_after is None and not self.footer:
-            lost_after = pos  # cut at a record's end: no damage to see, but no summary and footer either
-        if lost_after is not None:
-            read = sum(c.count for c in self.channels.values())
-            if not self.footer or lost_after < self.data_end:
-                self.warnings.append(
-                    f"{self.path} ends early at offset {lost_after} (cut off, e.g. by a crash): "
-                    f"read the {read} messages before it"
-                )
+        return pos, lost_after
 
     def _release_behind(self, pos: int) -> None:
         """Let the pages of the file already walked leave this process's memory (they stay in the

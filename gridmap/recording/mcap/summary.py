@@ -235,7 +235,9 @@ def read_summary(source: McapSource) -> None:
                     source._channel(Cursor(source._map, at, at + n))
                 elif op == OP_STATISTICS:
                     cur = Cursor(source._map, at, at + n)
-                    cur.u64(), cur.u16(), cur.u32(), cur.u32(), cur.u32(), cur.u32(), cur.u64(), cur.u64()
+                    cur.u64(), cur.u16(), cur.u32(), cur.u32(), cur.u32()
+                    source.summary_chunks = cur.u32()
+                    cur.u64(), cur.u64()
                     end = cur.map_end()
                     while cur.pos + 10 <= end:
                         cid, count = cur.u16(), cur.u64()

@@ -16,7 +16,7 @@ from pathlib import Path
 from ..errors import GridmapError
 from .batch import process_pool
 from .cluster import slice_check, time_slices
-from .compute import Mapped, Slice, map_recording, map_slice, merge_slices
+from .compute import Mapped, map_recording, map_slice, merge_slices
 from .options import ComputeOptions
 
 # Below this a recording maps in about a second: the processes' start-up would cost more than
@@ -60,10 +60,6 @@ def _windows(path: Path, options: ComputeOptions) -> list[tuple[float, float]]:
         source.close()
 
 
-def _slice(path: Path, options: ComputeOptions, window: tuple[float, float]) -> Slice:
-    return map_slice(path, options, window)
-
-
 def map_in_slices(
     path: Path, options: ComputeOptions, windows: list[tuple[float, float]], on_slice: Callable[[], None] | None = None
 ) -> Mapped:
@@ -71,7 +67,7 @@ def map_in_slices(
     one = replace(options, jobs=1)
     try:
         with process_pool(len(windows)) as pool:
-            futures = [pool.submit(_slice, path, one, window) for window in windows]
+            futures = [pool.submit(map_slice, path, one, window) for window in windows]
             slices = []
             for future in futures:
                 slices.append(future.result())

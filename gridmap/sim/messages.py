@@ -27,6 +27,7 @@ from ..constants import (
 from ..recording import rosmsg
 from ..recording.writer import EncodedMessage
 from ..rig import SonarRig
+from .encode import Templates
 from .simulator import Simulator, Step
 
 TOPIC_TYPES = {
@@ -57,62 +58,24 @@ def mounts_message(rig: SonarRig) -> Any:
     )
 
 
+TEMPLATES = Templates()
+
+
 def encode_step(step: Step, rig: SonarRig) -> list[EncodedMessage]:
     """Every message of one simulated step, serialised, in the order they are written."""
     out: list[EncodedMessage] = []
+    joints = (WHEEL_LEFT_JOINT, WHEEL_RIGHT_JOINT)
     for sample in step.samples:
         t = sample.t
-        out.append(
-            (
-                TOPIC_GROUND_TRUTH,
-                t,
-                rosmsg.serialize(
-                    rosmsg.odometry_msg(t, FRAME_WORLD, FRAME_BASE, _f32(sample.true_pose), _f32(sample.true_twist)),
-                    TYPE_ODOMETRY,
-                ),
-            )
-        )
-        out.append(
-            (
-                TOPIC_ODOM,
-                t,
-                rosmsg.serialize(
-                    rosmsg.odometry_msg(t, FRAME_ODOM, FRAME_BASE, _f32(sample.odom_pose), _f32(sample.odom_twist)),
-                    TYPE_ODOMETRY,
-                ),
-            )
-        )
-        out.append(
-            (
-                TOPIC_JOINT_STATES,
-                t,
-                rosmsg.serialize(
-                    rosmsg.joint_state_msg(
-                        t, [WHEEL_LEFT_JOINT, WHEEL_RIGHT_JOINT], list(_f32(sample.wheels)), [0.0, 0.0]
-                    ),
-                    TYPE_JOINT_STATE,
-                ),
-            )
-        )
+        true_pose, true_twist = _f32(sample.true_pose), _f32(sample.true_twist)
+        odom_pose, odom_twist = _f32(sample.odom_pose), _f32(sample.odom_twist)
+        out.append((TOPIC_GROUND_TRUTH, t, TEMPLATES.odometry(t, FRAME_WORLD, FRAME_BASE, true_pose, true_twist)))
+        out.append((TOPIC_ODOM, t, TEMPLATES.odometry(t, FRAME_ODOM, FRAME_BASE, odom_pose, odom_twist)))
+        out.append((TOPIC_JOINT_STATES, t, TEMPLATES.joint_state(t, joints, _f32(sample.wheels))))
     for echo in step.echoes:
         i = echo.sonar
-        out.append(
-            (
-                TOPIC_SONAR,
-                echo.t,
-                rosmsg.serialize(
-                    rosmsg.range_msg(
-                        echo.t,
-                        rig.names[i],
-                        float(rig.aperture[i]),
-                        float(rig.min_range[i]),
-                        float(rig.max_range[i]),
-                        echo.range,
-                    ),
-                    TYPE_RANGE,
-                ),
-            )
-        )
+        fov, lo, hi = float(rig.aperture[i]), float(rig.min_range[i]), float(rig.max_range[i])
+        out.append((TOPIC_SONAR, echo.t, TEMPLATES.range(echo.t, rig.names[i], fov, lo, hi, echo.range)))
     return out
 
 

@@ -57,6 +57,25 @@ def test_robot_never_passes_through_a_wall():
     assert sim.collisions > 0 and sim.pose[0] > 0.1 + BODY_RADIUS - 1e-6
 
 
+def test_the_clearance_shortcut_decides_as_the_world_would(monkeypatch):
+    # A move is clear when the last clearance computed, less the distance from it, says so without a
+    # look at the world; every decision must be the one the world's own clearance gives.
+    world = load_world("default")
+    decided = []
+    shortcut = Simulator._clear
+
+    def checked(self, x, y, radius):
+        clear = shortcut(self, x, y, radius)
+        decided.append(clear == (world.clearance(np.array([x]), np.array([y]))[0] >= radius))
+        return clear
+
+    monkeypatch.setattr(Simulator, "_clear", checked)
+    sim = Simulator(world, default_rig(), Wander(np.random.default_rng(3)))
+    for _ in sim.steps(150):
+        pass
+    assert len(decided) > 1000 and all(decided) and sim.collisions > 0
+
+
 def test_each_sonar_fires_at_its_own_time_within_the_step():
     world = load_world("default")
     start = world_start(world, BODY_RADIUS)

@@ -100,6 +100,9 @@ class Simulator:
         self.ticks = 0
         self.blocked = False
         self.collisions = 0
+        # The latest clearance computed, and where: clearance is 1-Lipschitz, so a point closer to
+        # it than its clearance minus the body radius is clear without a look at the world.
+        self._clear_at: tuple[float, float, float] | None = None
         self.distance = 0.0
 
     @property
@@ -142,10 +145,7 @@ class Simulator:
             travel_r = turn_r * robot.wheel_radius * (1 + cfg.radius_error[1]) * (1 + slip_r)
             ds, dth = (travel_l + travel_r) / 2, (travel_r - travel_l) / robot.wheel_separation
             candidate = _advance(*self.pose, ds, dth)
-            if (
-                attempt_v == 0.0
-                or self.world.clearance(np.array([candidate[0]]), np.array([candidate[1]]))[0] >= robot.body_radius
-            ):
+            if attempt_v == 0.0 or self._clear(candidate[0], candidate[1], robot.body_radius):
                 break
             # A bumper stop: the base refuses the move into the obstacle and only turns.
             self.collisions += 1
@@ -159,6 +159,17 @@ class Simulator:
         odth = (turn_r - turn_l) * robot.wheel_radius / robot.wheel_separation
         self.odom = _advance(*self.odom, ods, odth)
         self.odom_twist = (ods / dt, odth / dt)
+
+    def _clear(self, x: float, y: float, radius: float) -> bool:
+        """Whether the world is at least ``radius`` from ``(x, y)``: as ``world.clearance`` says, which
+        is asked only when the last clearance computed, less the distance from where it was, does not
+        already say so (with a nanometre to spare for rounding)."""
+        known = self._clear_at
+        if known is not None and known[2] - math.hypot(x - known[0], y - known[1]) >= radius + 1e-9:
+            return True
+        clearance = float(self.world.clearance(np.array([x]), np.array([y]))[0])
+        self._clear_at = (x, y, clearance)
+        return clearance >= radius
 
     def steps(self, count: int, stop: Callable[[], bool] | None = None) -> Iterator[Step]:
         """``count`` steps; ``stop`` is asked between ticks, so a request to stop is honoured within a tick."""

@@ -35,7 +35,7 @@ from .recovery import next_chunk
 from .summary import ChunkIndex, read_summary
 
 BATCH_MESSAGES = 16384  # messages held before they are decoded together: enough for numpy to pay off
-HELD_BYTES = 1 << 20  # ... or this many bytes of decompressed chunks
+HELD_BYTES = 4 << 20  # ... or this many bytes of decompressed chunks
 RELEASE_BYTES = 2 << 20  # file bytes walked between letting their pages go
 MAX_KEPT_ATTACHMENT = 256 << 20
 

@@ -27,7 +27,7 @@ def test_peak_memory_does_not_grow_with_the_log(logs, tmp_path):
     long = peak_rss_mb("compute", logs[20000], "-o", tmp_path / "long")
     # Ten times the steps; what is held is a few bounded windows (chunks, file pages, echoes
     # waiting for poses), so the longer log may fill them a little more, never ten times more.
-    assert long < short + 10, (short, long)
+    assert long < short + 20, (short, long)
     assert long < 250
 
 

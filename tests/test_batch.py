@@ -73,8 +73,8 @@ def test_run_maps_rsl_as_navigation2s_layer_with_snapshots(tmp_path, monkeypatch
     seen = []
     result_of = online.HeldReadings.result
 
-    def counted(self, pose_topic):
-        mapped = result_of(self, pose_topic)
+    def counted(self):
+        mapped = result_of(self)
         seen.append(mapped.counts.used)
         return mapped
 

@@ -278,7 +278,7 @@ def test_the_chunk_index_knows_each_chunk_as_the_chunks_themselves_do(bundled):
         assert lo <= source.first_ns and source.last_ns <= hi
         # A window past every chunk's end passes by all of them but those holding the named channels.
         tf = next(cid for cid, c in source.channels.items() if c.topic == "/tf_static")
-        passed = index.outside(hi + 1, hi + 2, frozenset({tf}))
+        passed = frozenset(index.offset[index.away(hi + 1, hi + 2, frozenset({tf}))].tolist())
         holding = {int(o) for o in index.offset if tf in index.span(int(o))[2]}
         assert passed == frozenset(int(o) for o in index.offset) - holding and holding
         # Each channel's message index record, where the index says it is, is one for that channel.
@@ -321,7 +321,7 @@ def test_a_time_window_read_jumps_between_the_chunks_it_needs_and_reads_what_a_f
         lo, hi = every[len(every) // 3], every[2 * len(every) // 3]
         tf = frozenset(cid for cid, c in source.channels.items() if c.topic == "/tf_static")
         window = stamps(source, between=(lo, hi, tf))
-        spans = source._spans(source.chunks.outside(lo, hi, tf))
+        spans = source._spans(~source.chunks.away(lo, hi, tf))
     finally:
         source.close()
     inside = [t for t in every if lo <= t <= hi]

@@ -38,8 +38,8 @@ class HeldReadings:
     costmap layer): each map is the one its readings up to then make, as `gridmap compute` of the
     run's recording up to then would."""
 
-    def __init__(self, theory: Theory, options: ComputeOptions) -> None:
-        self.theory, self.options = theory, options
+    def __init__(self, theory: Theory, options: ComputeOptions, pose_topic: str) -> None:
+        self.theory, self.options, self.pose_topic = theory, options, pose_topic
         self.parts: list[Prepared] = []
         self.counts = Counts()
 
@@ -51,8 +51,9 @@ class HeldReadings:
     def ready(self) -> bool:
         return any(len(part) for part in self.parts)
 
-    def result(self, pose_topic: str) -> MapResult:
-        return map_whole(Prepared.concatenate(self.parts), self.counts, self.theory, self.options, "run", pose_topic)
+    def result(self) -> MapResult:
+        prepared = Prepared.concatenate(self.parts)
+        return map_whole(prepared, self.counts, self.theory, self.options, "run", self.pose_topic)
 
 
 @dataclass
@@ -97,7 +98,7 @@ class OnlineMapper:
         self.accumulator: MapAccumulator | HeldReadings = (
             MapAccumulator(theory, options.grid.fixed(), resolution=options.grid.resolution)
             if isinstance(theory, UpdateRule)
-            else HeldReadings(theory, options)
+            else HeldReadings(theory, options, self.pose_topic)
         )
         self.last_time = 0.0  # stamp of the latest reading mapped
         self.feed([mounts_encoded(sim.rig)])
@@ -147,8 +148,6 @@ class OnlineMapper:
         return self.accumulator.grid is not None
 
     def result(self) -> MapResult:
-        if isinstance(self.accumulator, HeldReadings):
-            return self.accumulator.result(self.pose_topic)
         return self.accumulator.result()
 
     def mapped(self, label: Path) -> Mapped:

@@ -268,11 +268,12 @@ class McapSource(SourceInfo):
         self.last_ns: int | None = None
         for channel in self.channels.values():
             channel.count, channel.first_ns, channel.last_ns = 0, None, None
-        skipped = self.chunks.outside(*between) if between is not None else frozenset()
+        away = self.chunks.away(*between) if between is not None else np.zeros(len(self.chunks), dtype=bool)
+        skipped = frozenset(self.chunks.offset[away].tolist())
         pos, lost_after = len(MAGIC), None
         # Jumping from chunk to chunk is safe only when the index lists every chunk the file holds.
         listed = bool(skipped) and self.summary_chunks == len(self.chunks)
-        for start, end in self._spans(skipped) if listed else [(len(MAGIC), self.data_end)]:
+        for start, end in self._spans(~away) if listed else [(len(MAGIC), self.data_end)]:
             pos, lost_after = yield from self._walk(start, end, skipped, select, selected)
             if lost_after is not None:
                 break
@@ -287,12 +288,12 @@ class McapSource(SourceInfo):
                     f"read the {read} messages before it"
                 )
 
-    def _spans(self, skipped: frozenset[int]) -> list[tuple[int, int]]:
-        """The byte spans of the data that hold the chunks a read cannot pass by, each run of them
-        up to the next chunk (so their message indexes too): a read of a time window walks no
-        headers of the chunks between, which on a long log are most of its pages."""
+    def _spans(self, wanted: np.ndarray) -> list[tuple[int, int]]:
+        """The byte spans of the data that hold the ``wanted`` chunks (a mask over the chunk index),
+        each run of them up to the next chunk (so their message indexes too): a read of a time window
+        walks no headers of the chunks between, which on a long log are most of its pages."""
         offsets = self.chunks.offset
-        needed = np.flatnonzero(~np.isin(offsets, np.fromiter(skipped, dtype=np.int64, count=len(skipped))))
+        needed = np.flatnonzero(wanted)
         if not len(needed):
             return []
         breaks = np.flatnonzero(np.diff(needed) > 1)

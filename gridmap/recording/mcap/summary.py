@@ -7,7 +7,7 @@ import mmap
 import struct
 import zlib
 from pathlib import Path
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Any, NamedTuple
 
 import numpy as np
 
@@ -99,14 +99,13 @@ class ChunkIndex:
         entry = int(self.entries_at[k]) + INDEX_ENTRY * (len(ids) - 1 - ids[::-1].index(cid))  # listed twice: the last
         return int.from_bytes(buf[entry + 2 : entry + INDEX_ENTRY].tobytes(), "little")
 
-    def outside(self, first: int, last: int, ids: frozenset[int]) -> frozenset[int]:
-        """The offsets of the chunks whose messages all lie outside ``first``..``last`` (ns) and that hold
-        none of the channels ``ids``: what a read of that span can pass by."""
+    def away(self, first: int, last: int, ids: frozenset[int]) -> np.ndarray:
+        """``(chunks,)`` bool: the chunks whose messages all lie outside ``first``..``last`` (ns) and that
+        hold none of the channels ``ids``: what a read of that span can pass by."""
         listed = np.isin(self.cid, np.fromiter(ids, dtype=np.int64, count=len(ids)))
         held = np.r_[0, np.cumsum(listed)]
         holds = held[self.ptr[1:]] > held[self.ptr[:-1]]
-        away = ((self.last < first) | (self.first > last)) & ~holds
-        return frozenset(self.offset[away].tolist())
+        return ((self.last < first) | (self.first > last)) & ~holds
 
     def spans(self) -> list[tuple[int, int, int]]:
         """(first, last, offset) of every chunk."""
@@ -177,24 +176,44 @@ def statistics_span(path: Path) -> tuple[int, int] | None:
         return None
 
 
+class Footer(NamedTuple):
+    at: int  # where the footer record begins
+    summary_start: int
+    offsets_start: int  # the summary offset section (0: none)
+    crc: int  # of the summary section (0: not taken)
+
+
+def footer_of(data: Any, size: int) -> Footer | None:
+    """The file's footer, when it ends with one (the closing magic after a footer record of its length)."""
+    at = size - len(MAGIC) - 29
+    if at < len(MAGIC) or bytes(data[size - len(MAGIC) :]) != MAGIC:
+        return None
+    if data[at] != OP_FOOTER or struct.unpack_from("<Q", data, at + 1)[0] != 20:
+        return None
+    return Footer(at, *struct.unpack_from("<QQI", data, at + 9))
+
+
+def summary_sound(data: Any, footer: Footer) -> bool:
+    """Whether the summary section's checksum holds (or none was taken); over a view of the file, so a
+    long summary is not copied."""
+    if not footer.crc:
+        return True
+    with memoryview(data) as whole, whole[footer.summary_start : footer.at + 9 + 16] as summary:
+        return zlib.crc32(summary) == footer.crc
+
+
 def _statistics_span(data: mmap.mmap) -> tuple[int, int] | None:
-    size = len(data)
-    footer_at = size - len(MAGIC) - 29
-    if footer_at < len(MAGIC) or data[size - len(MAGIC) :] != MAGIC or data[footer_at] != OP_FOOTER:
+    footer = footer_of(data, len(data))
+    if footer is None or not len(MAGIC) <= footer.summary_start <= footer.offsets_start < footer.at:
         return None
-    summary_start, offsets_start, crc = struct.unpack_from("<QQI", data, footer_at + 9)
-    if not (len(MAGIC) <= summary_start <= offsets_start < footer_at):
+    if not summary_sound(data, footer):
         return None
-    if crc:
-        with memoryview(data) as whole, whole[summary_start : footer_at + 9 + 16] as summary:
-            if zlib.crc32(summary) != crc:
-                return None
-    at = offsets_start
-    while at + 9 + 17 <= footer_at:
+    at = footer.offsets_start
+    while at + 9 + 17 <= footer.at:
         op, length = struct.unpack_from("<BQ", data, at)
         if op == OP_SUMMARY_OFFSET and length >= 17:
-            group, start, group_length = struct.unpack_from("<BQQ", data, at + 9)
-            fits = summary_start <= start and start + 9 + STATISTICS_TIMES.size <= footer_at
+            group, start, _group_length = struct.unpack_from("<BQQ", data, at + 9)
+            fits = footer.summary_start <= start and start + 9 + STATISTICS_TIMES.size <= footer.at
             if group == OP_STATISTICS and fits and data[start] == OP_STATISTICS:
                 messages, *_counts, first, last = STATISTICS_TIMES.unpack_from(data, start + 9)
                 return (int(first), int(last)) if messages else None
@@ -204,22 +223,17 @@ def _statistics_span(data: mmap.mmap) -> tuple[int, int] | None:
 
 def read_summary(source: McapSource) -> None:
     """Channels and chunk offsets from ``source``'s summary section, when the file has a sound one."""
-    footer_at = source.size - len(MAGIC) - 29
-    if footer_at < len(MAGIC) or bytes(source._map[source.size - len(MAGIC) :]) != MAGIC:
+    footer = footer_of(source._map, source.size)
+    if footer is None:
         return
-    if source._map[footer_at] != OP_FOOTER or struct.unpack_from("<Q", source._map, footer_at + 1)[0] != 20:
-        return
-    summary_start, _offsets, crc = struct.unpack_from("<QQI", source._map, footer_at + 9)
+    footer_at, summary_start = footer.at, footer.summary_start
     source.footer = True
     source.data_end = footer_at
     if summary_start == 0 or not len(MAGIC) <= summary_start <= footer_at:
         return
-    if crc:
-        with memoryview(source._map) as whole, whole[summary_start : footer_at + 9 + 16] as summary:
-            sound = zlib.crc32(summary) == crc  # over a view: a long summary is not copied
-        if not sound:
-            source.warnings.append(f"{source.path}: the summary's checksum does not match; reading without it")
-            return
+    if not summary_sound(source._map, footer):
+        source.warnings.append(f"{source.path}: the summary's checksum does not match; reading without it")
+        return
     source.data_end = summary_start
     chunk_at, chunk_n = [], []
     for ops, body, length, _channel, _log, _stop, _status in index_records(source.buf, summary_start, footer_at):
@@ -234,10 +248,8 @@ def read_summary(source: McapSource) -> None:
                 elif op == OP_CHANNEL:
                     source._channel(Cursor(source._map, at, at + n))
                 elif op == OP_STATISTICS:
-                    cur = Cursor(source._map, at, at + n)
-                    cur.u64(), cur.u16(), cur.u32(), cur.u32(), cur.u32()
-                    source.summary_chunks = cur.u32()
-                    cur.u64(), cur.u64()
+                    source.summary_chunks = STATISTICS_TIMES.unpack_from(source._map, at)[5]
+                    cur = Cursor(source._map, at + STATISTICS_TIMES.size, at + n)
                     end = cur.map_end()
                     while cur.pos + 10 <= end:
                         cid, count = cur.u16(), cur.u64()

@@ -15,6 +15,7 @@ import numpy as np
 from ...errors import InputError
 from ..schema import normalise
 from ..source import BATCH_BYTES, MAX_WORLD_BYTES, Batch, Channel, SourceInfo
+from .codecs import Codecs
 from .index import RecordIndex, index_records, segment_index
 from .records import (
     MAGIC,
@@ -33,15 +34,12 @@ from .records import (
 )
 from .recovery import next_chunk
 from .summary import ChunkIndex, read_summary
+from .times import indexed_times
 
 BATCH_MESSAGES = 16384  # messages held before they are decoded together: enough for numpy to pay off
 HELD_BYTES = 4 << 20  # ... or this many bytes of decompressed chunks
 RELEASE_BYTES = 2 << 20  # file bytes walked between letting their pages go
 MAX_KEPT_ATTACHMENT = 256 << 20
-
-
-class _UnsoundIndex(Exception):
-    """A message index record the summary points to is not one."""
 
 
 class McapSource(SourceInfo):
@@ -89,7 +87,7 @@ class McapSource(SourceInfo):
         self.damaged = False
         self.data_end = self.size
         self.library = ""
-        self._decompressor: Any = None
+        self._codecs = Codecs()
         read_summary(self)
 
     @property
@@ -118,60 +116,9 @@ class McapSource(SourceInfo):
         return self.summary
 
     def indexed_times(self) -> dict[int, tuple[int, int]] | None:
-        """Each channel's first and last log time from the message index records the summary's
-        chunk index points to, without reading a chunk; None when the file does not index every
-        chunk it holds (then only a pass through the data can tell). Chunks are tried in order of
-        their first (last) message, so a channel's first (last) time costs a record or two."""
-        if not self.summary or not len(self.chunks):
-            return None
-        spans = self.chunks.spans()
-        by_first, by_last = sorted(spans), sorted(spans, key=lambda span: -span[1])
-        times: dict[int, tuple[int, int]] = {}
-        try:
-            for cid in self.chunks.channel_ids():
-                lo, hi = self._extreme(cid, by_first, 0), self._extreme(cid, by_last, 1)
-                if lo is not None and hi is not None:
-                    times[cid] = (lo, hi)
-        except _UnsoundIndex:
-            return None
-        return times
-
-    def _extreme(self, cid: int, chunks: list[tuple[int, int, int]], end: int) -> int | None:
-        """Channel ``cid``'s first (``end`` 0) or last (1) log time, from ``chunks`` (first, last,
-        offset) in order of that end: a chunk that begins after the first time found (ends before
-        the last) cannot hold an earlier (later) one."""
-        sign = 1 if end == 0 else -1
-        best: int | None = None
-        for chunk in chunks:
-            if best is not None and sign * chunk[end] > sign * best:
-                break
-            span = self._channel_span(chunk[2], cid)
-            if span is not None and (best is None or sign * span[end] < sign * best):
-                best = span[end]
-        return best
-
-    def _channel_span(self, offset: int, cid: int) -> tuple[int, int] | None:
-        """The first and last log time of channel ``cid`` in the chunk at ``offset`` (None: it holds
-        none of it)."""
-        at = self.chunks.message_index(self.buf, offset, cid)
-        if at is None:
-            return None
-        span = self._indexed_span(at, cid)
-        if span is None:
-            raise _UnsoundIndex
-        return None if span[0] > span[1] else span
-
-    def _indexed_span(self, at: int, cid: int) -> tuple[int, int] | None:
-        """First and last log time a message index record lists ((1, 0) when it lists none)."""
-        if not len(MAGIC) <= at <= self.data_end - 15 or self._map[at] != OP_MESSAGE_INDEX:
-            return None
-        length, channel, entries = struct.unpack_from("<QHI", self._map, at + 1)
-        if channel != cid or 2 + 4 + entries > length or at + 9 + length > self.data_end or entries % 16:
-            return None
-        if not entries:
-            return (1, 0)
-        listed = np.frombuffer(self._map, dtype="<u8", count=entries // 8, offset=at + 15)[::2]
-        return int(listed.min()), int(listed.max())
+        """Each channel's first and last log time from the summary's message indexes (see
+        ``times.indexed_times``)."""
+        return indexed_times(self)
 
     def close(self) -> None:
         del self.buf
@@ -419,33 +366,9 @@ class McapSource(SourceInfo):
             self._fill, self._fill_at = np.empty(max(HELD_BYTES, usize), dtype=np.uint8), 0
         # Chunks are decompressed one after another into one buffer, then indexed together.
         into = self._fill[self._fill_at : self._fill_at + usize]
-        try:
-            if compression == b"":
-                if usize != size:
-                    raise ValueError("sizes disagree")
-                into[:] = self.buf[start : start + size]
-            elif compression == b"zstd":
-                reader = self._zstd().stream_reader(self.buf[start : start + size])
-                got = 0
-                while got < usize:
-                    step = reader.readinto(into[got:])
-                    if not step:
-                        break
-                    got += step
-                if got != usize or reader.read(1):
-                    raise ValueError("sizes disagree")
-            elif compression == b"lz4":
-                import lz4.frame
-
-                data = lz4.frame.decompress(self._map[start : start + size])
-                if len(data) != usize:
-                    raise ValueError("sizes disagree")
-                into[:] = np.frombuffer(data, dtype=np.uint8)
-            else:
-                self._lost_chunk(at, listed, f"it uses unknown compression {compression[:16]!r}")
-                return
-        except Exception as exc:  # any codec's error on bad bytes: this chunk is lost, the rest is not
-            self._lost_chunk(at, listed, f"it cannot be decompressed ({type(exc).__name__})")
+        failure = self._codecs.decompress(compression, self.buf[start : start + size], into)
+        if failure is not None:
+            self._lost_chunk(at, listed, failure)
             return
         if crc and zlib.crc32(into.data) != crc:
             self._lost_chunk(at, listed, "it fails its checksum")
@@ -486,13 +409,6 @@ class McapSource(SourceInfo):
             body, length, ids, log_ns = body[is_message], length[is_message], ids[is_message], log_ns[is_message]
         if len(body):
             self._raw.append((buf, body, length, ids, log_ns))
-
-    def _zstd(self) -> Any:
-        if self._decompressor is None:
-            import zstandard
-
-            self._decompressor = zstandard.ZstdDecompressor()
-        return self._decompressor
 
     def _lost_chunk(self, at: int, listed: Callable[[], int | None], why: str) -> None:
         self.damaged = True

@@ -1,0 +1,77 @@
+"""Each channel's first and last log time, read from an MCAP file's message index records alone."""
+
+from __future__ import annotations
+
+import struct
+from typing import TYPE_CHECKING
+
+import numpy as np
+
+from .records import MAGIC, OP_MESSAGE_INDEX
+
+if TYPE_CHECKING:
+    from .source import McapSource
+
+
+class _UnsoundIndex(Exception):
+    """A message index record the summary points to is not one."""
+
+
+def indexed_times(source: McapSource) -> dict[int, tuple[int, int]] | None:
+    """Each channel's first and last log time from the message index records the summary's
+    chunk index points to, without reading a chunk; None when the file does not index every
+    chunk it holds (then only a pass through the data can tell). Chunks are tried in order of
+    their first (last) message, so a channel's first (last) time costs a record or two."""
+    if not source.summary or not len(source.chunks):
+        return None
+    spans = source.chunks.spans()
+    by_first, by_last = sorted(spans), sorted(spans, key=lambda span: -span[1])
+    times: dict[int, tuple[int, int]] = {}
+    try:
+        for cid in source.chunks.channel_ids():
+            lo, hi = _extreme(source, cid, by_first, 0), _extreme(source, cid, by_last, 1)
+            if lo is not None and hi is not None:
+                times[cid] = (lo, hi)
+    except _UnsoundIndex:
+        return None
+    return times
+
+
+def _extreme(source: McapSource, cid: int, chunks: list[tuple[int, int, int]], end: int) -> int | None:
+    """Channel ``cid``'s first (``end`` 0) or last (1) log time, from ``chunks`` (first, last,
+    offset) in order of that end: a chunk that begins after the first time found (ends before
+    the last) cannot hold an earlier (later) one."""
+    sign = 1 if end == 0 else -1
+    best: int | None = None
+    for chunk in chunks:
+        if best is not None and sign * chunk[end] > sign * best:
+            break
+        span = _channel_span(source, chunk[2], cid)
+        if span is not None and (best is None or sign * span[end] < sign * best):
+            best = span[end]
+    return best
+
+
+def _channel_span(source: McapSource, offset: int, cid: int) -> tuple[int, int] | None:
+    """The first and last log time of channel ``cid`` in the chunk at ``offset`` (None: it holds
+    none of it)."""
+    at = source.chunks.message_index(source.buf, offset, cid)
+    if at is None:
+        return None
+    span = _indexed_span(source, at, cid)
+    if span is None:
+        raise _UnsoundIndex
+    return None if span[0] > span[1] else span
+
+
+def _indexed_span(source: McapSource, at: int, cid: int) -> tuple[int, int] | None:
+    """First and last log time a message index record lists ((1, 0) when it lists none)."""
+    if not len(MAGIC) <= at <= source.data_end - 15 or source._map[at] != OP_MESSAGE_INDEX:
+        return None
+    length, channel, entries = struct.unpack_from("<QHI", source._map, at + 1)
+    if channel != cid or 2 + 4 + entries > length or at + 9 + length > source.data_end or entries % 16:
+        return None
+    if not entries:
+        return (1, 0)
+    listed = np.frombuffer(source._map, dtype="<u8", count=entries // 8, offset=at + 15)[::2]
+    return int(listed.min()), int(listed.max())

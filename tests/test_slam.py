@@ -301,8 +301,8 @@ def test_calibrating_odometry_does_not_depend_on_how_it_is_cut(cuts, kappa):
         for a, b in zip(edges, edges[1:], strict=False)
         if b > a
     ]
-    np.testing.assert_allclose(np.concatenate([p.x for p in pieces]), whole.x, atol=1e-12)
-    np.testing.assert_allclose(np.concatenate([p.theta for p in pieces]), whole.theta, atol=1e-12)
+    for axis in ("x", "y", "theta"):  # bit for bit: a reader's batches must not change a corrected map
+        np.testing.assert_array_equal(np.concatenate([getattr(p, axis) for p in pieces]), getattr(whole, axis))
 
 
 def test_a_calibration_turns_the_odometry_by_its_drift_per_metre():

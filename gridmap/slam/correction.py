@@ -24,39 +24,32 @@ class Calibration:
 
 
 class Calibrator:
-    """Odometry tracks through a calibration, piece by piece: the same samples however they are cut."""
+    """Odometry tracks through a calibration, piece by piece: the same samples, to the last bit, however
+    they are cut (a reader's batches cut them where its buffers fill, and the corrector's discrete
+    choices can turn on a difference in the twelfth decimal)."""
 
     def __init__(self, heading_per_metre: float) -> None:
         self.kappa = heading_per_metre
-        self.last: tuple[float, float, float, float, float, float] | None = None  # raw x, y, th; calibrated
+        # The last sample's raw x, y; calibrated x, y; and the extra heading reached, unwrapped.
+        self.last: tuple[float, float, float, float, float] | None = None
 
     def __call__(self, track: PoseTrack) -> PoseTrack:
         if not len(track) or self.kappa == 0.0:
             return track
         x, y, theta = track.x, track.y, track.theta
         if self.last is None:
-            self.last = (float(x[0]), float(y[0]), float(theta[0]), float(x[0]), float(y[0]), float(theta[0]))
-        rx, ry, rth, cx, cy, cth = self.last
+            self.last = (float(x[0]), float(y[0]), float(x[0]), float(y[0]), 0.0)
+        rx, ry, cx, cy, extra0 = self.last
         # The extra heading grows with the path; each step of the raw track is turned by the extra
-        # heading reached before it (sequential sums: the result does not depend on the cut).
-        raw_x, raw_y = np.concatenate([[rx], x]), np.concatenate([[ry], y])
-        step_x, step_y = np.diff(raw_x), np.diff(raw_y)
-        extra0 = wrap(cth - rth)
-        extra = extra0 + self.kappa * np.cumsum(np.hypot(step_x, step_y))
-        before = np.concatenate([[extra0], extra[:-1]])
-        c, s = np.cos(before), np.sin(before)
-        out_x = cx + np.cumsum(c * step_x - s * step_y)
-        out_y = cy + np.cumsum(s * step_x + c * step_y)
-        out_theta = wrap(theta + extra)
-        self.last = (
-            float(x[-1]),
-            float(y[-1]),
-            float(theta[-1]),
-            float(out_x[-1]),
-            float(out_y[-1]),
-            float(out_theta[-1]),
-        )
-        return PoseTrack(track.t, out_x, out_y, out_theta)
+        # heading reached before it. Every running sum starts from the carried value and adds one
+        # term at a time, so a cut changes no rounding.
+        step_x, step_y = np.diff(np.concatenate([[rx], x])), np.diff(np.concatenate([[ry], y]))
+        extra = np.cumsum(np.concatenate([[extra0], self.kappa * np.hypot(step_x, step_y)]))
+        c, s = np.cos(extra[:-1]), np.sin(extra[:-1])
+        out_x = np.cumsum(np.concatenate([[cx], c * step_x - s * step_y]))[1:]
+        out_y = np.cumsum(np.concatenate([[cy], s * step_x + c * step_y]))[1:]
+        self.last = (float(x[-1]), float(y[-1]), float(out_x[-1]), float(out_y[-1]), float(extra[-1]))
+        return PoseTrack(track.t, out_x, out_y, wrap(theta + extra[1:]))
 
 
 @dataclass(frozen=True)

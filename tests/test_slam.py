@@ -20,13 +20,14 @@ from gridmap.cli import main
 from gridmap.evaluate.trajectory import alignment, associate, trajectory_errors
 from gridmap.inputs.extract import extract_readings
 from gridmap.io.trajectory import read_tum, tum_text
-from gridmap.poses import PoseTrack, compose, wrap
+from gridmap.poses import PoseTrack, between, compose, wrap
 from gridmap.recording import rosmsg
 from gridmap.rig import default_rig
 from gridmap.sim.drift import OdometryDrift, drifted
 from gridmap.sim.motion import Script
 from gridmap.sim.simulator import SimConfig, Simulator
 from gridmap.slam.correction import Calibration, Correction
+from gridmap.slam.graph import Edge, PoseGraph, pose2
 from gridmap.slam.matcher import LocalMap, Points, match
 from gridmap.slam.options import SlamOptions
 from gridmap.world import parse_world
@@ -194,6 +195,7 @@ def test_a_sweep_compares_pose_sources(bundled, tmp_path):
         (["--slam", "echoes=1.5"], "--slam: corrector setting echoes must be a whole number"),
         (["--slam", "bogus=1"], "--slam: unknown corrector setting 'bogus'; the settings are"),
         (["--slam", "tau=-1"], "--slam: corrector setting tau must be positive"),
+        (["--slam", "horizon=5"], "--slam: corrector setting horizon must be at least 10"),
         (["--slam", "nonsense"], "'nonsense': give NAME=VALUE"),
     ],
 )
@@ -326,6 +328,70 @@ def test_a_correction_moves_nodes_exactly_and_follows_odometry_between():
     assert out.x[1] == pytest.approx((a[0] + b[0]) / 2) and out.theta[1] == pytest.approx(0.15)
     same = Correction(times, odometry, odometry.copy())
     assert same.identity and np.allclose(same.apply(track).x, track.x)
+
+
+def _laps(graph: PoseGraph, laps: int, *, seed: int = 0) -> np.ndarray:
+    """A robot driving ``laps`` times round a 4 x 4 m square, one node every half metre, its odometry
+    noisy, each node after the first lap tied to the node a lap before by a match: the true poses."""
+    rng = np.random.default_rng(seed)
+    truth = [(0.0, 0.0, 0.0)]
+    for step in range(1, 32 * laps + 1):
+        turn = math.pi / 2 if step % 8 == 0 else 0.0
+        truth.append(tuple(float(v) for v in compose(truth[-1], (0.5, 0.0, turn))))
+    graph.add_node(0, truth[0], prior=np.array([1e-3, 1e-3, 1e-4]))
+    estimate = truth[0]
+    for k in range(1, len(truth)):
+        delta = tuple(float(v) for v in between(truth[k - 1], truth[k]))
+        noisy = (delta[0] * 1.02 + rng.normal(0, 0.01), rng.normal(0, 0.01), delta[2] + rng.normal(0, 0.01))
+        estimate = tuple(float(v) for v in compose(estimate, noisy))
+        graph.add_node(k, estimate)
+        graph.add_odometry(k - 1, k, noisy, np.array([0.02, 0.02, 0.02]))
+        if k >= 32:
+            seen = tuple(float(v) for v in between(truth[k - 32], truth[k]))
+            graph.add_match(k - 32, k, seen, np.diag([1e-4, 1e-4, 1e-5]), robust=True)
+        graph.update()
+        assert len(graph) - graph.frozen <= graph.horizon
+    return np.array(truth)
+
+
+def test_a_graph_with_a_short_horizon_ends_where_the_whole_graph_does():
+    whole, short = PoseGraph(), PoseGraph(horizon=40)
+    truth = _laps(whole, 6)
+    _laps(short, 6)
+    assert short.frozen > 100 and whole.frozen == 0  # iSAM2 began again several times
+    polished_whole, polished_short = whole.polish(), short.polish()
+    np.testing.assert_allclose(polished_short, polished_whole, atol=1e-6)
+    assert np.abs(polished_whole[:, :2] - truth[:, :2]).max() < 0.1
+
+
+@given(
+    relative=st.tuples(st.floats(-3, 3), st.floats(-3, 3), st.floats(-3, 3)),
+    fixed=st.tuples(st.floats(-5, 5), st.floats(-5, 5), st.floats(-3, 3)),
+    live=st.tuples(st.floats(-5, 5), st.floats(-5, 5), st.floats(-3, 3)),
+)
+def test_an_edge_to_a_frozen_node_weighs_as_the_edge_does(relative, fixed, live):
+    import gtsam
+
+    covariance = np.diag([0.01, 0.02, 0.003])
+    noise = gtsam.noiseModel.Gaussian.Covariance(covariance)
+    graph = PoseGraph()
+    graph.poses, graph.frozen = np.array([fixed, live]), 1  # node 0 held at ``fixed``
+    values = gtsam.Values()
+    values.insert(0, pose2(fixed))
+    values.insert(1, pose2(live))
+    # Frozen at its first end, the edge is exactly a prior on the other.
+    forward = graph._held(Edge(0, 1, pose2(relative), covariance, robust=False))
+    assert forward is not None and list(forward.keys()) == [1]
+    exact = gtsam.BetweenFactorPose2(0, 1, pose2(relative), noise).error(values)
+    assert forward.error(values) == pytest.approx(exact, rel=1e-9, abs=1e-12)
+    # Frozen at its second end, it is the same to first order near where the edge puts the live node.
+    backward = graph._held(Edge(1, 0, pose2(relative), covariance, robust=False))
+    assert backward is not None and list(backward.keys()) == [1]
+    near = gtsam.Values()
+    near.insert(0, pose2(fixed))
+    near.insert(1, pose2(fixed).compose(pose2(relative).inverse()).compose(gtsam.Pose2(0.003, -0.002, 0.002)))
+    exact = gtsam.BetweenFactorPose2(1, 0, pose2(relative), noise).error(near)
+    assert backward.error(near) == pytest.approx(exact, rel=0.05)
 
 
 def test_settings_are_checked_where_they_enter():

@@ -80,7 +80,7 @@ class Corrector:
             min_turn=math.radians(options.min_turn) if options.min_turn is not None else None,
         )
         self.windows: list[Window] = []
-        self.graph = PoseGraph()
+        self.graph = PoseGraph(horizon=options.horizon)
         self.maps = LocalMaps(self.windows, span=options.span, resolution=options.resolution, clip=options.clip)
         self.path = [0.0]  # odometry path length (m) up to each node
         self.uncertainty = SETTLED  # (xy, theta) variance gathered since the last loop closure

@@ -6,11 +6,21 @@ against the local map anchored at another node is one too, with the match's cova
 loop closures, a Cauchy kernel, so that a wrong closure pulls little (Agarwal et al., ICRA 2013
 discuss such robust kernels). iSAM2 keeps the estimate current as the graph grows (Kaess et al.,
 IJRR 2012); a final Levenberg-Marquardt run over the whole graph polishes it.
+
+iSAM2 holds only the latest ``horizon`` nodes or so. A closure to an old node re-eliminates the
+Bayes tree from that node's clique to the root, and on a long log that passes every place again and
+again that tree ties every node to many others: its memory and each update's time grew with the
+log (750 MB and 350 s for a 20 000-step tour, 162 s of it in iSAM2). So once the nodes in iSAM2
+pass ``horizon``, the older half is frozen at its estimate and iSAM2 begins again from the newer
+half: an edge to a frozen node becomes a prior on the live one, as if that node were exact (the
+frozen part of the path is a map the new windows are placed in). The final Levenberg-Marquardt
+run still takes every edge as it is, over the whole graph, so frozen nodes are corrected there.
 """
 
 from __future__ import annotations
 
 import math
+from dataclasses import dataclass
 from typing import Any
 
 import gtsam
@@ -44,12 +54,31 @@ def in_axes(pose: Pose3, covariance: np.ndarray) -> np.ndarray:
     return rotation.T @ covariance @ rotation
 
 
+def _isam() -> gtsam.ISAM2:
+    params = gtsam.ISAM2Params()
+    params.setRelinearizeThreshold(0.01)
+    return gtsam.ISAM2(params)
+
+
+@dataclass(frozen=True)
+class Edge:
+    """An edge as measured: node ``j`` at ``relative`` in the frame of node ``i``, with the error's
+    covariance (in ``j``'s axes, as gtsam's ``BetweenFactorPose2`` takes it) and robust or not."""
+
+    i: int
+    j: int
+    relative: gtsam.Pose2
+    covariance: np.ndarray
+    robust: bool
+
+
 class PoseGraph:
-    def __init__(self) -> None:
-        params = gtsam.ISAM2Params()
-        params.setRelinearizeThreshold(0.01)
-        self.isam = gtsam.ISAM2(params)
+    def __init__(self, *, horizon: int = 1_000_000) -> None:
+        self.horizon = horizon
+        self.isam = _isam()
         self.graph = gtsam.NonlinearFactorGraph()  # every factor, for the final polish
+        self.edges: list[Edge] = []  # every edge, for iSAM2 to begin again from
+        self.frozen = 0  # nodes below this key are held at their estimate, out of iSAM2
         self._new = gtsam.NonlinearFactorGraph()
         self._values = gtsam.Values()
         self.poses = np.zeros((0, 3))  # the estimate after the latest update, one row per node
@@ -60,9 +89,34 @@ class PoseGraph:
     def __len__(self) -> int:
         return int(self.poses.shape[0])
 
-    def _add(self, factor: gtsam.NonlinearFactor) -> None:
-        self._new.add(factor)
+    def _add(self, factor: gtsam.NonlinearFactor, edge: Edge | None = None) -> None:
         self.graph.add(factor)
+        if edge is not None:
+            self.edges.append(edge)
+            if min(edge.i, edge.j) < self.frozen:
+                held = self._held(edge)
+                if held is not None:
+                    self._new.add(held)
+                return
+        self._new.add(factor)
+
+    def _noise(self, covariance: np.ndarray, robust: bool) -> Any:
+        noise: Any = gtsam.noiseModel.Gaussian.Covariance(covariance)
+        return gtsam.noiseModel.Robust.Create(self._cauchy, noise) if robust else noise
+
+    def _held(self, edge: Edge) -> gtsam.NonlinearFactor | None:
+        """An edge with a frozen end as a prior on its live end (None: both ends frozen)."""
+        i_frozen, j_frozen = edge.i < self.frozen, edge.j < self.frozen
+        if i_frozen and j_frozen:
+            return None
+        if i_frozen:
+            # The between factor's error, with x_i fixed, is exactly a prior's at x_i * relative.
+            at = pose2(self.poses[edge.i]).compose(edge.relative)
+            return gtsam.PriorFactorPose2(edge.j, at, self._noise(edge.covariance, edge.robust))
+        # x_j fixed: x_i at x_j * relative^-1, the error carried over to i's axes by the adjoint.
+        adjoint = edge.relative.AdjointMap()
+        at = pose2(self.poses[edge.j]).compose(edge.relative.inverse())
+        return gtsam.PriorFactorPose2(edge.i, at, self._noise(adjoint @ edge.covariance @ adjoint.T, edge.robust))
 
     def add_node(self, key: int, initial: Pose3, *, prior: np.ndarray | None = None) -> None:
         self._values.insert(key, pose2(initial))
@@ -72,14 +126,13 @@ class PoseGraph:
             self._add(gtsam.PriorFactorPose2(key, pose2(initial), gtsam.noiseModel.Diagonal.Sigmas(prior)))
 
     def add_odometry(self, i: int, j: int, delta: Pose3, sigmas: np.ndarray) -> None:
-        self._add(gtsam.BetweenFactorPose2(i, j, pose2(delta), gtsam.noiseModel.Diagonal.Sigmas(sigmas)))
+        edge = Edge(i, j, pose2(delta), np.diag(np.asarray(sigmas, dtype=np.float64) ** 2), False)
+        self._add(gtsam.BetweenFactorPose2(i, j, edge.relative, gtsam.noiseModel.Diagonal.Sigmas(sigmas)), edge)
 
     def add_match(self, i: int, j: int, relative: Pose3, covariance: np.ndarray, *, robust: bool) -> None:
         """Node ``j`` seen at ``relative`` in the frame of node ``i``; ``covariance`` in ``i``'s axes."""
-        noise: Any = gtsam.noiseModel.Gaussian.Covariance(in_axes(relative, covariance))
-        if robust:
-            noise = gtsam.noiseModel.Robust.Create(self._cauchy, noise)
-        self._add(gtsam.BetweenFactorPose2(i, j, pose2(relative), noise))
+        edge = Edge(i, j, pose2(relative), in_axes(relative, covariance), robust)
+        self._add(gtsam.BetweenFactorPose2(i, j, edge.relative, self._noise(edge.covariance, robust)), edge)
 
     def update(self, *, full: bool = False) -> None:
         """Fold the new nodes and factors in; ``full`` also reads every node's estimate back into
@@ -89,14 +142,34 @@ class PoseGraph:
         self._values = gtsam.Values()
         self._fresh.clear()
         self._waiting.clear()
-        if full:
-            self.poses = gtsam.utilities.extractPose2(self.isam.calculateEstimate())
+        if full or len(self) - self.frozen > self.horizon:
+            self.poses[self.frozen :] = gtsam.utilities.extractPose2(self.isam.calculateEstimate())
         elif len(self):
             self.poses[-1] = self.pose(len(self) - 1)
+        if len(self) - self.frozen > self.horizon:
+            self._freeze(len(self) - self.horizon // 2)
+
+    def _freeze(self, below: int) -> None:
+        """Hold the nodes below ``below`` at their estimates and begin iSAM2 again from the rest."""
+        self.frozen = below
+        self.isam = _isam()
+        values = gtsam.Values()
+        for key in range(below, len(self)):
+            values.insert(key, pose2(self.poses[key]))
+        factors = gtsam.NonlinearFactorGraph()
+        for edge in self.edges:
+            if max(edge.i, edge.j) >= below:
+                held = self._held(edge) if min(edge.i, edge.j) < below else None
+                factors.add(held if held is not None else self._between(edge))
+        self.isam.update(factors, values)
+        self.poses[below:] = gtsam.utilities.extractPose2(self.isam.calculateEstimate())
+
+    def _between(self, edge: Edge) -> gtsam.NonlinearFactor:
+        return gtsam.BetweenFactorPose2(edge.i, edge.j, edge.relative, self._noise(edge.covariance, edge.robust))
 
     def pose(self, key: int) -> np.ndarray:
         """The current estimate of one node."""
-        if key in self._waiting:
+        if key in self._waiting or key < self.frozen:
             return self.poses[key]
         if key not in self._fresh:
             p = self.isam.calculateEstimatePose2(key)

@@ -9,8 +9,9 @@ from typing import Any
 
 from ..errors import ParameterError, shown
 
-WHOLE = ("echoes", "max_scans", "span", "loops")
+WHOLE = ("echoes", "max_scans", "span", "loops", "horizon")
 OPTIONAL = ("search_xy", "search_theta", "min_step", "min_turn")  # None: chosen by the sensor
+MIN_HORIZON = 10  # nodes: half of them stay in the optimiser when the rest are frozen
 AT_LEAST_ZERO = ("local_gain", "min_score", "odometry_per_metre", "odometry_per_radian", "min_step", "min_turn")
 
 
@@ -34,7 +35,9 @@ class SlamOptions:
     against maps made with true poses until the scores' spread matched the errors). Odometry edges
     have a heading deviation of ``odometry_per_metre`` rad per metre and ``odometry_per_radian`` per
     radian turned. ``calibrate``: when the first pass shows the odometry turning steadily one way,
-    remove that drift and correct again.
+    remove that drift and correct again. ``horizon``: the nodes the incremental optimiser holds at
+    most; older ones are held at their estimates until the final optimisation of the whole graph
+    (see ``graph``), so that a long log's memory and time per window stop growing.
     """
 
     resolution: float = 0.05
@@ -58,6 +61,7 @@ class SlamOptions:
     odometry_per_metre: float = 0.005
     odometry_per_radian: float = 0.005
     calibrate: bool = True
+    horizon: int = 800
 
     def __post_init__(self) -> None:
         for f in fields(self):
@@ -70,6 +74,8 @@ class SlamOptions:
                     raise ParameterError(
                         f"corrector setting {f.name} must be a whole number from 1 to 1000000, got {shown(value)}"
                     )
+                if f.name == "horizon" and value < MIN_HORIZON:
+                    raise ParameterError(f"corrector setting horizon must be at least {MIN_HORIZON}, got {value}")
             elif value is None and f.name in OPTIONAL:
                 continue
             elif not (isinstance(value, (int, float)) and not isinstance(value, bool) and math.isfinite(value)):

@@ -39,6 +39,10 @@ START_SIGMAS = np.array([1e-3, 1e-3, 1e-4])  # the first node is where the odome
 # limit, which by default depends on the sensor: sonar cones are so wide that a window also fits
 # places a metre away that merely look alike, where narrow lidar beams tell such places apart.
 MIN_SEARCH = (0.2, math.radians(2.0))
+# Nodes iSAM2 holds at most (see graph): a sonar window closes loops with several older ones, so on a
+# long log that passes every place again and again a whole-log iSAM2 is most of the time and memory;
+# a lidar scan closes about one, and holding old nodes fixed costs more there than it saves.
+WIDE_HORIZON, NARROW_HORIZON = 800, 1_000_000
 WIDE_SEARCH = (0.5, math.radians(5.0))  # metres, radians: windows of wide cones (sonar)
 NARROW_SEARCH = (2.0, math.radians(15.0))  # windows of narrow beams (lidar)
 LOCAL_XY, LOCAL_THETA = 0.15, math.radians(2.0)
@@ -80,7 +84,7 @@ class Corrector:
             min_turn=math.radians(options.min_turn) if options.min_turn is not None else None,
         )
         self.windows: list[Window] = []
-        self.graph = PoseGraph(horizon=options.horizon)
+        self.graph = PoseGraph()
         self.maps = LocalMaps(self.windows, span=options.span, resolution=options.resolution, clip=options.clip)
         self.path = [0.0]  # odometry path length (m) up to each node
         self.uncertainty = SETTLED  # (xy, theta) variance gathered since the last loop closure
@@ -155,6 +159,7 @@ class Corrector:
                 o.search_xy if o.search_xy is not None else default[0],
                 math.radians(o.search_theta) if o.search_theta is not None else default[1],
             )
+            self.graph.horizon = o.horizon if o.horizon is not None else (WIDE_HORIZON if wide else NARROW_HORIZON)
             self.graph.add_node(0, window.odometry, prior=START_SIGMAS)
             self.graph.update()
             self._insert(0, Drawn.of(window, resolution=o.resolution, clip=o.clip, free_ratio=FREE_RATIO))

@@ -10,7 +10,7 @@ from typing import Any
 from ..errors import ParameterError, shown
 
 WHOLE = ("echoes", "max_scans", "span", "loops", "horizon")
-OPTIONAL = ("search_xy", "search_theta", "min_step", "min_turn")  # None: chosen by the sensor
+OPTIONAL = ("search_xy", "search_theta", "min_step", "min_turn", "horizon")  # None: chosen by the sensor
 MIN_HORIZON = 10  # nodes: half of them stay in the optimiser when the rest are frozen
 AT_LEAST_ZERO = ("local_gain", "min_score", "odometry_per_metre", "odometry_per_radian", "min_step", "min_turn")
 
@@ -37,7 +37,9 @@ class SlamOptions:
     radian turned. ``calibrate``: when the first pass shows the odometry turning steadily one way,
     remove that drift and correct again. ``horizon``: the nodes the incremental optimiser holds at
     most; older ones are held at their estimates until the final optimisation of the whole graph
-    (see ``graph``), so that a long log's memory and time per window stop growing.
+    (see ``graph``), so that a long log's memory and time per window stop growing (default: 800 for
+    sonar, whose windows each close loops with several older ones; none for lidar, where holding
+    old nodes fixed cost Freiburg 079 0.04 F1 and iSAM2 was not what took the time).
     """
 
     resolution: float = 0.05
@@ -61,7 +63,7 @@ class SlamOptions:
     odometry_per_metre: float = 0.005
     odometry_per_radian: float = 0.005
     calibrate: bool = True
-    horizon: int = 800
+    horizon: int | None = None
 
     def __post_init__(self) -> None:
         for f in fields(self):
@@ -69,6 +71,8 @@ class SlamOptions:
             if f.name == "calibrate":
                 if not isinstance(value, bool):
                     raise ParameterError(f"corrector setting calibrate must be true or false, got {shown(value)}")
+            elif value is None and f.name in OPTIONAL:
+                continue
             elif f.name in WHOLE:
                 if not (isinstance(value, int) and not isinstance(value, bool) and 1 <= value <= 1_000_000):
                     raise ParameterError(
@@ -76,8 +80,6 @@ class SlamOptions:
                     )
                 if f.name == "horizon" and value < MIN_HORIZON:
                     raise ParameterError(f"corrector setting horizon must be at least {MIN_HORIZON}, got {value}")
-            elif value is None and f.name in OPTIONAL:
-                continue
             elif not (isinstance(value, (int, float)) and not isinstance(value, bool) and math.isfinite(value)):
                 raise ParameterError(f"corrector setting {f.name} must be a number, got {shown(value)}")
             elif f.name in AT_LEAST_ZERO and value < 0:

@@ -104,6 +104,15 @@ def test_corrected_odometry_maps_nearly_as_well_as_true_poses(corrected, bundled
     assert float(odometry_row.split()[4]) > 0.3 and float(odometry_row.split()[7]) > 0.6
 
 
+def test_a_short_horizon_maps_the_bundled_tour_as_well(corrected, bundled, tmp_path):
+    # 65 windows against a horizon of 20: iSAM2 begins again from the newer half three times.
+    result = run("compute", bundled, "--pose", "slam", "--slam", "horizon=20", "--evaluate", "-o", tmp_path / "h")
+    assert result.exit_code == 0, result.output
+    manifest = json.loads((tmp_path / "h" / "tour-default-seed0.json").read_text())
+    assert manifest["pose_correction"]["settings"]["horizon"] == 20
+    assert manifest["metrics"]["f1"] >= corrected[1]["metrics"]["f1"] - 0.02
+
+
 def test_the_trajectory_picture_shows_three_paths(corrected):
     from PIL import Image
 

@@ -204,7 +204,7 @@ def test_a_sweep_compares_pose_sources(bundled, tmp_path):
         (["--slam", "echoes=1.5"], "--slam: corrector setting echoes must be a whole number"),
         (["--slam", "bogus=1"], "--slam: unknown corrector setting 'bogus'; the settings are"),
         (["--slam", "tau=-1"], "--slam: corrector setting tau must be positive"),
-        (["--slam", "horizon=5"], "--slam: corrector setting horizon must be at least 10"),
+        (["--slam", "horizon=5"], "--slam: corrector setting horizon must be a whole number from 10 to 1000000"),
         (["--slam", "nonsense"], "'nonsense': give NAME=VALUE"),
     ],
 )

@@ -74,12 +74,11 @@ class SlamOptions:
             elif value is None and f.name in OPTIONAL:
                 continue
             elif f.name in WHOLE:
-                if not (isinstance(value, int) and not isinstance(value, bool) and 1 <= value <= 1_000_000):
+                least = MIN_HORIZON if f.name == "horizon" else 1
+                if not (isinstance(value, int) and not isinstance(value, bool) and least <= value <= 1_000_000):
                     raise ParameterError(
-                        f"corrector setting {f.name} must be a whole number from 1 to 1000000, got {shown(value)}"
+                        f"corrector setting {f.name} must be a whole number from {least} to 1000000, got {shown(value)}"
                     )
-                if f.name == "horizon" and value < MIN_HORIZON:
-                    raise ParameterError(f"corrector setting horizon must be at least {MIN_HORIZON}, got {value}")
             elif not (isinstance(value, (int, float)) and not isinstance(value, bool) and math.isfinite(value)):
                 raise ParameterError(f"corrector setting {f.name} must be a number, got {shown(value)}")
             elif f.name in AT_LEAST_ZERO and value < 0:

@@ -373,6 +373,13 @@ def test_a_graph_with_a_short_horizon_ends_where_the_whole_graph_does():
     assert np.abs(polished_whole[:, :2] - truth[:, :2]).max() < 0.1
 
 
+def _edge(i: int, j: int, relative: tuple[float, float, float], covariance: np.ndarray) -> Edge:
+    import gtsam
+
+    noise = gtsam.noiseModel.Gaussian.Covariance(covariance)
+    return Edge(i, j, pose2(relative), covariance, False, gtsam.BetweenFactorPose2(i, j, pose2(relative), noise))
+
+
 @given(
     relative=st.tuples(st.floats(-3, 3), st.floats(-3, 3), st.floats(-3, 3)),
     fixed=st.tuples(st.floats(-5, 5), st.floats(-5, 5), st.floats(-3, 3)),
@@ -389,12 +396,12 @@ def test_an_edge_to_a_frozen_node_weighs_as_the_edge_does(relative, fixed, live)
     values.insert(0, pose2(fixed))
     values.insert(1, pose2(live))
     # Frozen at its first end, the edge is exactly a prior on the other.
-    forward = graph._held(Edge(0, 1, pose2(relative), covariance, robust=False))
+    forward = graph._live(_edge(0, 1, relative, covariance))
     assert forward is not None and list(forward.keys()) == [1]
     exact = gtsam.BetweenFactorPose2(0, 1, pose2(relative), noise).error(values)
     assert forward.error(values) == pytest.approx(exact, rel=1e-9, abs=1e-12)
     # Frozen at its second end, it is the same to first order near where the edge puts the live node.
-    backward = graph._held(Edge(1, 0, pose2(relative), covariance, robust=False))
+    backward = graph._live(_edge(1, 0, relative, covariance))
     assert backward is not None and list(backward.keys()) == [1]
     near = gtsam.Values()
     near.insert(0, pose2(fixed))

@@ -63,11 +63,10 @@ class Templates:
         template, (px, py, pz, pw, pv, pa) = self._odometry[key]
         out = bytearray(template)
         _stamp(out, t)
-        yaw = pose[2]
-        for at, value in ((px, pose[0]), (py, pose[1]), (pz, math.sin(yaw / 2)), (pw, math.cos(yaw / 2))):
+        half = pose[2] / 2
+        values = (pose[0], pose[1], math.sin(half), math.cos(half), twist[0], twist[1])
+        for at, value in zip((px, py, pz, pw, pv, pa), values, strict=True):
             struct.pack_into("<d", out, at, value)
-        struct.pack_into("<d", out, pv, twist[0])
-        struct.pack_into("<d", out, pa, twist[1])
         return bytes(out)
 
     def joint_state(self, t: float, names: Sequence[str], positions: Sequence[float]) -> bytes:

@@ -63,13 +63,15 @@ def _isam() -> gtsam.ISAM2:
 @dataclass(frozen=True)
 class Edge:
     """An edge as measured: node ``j`` at ``relative`` in the frame of node ``i``, with the error's
-    covariance (in ``j``'s axes, as gtsam's ``BetweenFactorPose2`` takes it) and robust or not."""
+    covariance (in ``j``'s axes, as gtsam's ``BetweenFactorPose2`` takes it) and robust or not; and
+    the factor that says so."""
 
     i: int
     j: int
     relative: gtsam.Pose2
     covariance: np.ndarray
     robust: bool
+    factor: gtsam.NonlinearFactor
 
 
 class PoseGraph:
@@ -89,24 +91,27 @@ class PoseGraph:
     def __len__(self) -> int:
         return int(self.poses.shape[0])
 
-    def _add(self, factor: gtsam.NonlinearFactor, edge: Edge | None = None) -> None:
-        self.graph.add(factor)
-        if edge is not None:
-            self.edges.append(edge)
-            if min(edge.i, edge.j) < self.frozen:
-                held = self._held(edge)
-                if held is not None:
-                    self._new.add(held)
-                return
+    def _add(self, factor: gtsam.NonlinearFactor) -> None:
         self._new.add(factor)
+        self.graph.add(factor)
+
+    def _add_edge(self, edge: Edge) -> None:
+        self.graph.add(edge.factor)
+        self.edges.append(edge)
+        live = self._live(edge)
+        if live is not None:
+            self._new.add(live)
 
     def _noise(self, covariance: np.ndarray, robust: bool) -> Any:
         noise: Any = gtsam.noiseModel.Gaussian.Covariance(covariance)
         return gtsam.noiseModel.Robust.Create(self._cauchy, noise) if robust else noise
 
-    def _held(self, edge: Edge) -> gtsam.NonlinearFactor | None:
-        """An edge with a frozen end as a prior on its live end (None: both ends frozen)."""
+    def _live(self, edge: Edge) -> gtsam.NonlinearFactor | None:
+        """The edge as iSAM2 takes it: its factor between live nodes, a prior on its live end when
+        the other is frozen, nothing when both are."""
         i_frozen, j_frozen = edge.i < self.frozen, edge.j < self.frozen
+        if not (i_frozen or j_frozen):
+            return edge.factor
         if i_frozen and j_frozen:
             return None
         if i_frozen:
@@ -126,13 +131,15 @@ class PoseGraph:
             self._add(gtsam.PriorFactorPose2(key, pose2(initial), gtsam.noiseModel.Diagonal.Sigmas(prior)))
 
     def add_odometry(self, i: int, j: int, delta: Pose3, sigmas: np.ndarray) -> None:
-        edge = Edge(i, j, pose2(delta), np.diag(np.asarray(sigmas, dtype=np.float64) ** 2), False)
-        self._add(gtsam.BetweenFactorPose2(i, j, edge.relative, gtsam.noiseModel.Diagonal.Sigmas(sigmas)), edge)
+        measured = pose2(delta)
+        factor = gtsam.BetweenFactorPose2(i, j, measured, gtsam.noiseModel.Diagonal.Sigmas(sigmas))
+        self._add_edge(Edge(i, j, measured, np.diag(np.asarray(sigmas, dtype=np.float64) ** 2), False, factor))
 
     def add_match(self, i: int, j: int, relative: Pose3, covariance: np.ndarray, *, robust: bool) -> None:
         """Node ``j`` seen at ``relative`` in the frame of node ``i``; ``covariance`` in ``i``'s axes."""
-        edge = Edge(i, j, pose2(relative), in_axes(relative, covariance), robust)
-        self._add(gtsam.BetweenFactorPose2(i, j, edge.relative, self._noise(edge.covariance, robust)), edge)
+        measured, covariance = pose2(relative), in_axes(relative, covariance)
+        factor = gtsam.BetweenFactorPose2(i, j, measured, self._noise(covariance, robust))
+        self._add_edge(Edge(i, j, measured, covariance, robust, factor))
 
     def update(self, *, full: bool = False) -> None:
         """Fold the new nodes and factors in; ``full`` also reads every node's estimate back into
@@ -142,11 +149,12 @@ class PoseGraph:
         self._values = gtsam.Values()
         self._fresh.clear()
         self._waiting.clear()
-        if full or len(self) - self.frozen > self.horizon:
+        over = len(self) - self.frozen > self.horizon
+        if full or over:
             self.poses[self.frozen :] = gtsam.utilities.extractPose2(self.isam.calculateEstimate())
         elif len(self):
             self.poses[-1] = self.pose(len(self) - 1)
-        if len(self) - self.frozen > self.horizon:
+        if over:
             self._freeze(len(self) - self.horizon // 2)
 
     def _freeze(self, below: int) -> None:
@@ -158,14 +166,11 @@ class PoseGraph:
             values.insert(key, pose2(self.poses[key]))
         factors = gtsam.NonlinearFactorGraph()
         for edge in self.edges:
-            if max(edge.i, edge.j) >= below:
-                held = self._held(edge) if min(edge.i, edge.j) < below else None
-                factors.add(held if held is not None else self._between(edge))
+            live = self._live(edge)
+            if live is not None:
+                factors.add(live)
         self.isam.update(factors, values)
         self.poses[below:] = gtsam.utilities.extractPose2(self.isam.calculateEstimate())
-
-    def _between(self, edge: Edge) -> gtsam.NonlinearFactor:
-        return gtsam.BetweenFactorPose2(edge.i, edge.j, edge.relative, self._noise(edge.covariance, edge.robust))
 
     def pose(self, key: int) -> np.ndarray:
         """The current estimate of one node."""

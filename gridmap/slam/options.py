@@ -39,7 +39,8 @@ class SlamOptions:
     most; older ones are held at their estimates until the final optimisation of the whole graph
     (see ``graph``), so that a long log's memory and time per window stop growing (default: 800 for
     sonar, whose windows each close loops with several older ones; none for lidar, where holding
-    old nodes fixed cost Freiburg 079 0.04 F1 and iSAM2 was not what took the time).
+    old nodes fixed cost two drifted versions of Freiburg 079 0.026 F1 and iSAM2 was not what took
+    the time).
     """
 
     resolution: float = 0.05

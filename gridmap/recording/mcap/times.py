@@ -5,8 +5,6 @@ from __future__ import annotations
 import struct
 from typing import TYPE_CHECKING
 
-import numpy as np
-
 from .records import MAGIC, OP_MESSAGE_INDEX
 
 if TYPE_CHECKING:
@@ -66,12 +64,12 @@ def _channel_span(source: McapSource, offset: int, cid: int) -> tuple[int, int] 
 
 def _indexed_span(source: McapSource, at: int, cid: int) -> tuple[int, int] | None:
     """First and last log time a message index record lists ((1, 0) when it lists none)."""
-    if not len(MAGIC) <= at <= source.data_end - 15 or source._map[at] != OP_MESSAGE_INDEX:
+    if not len(MAGIC) <= at <= source.data_end - 15 or source.buf[at] != OP_MESSAGE_INDEX:
         return None
-    length, channel, entries = struct.unpack_from("<QHI", source._map, at + 1)
+    length, channel, entries = struct.unpack_from("<QHI", source.buf.data, at + 1)
     if channel != cid or 2 + 4 + entries > length or at + 9 + length > source.data_end or entries % 16:
         return None
     if not entries:
         return (1, 0)
-    listed = np.frombuffer(source._map, dtype="<u8", count=entries // 8, offset=at + 15)[::2]
+    listed = source.buf[at + 15 : at + 15 + entries].view("<u8")[::2]
     return int(listed.min()), int(listed.max())

@@ -84,6 +84,11 @@ SONAR = {
     "corridor-6006-tour-2000": ("random:6006", "tour", 2000, 6006),
     "corridor-6001-wander-2000": ("random:6001", "wander", 2000, 6101),
     "corridor-6004-wander-2000": ("random:6004", "wander", 2000, 6104),
+    # The two generated floors larger than the apartment with a 2000-step tour and wander above, toured
+    # for 5000 steps: added after every setting was fixed, so that the three recordings the issue names
+    # exist for a world made for the study other than the clinic.
+    "corridor-6001-tour-5000": ("random:6001", "tour", 5000, 6201),
+    "corridor-6004-tour-5000": ("random:6004", "tour", 5000, 6204),
 }
 DRIFT_SEEDS = (4, 5, 6)
 # Seed 0 (``--no-drift``): the odometry is the reference poses themselves. What the corrector does to

@@ -376,15 +376,30 @@ class InputStream:
         truth = Catalog.of(list(self.source.channels.values())).truth
         if not truth:
             return None
-        rows = []
-        for batch in self.source.batches(lambda c: c is truth[0]):
+        # Thinned batch by batch while the batches come in time order, so that only the kept poses
+        # are held (a 20 000-step log's ground truth is 13 MB as read, 5 MB thinned); out of order,
+        # the topic is read again whole, sorted and thinned at once.
+        kept: list[np.ndarray] = []
+        last = latest = -np.inf
+        for rows in self._truth_rows(truth[0]):
+            if rows[0, 0] < latest:
+                track = np.concatenate(list(self._truth_rows(truth[0])))
+                track = track[np.argsort(track[:, 0], kind="stable")]
+                return track[thinned(track[:, 0], PATH_STEP)]
+            latest = float(rows[-1, 0])
+            keep = thinned(rows[:, 0], PATH_STEP, last)
+            if len(keep):
+                kept.append(rows[keep])
+                last = float(rows[keep[-1], 0])
+        return np.concatenate(kept) if kept else None
+
+    def _truth_rows(self, channel: Channel) -> Iterator[np.ndarray]:
+        """Each batch of ``channel`` as rows of stamp, x, y, heading, sorted by stamp."""
+        for batch in self.source.batches(lambda c: c is channel):
             poses = decode_poses(batch)
-            rows.append(np.stack([poses.t, poses.x, poses.y, poses.yaw], axis=1))
-        if not rows:
-            return None
-        track = np.concatenate(rows)
-        track = track[np.argsort(track[:, 0], kind="stable")]
-        return track[thinned(track[:, 0], PATH_STEP)]
+            rows = np.stack([poses.t, poses.x, poses.y, poses.yaw], axis=1)
+            if len(rows):
+                yield rows[np.argsort(rows[:, 0], kind="stable")]
 
 
 SLICE_MARGIN = 60.0  # seconds of a recording read on each side of a time slice

@@ -18,16 +18,23 @@ from ..grid import GridSpec
 from .png import preview_rgb, scale_for
 
 MAX_TUM_BYTES = 1 << 30
+TUM_PIECE = 4096  # lines formatted at once
+PATH_PIECE = 4096  # points of a path drawn at once
 PATH_COLOURS = {"odometry": (214, 39, 40), "corrected": (31, 119, 180), "ground truth": (44, 160, 44)}
 
 
 def tum_text(path: np.ndarray) -> bytes:
     """``(M, 4)`` stamp, x, y, theta as TUM lines."""
-    lines = [
-        f"{t:.9f} {x:.9f} {y:.9f} 0 0 0 {math.sin(th / 2):.12f} {math.cos(th / 2):.12f}"
-        for t, x, y, th in np.asarray(path, dtype=np.float64).tolist()
-    ]
-    return ("\n".join(lines) + "\n").encode() if lines else b""
+    rows = np.asarray(path, dtype=np.float64)
+    out = io.BytesIO()
+    # In pieces: a list of every line as a string would hold three times the text (40 MB at 20 000 steps).
+    for start in range(0, len(rows), TUM_PIECE):
+        piece = rows[start : start + TUM_PIECE].tolist()
+        text = "".join(
+            f"{t:.9f} {x:.9f} {y:.9f} 0 0 0 {math.sin(th / 2):.12f} {math.cos(th / 2):.12f}\n" for t, x, y, th in piece
+        )
+        out.write(text.encode())
+    return out.getvalue()
 
 
 def read_tum(path: Path) -> np.ndarray:
@@ -82,8 +89,11 @@ def path_png(score: np.ndarray, observed: np.ndarray, grid: GridSpec, paths: lis
 
     font = ImageFont.load_default(size=14)
     for name, track in paths:
-        if len(track) > 1:
-            draw.line(pixel(track[:, 1], track[:, 2]), fill=PATH_COLOURS.get(name, (0, 0, 0)), width=2)
+        # A piece at a time, each from the last point of the one before: the segments are drawn one by
+        # one all the same, and a long log's path is not held as hundreds of thousands of pairs at once.
+        for start in range(0, len(track) - 1, PATH_PIECE):
+            piece = track[start : start + PATH_PIECE + 1]
+            draw.line(pixel(piece[:, 1], piece[:, 2]), fill=PATH_COLOURS.get(name, (0, 0, 0)), width=2)
     # The legend on a white card, so that no path runs through its words.
     width = max(draw.textlength(name, font=font) for name, _ in paths) if paths else 0
     draw.rectangle((4, 4, 38 + width, 10 + 20 * len(paths)), fill="white", outline=(160, 160, 160))

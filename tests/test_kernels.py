@@ -8,14 +8,17 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from hypothesis import given, settings
+from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 from gridmap.cells import kernels as K
 from gridmap.grid import GridSpec
+from gridmap.inputs import builder
 from gridmap.inputs.builder import sonar_scans
 from gridmap.models.forward_search import GAINS, SWEEP, SensorModel, forward_sweep
+from gridmap.recording import gather
 from gridmap.recording.gather import gather_bytes
+from gridmap.recording.mcap import index as mcap_index
 from gridmap.recording.mcap.index import CUT, WALKED, ZEROS, RecordIndex, record_index, segment_index
 
 ROOT = Path(__file__).resolve().parent.parent
@@ -103,13 +106,26 @@ def python_walk(data, start, end):
     return found, pos, WALKED
 
 
-@settings(max_examples=60, deadline=None)
+@pytest.fixture(params=["as Python", "compiled"])
+def loops(request, monkeypatch):
+    """Small work runs a loop as Python, large work compiles it: both ways, on the same inputs."""
+    if request.param == "compiled":
+        thresholds = [(gather, "SMALL"), (mcap_index, "SMALL"), (mcap_index, "SMALL_SEGMENTS"), (builder, "SMALL_SCAN")]
+        for module, name in thresholds:
+            monkeypatch.setattr(module, name, -1)
+    return request.param
+
+
+SHARED_FIXTURE = [HealthCheck.function_scoped_fixture]  # the fixture only picks the path: the same for every example
+
+
+@settings(max_examples=60, deadline=None, suppress_health_check=SHARED_FIXTURE)
 @given(
     bodies=st.lists(st.tuples(st.integers(1, 15), st.binary(max_size=40)), max_size=8),
     cut=st.integers(0, 40),
     zeros=st.booleans(),
 )
-def test_record_walk_is_the_framing_walked_in_python(bodies, cut, zeros):
+def test_record_walk_is_the_framing_walked_in_python(loops, bodies, cut, zeros):
     data = records_of(bodies) + (b"\0" * 12 if zeros else b"")
     data = data[: max(len(data) - cut, 0)] if not zeros else data
     buf = np.frombuffer(data, dtype=np.uint8)
@@ -129,7 +145,7 @@ def test_record_walk_is_the_framing_walked_in_python(bodies, cut, zeros):
             assert (index.channel[k], index.log_time[k]) == (-1, 0)
 
 
-def test_record_walks_refuse_ranges_outside_the_data():
+def test_record_walks_refuse_ranges_outside_the_data(loops):
     buf = np.frombuffer(records_of([(1, b"abc"), (5, b"x" * 30)]), dtype=np.uint8)
     with pytest.raises(ValueError, match="not inside"):
         record_index(buf, start=-1, end=len(buf), out=RecordIndex(4))
@@ -147,13 +163,13 @@ def test_record_walks_refuse_ranges_outside_the_data():
         record_index(buf.astype(np.int16), start=0, end=2, out=RecordIndex(4))
 
 
-@settings(max_examples=60, deadline=None)
+@settings(max_examples=60, deadline=None, suppress_health_check=SHARED_FIXTURE)
 @given(
     data=st.binary(max_size=30),
     runs=st.lists(st.tuples(st.integers(-5, 35), st.integers(0, 8)), max_size=6),
     width=st.sampled_from([0, 8, 10]),
 )
-def test_gathered_bytes_are_slices_zero_padded(data, runs, width):
+def test_gathered_bytes_are_slices_zero_padded(loops, data, runs, width):
     buf = np.frombuffer(data, dtype=np.uint8) if data else np.zeros(0, np.uint8)
     pos = np.array([p for p, _ in runs], np.int64)
     lengths = np.array([n for _, n in runs], np.int64)
@@ -169,7 +185,7 @@ def test_gathered_bytes_are_slices_zero_padded(data, runs, width):
             gather_bytes(buf, pos, lengths, width=width, out=np.empty(len(want) - 1, np.uint8))
 
 
-def test_scan_numbers_start_a_scan_when_a_sonar_fires_again():
+def test_scan_numbers_start_a_scan_when_a_sonar_fires_again(loops):
     assert sonar_scans(np.array([0, 1, 2, 0, 2, 1, 1])).tolist() == [0, 0, 0, 1, 1, 1, 2]
     assert sonar_scans(np.zeros(0, np.int64)).tolist() == []
     with pytest.raises(ValueError, match="negative"):

@@ -17,9 +17,9 @@ import math
 from collections.abc import Callable
 from dataclasses import dataclass
 
-import numba
 import numpy as np
 
+from ..loops import compiled, loop
 from ..poses import PoseTrack, WheelOdometry, wrap
 from ..readings import Readings
 from .messages import Ranges, Scans
@@ -29,6 +29,7 @@ TAKE_EVENTS = 1 << 13  # echoes or beams held before readings are released...
 TAKE_POSES = 1 << 14  # ... or pose samples held before the old ones are forgotten
 KEEP_SECONDS = 10.0  # pose history kept before the oldest pending echo, for echoes that arrive late
 PATH_STEP = 0.1  # seconds between the robot poses kept for a map's path
+SMALL_SCAN = 4096  # echoes numbered as Python: fewer than numba's start-up pays for
 NO_KEY = -1
 
 
@@ -78,10 +79,11 @@ def sonar_scans(frames: np.ndarray) -> np.ndarray:
     frames = np.ascontiguousarray(frames, dtype=np.int64)
     if len(frames) and frames.min() < 0:
         raise ValueError("sonar_scans: negative frame codes")
-    return _scan_numbers(frames, int(frames.max()) + 1 if len(frames) else 0)
+    numbers = _scan_numbers.py_func if len(frames) <= SMALL_SCAN else compiled(_scan_numbers)
+    return numbers(frames, int(frames.max()) + 1 if len(frames) else 0)
 
 
-@numba.njit(cache=True, nogil=True)
+@loop(cache=True, nogil=True)
 def _scan_numbers(frames: np.ndarray, kinds: int) -> np.ndarray:
     seen = np.full(kinds, -1, dtype=np.int64)  # the last scan each sonar fired in
     out = np.empty(frames.shape[0], dtype=np.int64)

@@ -1,12 +1,16 @@
-"""Gathering message bytes at many offsets at once (the decoders' reads), compiled (numba)."""
+"""Gathering message bytes at many offsets at once (the decoders' reads), compiled (numba) when there
+are enough of them."""
 
 from __future__ import annotations
 
-import numba
 import numpy as np
 
+from ..loops import compiled, loop
 
-@numba.njit(cache=True, nogil=True)
+SMALL = 1 << 16  # bytes gathered as Python: fewer than numba's start-up pays for
+
+
+@loop(cache=True, nogil=True)
 def _gather(data, pos, lengths, width, out):
     size = data.shape[0]
     at = 0
@@ -46,4 +50,4 @@ def gather_bytes(data: np.ndarray, pos: np.ndarray, lengths: np.ndarray, *, widt
     need = width * len(pos) if width > 0 else int(lengths.sum())
     if need > len(flat):
         raise ValueError(f"gather_bytes: {need} bytes do not fit in {len(flat)}")
-    _gather(data, pos, lengths, width, flat)
+    (_gather.py_func if need <= SMALL else compiled(_gather))(data, pos, lengths, width, flat)

@@ -1,4 +1,4 @@
-"""Walking MCAP records, compiled (numba) behind checked wrappers.
+"""Walking MCAP records, compiled (numba) behind checked wrappers when the range is large.
 
 A record is an opcode byte, a little-endian uint64 body length and the body (the MCAP spec's
 framing); a message's body starts with its channel id (uint16), sequence (uint32) and log time
@@ -7,29 +7,30 @@ framing); a message's body starts with its channel id (uint16), sequence (uint32
 
 from __future__ import annotations
 
+import struct
 from collections.abc import Iterator
 from typing import Any
 
-import numba
 import numpy as np
 
+from ...loops import compiled, loop
 from .records import OP_MESSAGE
 
 RECORD_HEADER = 9  # opcode and body length
 INDEX_BATCH = 1 << 10  # top-level records indexed at a time: walking their headers reads their pages in
 MESSAGE_HEAD = 22  # channel id, sequence, log time and publish time: what a message body starts with
+SMALL = 1 << 24  # bytes walked as Python: fewer than numba's start-up pays for
+SMALL_SEGMENTS = 1 << 22  # the same for chunks, whose records numba's loop walks as Python
 WALKED, CUT, ZEROS = 0, 1, 2  # how a walk ended: at the range's end, at a record running past it, at opcode 0
 
 
-@numba.njit(cache=True, inline="always")
+@loop(cache=True, inline="always")
 def _u64(data: np.ndarray, p: int) -> np.uint64:
-    v = np.uint64(0)
-    for k in range(7, -1, -1):
-        v = (v << np.uint64(8)) | np.uint64(data[p + k])
-    return v
+    # MCAP is little-endian, as every machine numba compiles for: the eight bytes read as one
+    return data[p : p + 8].view(np.uint64)[0]
 
 
-@numba.njit(cache=True, inline="always")
+@loop(cache=True, inline="always")
 def _index_record(data, pos, length, at, ops, body, lengths, channel, log_time) -> None:
     op = data[pos]
     ops[at] = op
@@ -43,7 +44,7 @@ def _index_record(data, pos, length, at, ops, body, lengths, channel, log_time) 
         log_time[at] = np.int64(_u64(data, m + 6))
 
 
-@numba.njit(cache=True, nogil=True)
+@loop(cache=True, nogil=True)
 def _walk(data, start, end, ops, body, lengths, channel, log_time):
     pos = start
     count = 0
@@ -66,7 +67,7 @@ def _walk(data, start, end, ops, body, lengths, channel, log_time):
     return count, pos, status
 
 
-@numba.njit(cache=True, nogil=True)
+@loop(cache=True, nogil=True)
 def _segments(data, ends, ops, body, lengths, channel, log_time, status):
     count = 0
     cap = ops.shape[0]
@@ -91,6 +92,37 @@ def _segments(data, ends, ops, body, lengths, channel, log_time, status):
             count = first
             pos = end
     return count
+
+
+_HEAD = struct.Struct("<BQ")  # opcode, body length
+_MESSAGE = struct.Struct("<H4xq")  # channel id, (sequence), log time: as _index_record reads them
+
+
+def _walk_python(data: np.ndarray, start: int, end: int, *out: np.ndarray) -> tuple[int, int, int]:
+    """``_walk`` as plain Python, a record header at a time through struct: numba's start-up costs
+    more than this does on a summary or the first seconds of a log."""
+    pos, status, cap = start, WALKED, out[0].shape[0]
+    raw = memoryview(data.data)
+    found: list[tuple[int, int, int, int, int]] = []
+    while pos < end and len(found) < cap:
+        if end - pos < RECORD_HEADER:
+            status = CUT
+            break
+        op, length = _HEAD.unpack_from(raw, pos)
+        if op == 0:
+            status = ZEROS
+            break
+        if length > end - pos - RECORD_HEADER:
+            status = CUT
+            break
+        m = pos + RECORD_HEADER
+        cid, stamp = _MESSAGE.unpack_from(raw, m) if op == OP_MESSAGE and length >= MESSAGE_HEAD else (-1, 0)
+        found.append((op, m, length, cid, stamp))
+        pos = m + length
+    if found:
+        for column, values in zip(out, np.array(found, dtype=np.int64).T, strict=True):
+            column[: len(found)] = values
+    return len(found), pos, status
 
 
 class RecordIndex:
@@ -120,7 +152,8 @@ def record_index(data: np.ndarray, *, start: int, end: int, out: RecordIndex) ->
     _bytes(data)
     if not 0 <= start <= end <= len(data):
         raise ValueError(f"record_index: range {start}..{end} is not inside {len(data)} bytes")
-    count, stop, status = _walk(data, start, end, *out.arrays())
+    walk = _walk_python if end - start <= SMALL else compiled(_walk)
+    count, stop, status = walk(data, start, end, *out.arrays())
     return int(count), int(stop), int(status)
 
 
@@ -134,7 +167,8 @@ def segment_index(data: np.ndarray, *, ends: np.ndarray, out: RecordIndex, statu
         raise ValueError("segment_index: chunk ends out of order or past the data")
     if status.dtype != np.uint8 or len(status) < len(ends):
         raise ValueError("segment_index: a uint8 status per chunk is needed")
-    return int(_segments(data, ends, *out.arrays(), status))
+    segments = _segments.py_func if len(data) <= SMALL_SEGMENTS else compiled(_segments)
+    return int(segments(data, ends, *out.arrays(), status))
 
 
 Records = tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray, int, int]

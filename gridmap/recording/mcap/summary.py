@@ -107,9 +107,10 @@ class ChunkIndex:
         holds = held[self.ptr[1:]] > held[self.ptr[:-1]]
         return ((self.last < first) | (self.first > last)) & ~holds
 
-    def spans(self) -> list[tuple[int, int, int]]:
-        """(first, last, offset) of every chunk."""
-        return list(zip(self.first.tolist(), self.last.tolist(), self.offset.tolist(), strict=True))
+    def holding(self, cid: int) -> np.ndarray:
+        """``(chunks,)`` bool: the chunks that list channel ``cid``."""
+        listed = np.r_[0, np.cumsum(self.cid == cid)]
+        return listed[self.ptr[1:]] > listed[self.ptr[:-1]]
 
     def channel_ids(self) -> set[int]:
         return set(np.unique(self.cid).tolist())

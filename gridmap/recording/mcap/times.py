@@ -5,6 +5,8 @@ from __future__ import annotations
 import struct
 from typing import TYPE_CHECKING
 
+import numpy as np
+
 from .records import MAGIC, OP_MESSAGE_INDEX
 
 if TYPE_CHECKING:
@@ -18,15 +20,18 @@ class _UnsoundIndex(Exception):
 def indexed_times(source: McapSource) -> dict[int, tuple[int, int]] | None:
     """Each channel's first and last log time from the message index records the summary's
     chunk index points to, without reading a chunk; None when the file does not index every
-    chunk it holds (then only a pass through the data can tell). Chunks are tried in order of
-    their first (last) message, so a channel's first (last) time costs a record or two."""
+    chunk it holds (then only a pass through the data can tell). Of the chunks that hold a
+    channel, those are tried in order of their first (last) message, so a channel's first (last)
+    time costs a record or two."""
     if not source.summary or not len(source.chunks):
         return None
-    spans = source.chunks.spans()
-    by_first, by_last = sorted(spans), sorted(spans, key=lambda span: -span[1])
+    index = source.chunks
     times: dict[int, tuple[int, int]] = {}
     try:
-        for cid in source.chunks.channel_ids():
+        for cid in index.channel_ids():
+            rows = np.flatnonzero(index.holding(cid))
+            by_first = rows[np.argsort(index.first[rows], kind="stable")]
+            by_last = rows[np.argsort(-index.last[rows], kind="stable")]
             lo, hi = _extreme(source, cid, by_first, 0), _extreme(source, cid, by_last, 1)
             if lo is not None and hi is not None:
                 times[cid] = (lo, hi)
@@ -35,16 +40,18 @@ def indexed_times(source: McapSource) -> dict[int, tuple[int, int]] | None:
     return times
 
 
-def _extreme(source: McapSource, cid: int, chunks: list[tuple[int, int, int]], end: int) -> int | None:
-    """Channel ``cid``'s first (``end`` 0) or last (1) log time, from ``chunks`` (first, last,
-    offset) in order of that end: a chunk that begins after the first time found (ends before
-    the last) cannot hold an earlier (later) one."""
+def _extreme(source: McapSource, cid: int, rows: np.ndarray, end: int) -> int | None:
+    """Channel ``cid``'s first (``end`` 0) or last (1) log time, from the chunk index's ``rows`` in
+    order of that end: a chunk that begins after the first time found (ends before the last)
+    cannot hold an earlier (later) one."""
+    index = source.chunks
+    ends = index.first if end == 0 else index.last
     sign = 1 if end == 0 else -1
     best: int | None = None
-    for chunk in chunks:
-        if best is not None and sign * chunk[end] > sign * best:
+    for k in rows.tolist():
+        if best is not None and sign * int(ends[k]) > sign * best:
             break
-        span = _channel_span(source, chunk[2], cid)
+        span = _channel_span(source, int(index.offset[k]), cid)
         if span is not None and (best is None or sign * span[end] < sign * best):
             best = span[end]
     return best

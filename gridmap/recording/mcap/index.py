@@ -103,12 +103,14 @@ def _walk_python(data: np.ndarray, start: int, end: int, *out: np.ndarray) -> tu
     more than this does on a summary or the first seconds of a log."""
     pos, status, cap = start, WALKED, out[0].shape[0]
     raw = memoryview(data.data)
+    head, message = _HEAD.unpack_from, _MESSAGE.unpack_from
     found: list[tuple[int, int, int, int, int]] = []
-    while pos < end and len(found) < cap:
+    add = found.append
+    while pos < end and cap:
         if end - pos < RECORD_HEADER:
             status = CUT
             break
-        op, length = _HEAD.unpack_from(raw, pos)
+        op, length = head(raw, pos)
         if op == 0:
             status = ZEROS
             break
@@ -116,9 +118,10 @@ def _walk_python(data: np.ndarray, start: int, end: int, *out: np.ndarray) -> tu
             status = CUT
             break
         m = pos + RECORD_HEADER
-        cid, stamp = _MESSAGE.unpack_from(raw, m) if op == OP_MESSAGE and length >= MESSAGE_HEAD else (-1, 0)
-        found.append((op, m, length, cid, stamp))
+        cid, stamp = message(raw, m) if op == OP_MESSAGE and length >= MESSAGE_HEAD else (-1, 0)
+        add((op, m, length, cid, stamp))
         pos = m + length
+        cap -= 1
     if found:
         for column, values in zip(out, np.array(found, dtype=np.int64).T, strict=True):
             column[: len(found)] = values

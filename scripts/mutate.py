@@ -35,7 +35,7 @@ ROOT = Path(__file__).resolve().parent.parent
 MUTATED = ["gridmap/models", "gridmap/engine", "gridmap/io", "gridmap/evaluate"]
 # Tests that start clusters or long child processes: mutants live in mutmut's trampolines in
 # this process, which child processes and Dask workers do not see.
-NOT_FOR_MUTANTS = ["tests/test_cluster.py", "tests/test_scale.py"]
+NOT_FOR_MUTANTS = ["tests/app/test_cluster.py", "tests/app/test_scale.py"]
 
 
 @dataclass(frozen=True)
@@ -55,42 +55,42 @@ NAMED = [
         "gridmap/models/fuzzy.py",
         'return (1.0 + outputs["ept"] - outputs["occ"]) / 2',
         'return (1.0 + outputs["occ"] - outputs["ept"]) / 2',
-        ("tests/test_meaning.py", "tests/test_models.py", "tests/test_theories.py"),
+        ("tests/models/test_meaning.py", "tests/models/test_models.py", "tests/models/test_theories.py"),
     ),
     Named(
         "ept = occ for the probability models",
         "gridmap/models/probability.py",
         'return {"occ": occ, "ept": 1.0 - occ}',
         'return {"occ": occ, "ept": occ}',
-        ("tests/test_meaning.py", "tests/test_models.py", "tests/test_theories.py"),
+        ("tests/models/test_meaning.py", "tests/models/test_models.py", "tests/models/test_theories.py"),
     ),
     Named(
         "PGM rows not flipped",
         "gridmap/io/pgm.py",
         "    return levels[::-1]\n",
         "    return levels\n",
-        ("tests/test_io.py", "tests/test_theories.py"),
+        ("tests/io/test_io.py", "tests/models/test_theories.py"),
     ),
     Named(
         "PNG without the never-observed colour",
         "gridmap/io/png.py",
         "    rgb[~observed] = UNKNOWN_RGB\n",
         "",
-        ("tests/test_meaning.py", "tests/test_io.py"),
+        ("tests/models/test_meaning.py", "tests/io/test_io.py"),
     ),
     Named(
         "--layers validated, then ignored",
         "gridmap/app/compute.py",
         "    for name in wanted:\n        path = outdir",
         "    for name in layers:\n        path = outdir",
-        ("tests/test_cli.py",),
+        ("tests/cli/test_cli.py",),
     ),
     Named(
         "wander ignores its sonars",
         "gridmap/sim/motion.py",
         "        front = np.abs(bearings) <= math.radians(45)\n",
         "        front = np.abs(bearings) < 0\n",
-        ("tests/test_sim.py",),
+        ("tests/sim/test_sim.py",),
     ),
 ]
 # Mutants mutmut reported as surviving that the suite does catch when they are applied to the
@@ -104,70 +104,70 @@ NAMED += [
             "gridmap/io/png.py",
             "    return rgb[::-1]\n",
             "    return rgb[::+1]\n",
-            ("tests/test_meaning.py",),
+            ("tests/models/test_meaning.py",),
         ),
         (
             "grey scaled by 256",
             "gridmap/io/png.py",
             "np.rint(255 * np.asarray(values",
             "np.rint(256 * np.asarray(values",
-            ("tests/test_meaning.py",),
+            ("tests/models/test_meaning.py",),
         ),
         (
             "report models swapped",
             "gridmap/models/report.py",
             'if fusion.name == "bayes":',
             'if fusion.name != "bayes":',
-            ("tests/test_models.py",),
+            ("tests/models/test_models.py",),
         ),
         (
             "summary line digits",
             "gridmap/evaluate/metrics.py",
             "digits: int = 3)",
             "digits: int = 4)",
-            ("tests/test_evaluate.py",),
+            ("tests/evaluate/test_evaluate.py",),
         ),
         (
             "panel offset",
             "gridmap/io/png.py",
             "x = k * (w + PANEL_GAP)",
             "x = k * (w - PANEL_GAP)",
-            ("tests/test_io.py",),
+            ("tests/io/test_io.py",),
         ),
         (
             "label colour",
             "gridmap/io/png.py",
             'label, fill="black", font=font)',
             "label, fill=None, font=font)",
-            ("tests/test_io.py",),
+            ("tests/io/test_io.py",),
         ),
         (
             "exact precision",
             "gridmap/evaluate/metrics.py",
             "int((called & truth.occupied).sum()) / predicted",
             "int((called | truth.occupied).sum()) / predicted",
-            ("tests/test_evaluate.py",),
+            ("tests/evaluate/test_evaluate.py",),
         ),
         (
             "speckle area",
             "gridmap/evaluate/metrics.py",
             "(free_cells * resolution**2)",
             "(free_cells * resolution**3)",
-            ("tests/test_evaluate.py",),
+            ("tests/evaluate/test_evaluate.py",),
         ),
         (
             "bilevel PGM refused",
             "gridmap/io/pgm.py",
             "if not (0 < maxval < 65536):",
             "if not (1 < maxval < 65536):",
-            ("tests/test_reading_maps.py",),
+            ("tests/io/test_reading_maps.py",),
         ),
         (
             "PGM bytes after the image read",
             "gridmap/io/pgm.py",
             "dtype=dtype, count=count, offset=pos)",
             "dtype=dtype, offset=pos)",
-            ("tests/test_reading_maps.py",),
+            ("tests/io/test_reading_maps.py",),
         ),
     ]
 ]
@@ -298,27 +298,31 @@ def mutmut(workdir: Path, paths: tuple[str, ...], children: int, survivors: bool
 # What each part of the code is checked by, for mutants applied to the file (``confirm``), on top
 # of the tests mutmut traced into the mutated function.
 TESTS_OF = {  # the longest matching prefix counts
-    "gridmap/models/forward.py": ("tests/test_forward.py", "tests/test_meaning.py"),
+    "gridmap/models/forward.py": ("tests/models/test_forward.py", "tests/models/test_meaning.py"),
     "gridmap/models": (
-        "tests/test_models.py",
-        "tests/test_theories.py",
-        "tests/test_meaning.py",
-        "tests/test_engine.py",
+        "tests/models/test_models.py",
+        "tests/models/test_theories.py",
+        "tests/models/test_meaning.py",
+        "tests/engine/test_engine.py",
     ),
     "gridmap/engine": (
-        "tests/test_batch.py::test_time_slices_merged_are_the_one_pass_map",
-        "tests/test_engine.py",
-        "tests/test_models.py",  # the reading policy's checks and cases
-        "tests/test_meaning.py",
-        "tests/test_theories.py",
+        "tests/app/test_batch.py::test_time_slices_merged_are_the_one_pass_map",
+        "tests/engine/test_engine.py",
+        "tests/models/test_models.py",  # the reading policy's checks and cases
+        "tests/models/test_meaning.py",
+        "tests/models/test_theories.py",
     ),
     "gridmap/io": (
-        "tests/test_io.py",
-        "tests/test_reading_maps.py",
+        "tests/io/test_io.py",
+        "tests/io/test_reading_maps.py",
         "tests/test_toolchain.py",
-        "tests/test_meaning.py",
+        "tests/models/test_meaning.py",
     ),
-    "gridmap/evaluate": ("tests/test_evaluate.py", "tests/test_meaning.py", "tests/test_theories.py"),
+    "gridmap/evaluate": (
+        "tests/evaluate/test_evaluate.py",
+        "tests/models/test_meaning.py",
+        "tests/models/test_theories.py",
+    ),
 }
 EXPLAINED = Path(__file__).with_name("equivalent_mutants.txt")
 TIMEOUT = 900  # seconds for one mutant's tests; the slowest set takes about three minutes

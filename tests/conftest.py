@@ -7,11 +7,7 @@ import pytest
 from hypothesis import HealthCheck, Phase, settings
 
 from gridmap.app.compute import bundled_recording
-from gridmap.app.record import record
-from gridmap.rig import default_rig
-from gridmap.sim.motion import Tour
-from gridmap.sim.simulator import BODY_RADIUS, SimConfig, Simulator, world_start
-from gridmap.world import load_world
+from tests.helpers import simulate
 
 # On a developer's machine hypothesis explores new examples every run; CI runs a
 # fixed set, so that its verdict does not depend on the draw.
@@ -40,14 +36,6 @@ def pytest_configure(config: pytest.Config) -> None:
     if profile not in ("dev", "ci", "mutants"):
         raise pytest.UsageError(f"GRIDMAP_HYPOTHESIS_PROFILE={profile!r}: choose dev, ci or mutants")
     settings.load_profile(profile)
-
-
-def simulate(steps: int, path: Path, seed: int = 0) -> Path:
-    world = load_world("default")
-    start = world_start(world, BODY_RADIUS)
-    sim = Simulator(world, default_rig(), Tour(world, start[:2], BODY_RADIUS + 0.13), SimConfig(seed=seed), start=start)
-    record(path, sim, steps, world_name="default", motion="tour")
-    return path
 
 
 @pytest.fixture(scope="session")

@@ -1,15 +1,23 @@
-"""Small helpers the tests share: map readings under a policy, with the engine or the reference."""
+"""Small helpers the tests share: map readings under a policy, with the engine or the reference, and
+simulate a recording."""
 
 from __future__ import annotations
 
+from pathlib import Path
+
 import numpy as np
 
+from gridmap.app.record import record
 from gridmap.engine import ReadingPolicy, build_map, prepare
 from gridmap.grid import GridSpec
 from gridmap.models.base import maps_whole_log
 from gridmap.models.registry import THEORIES
 from gridmap.readings import Readings
 from gridmap.reference import reference_map
+from gridmap.rig import default_rig
+from gridmap.sim.motion import Tour
+from gridmap.sim.simulator import BODY_RADIUS, SimConfig, Simulator, world_start
+from gridmap.world import load_world
 
 # Every registered theory under every fusion it takes: the engine tests cover each one.
 # Every theory and fusion the engine folds reading by reading (the naive reference's kind).
@@ -91,4 +99,13 @@ def rewrite_recording(source, path, *, info=None, attachments=(), payload=None, 
                 data = payload(k, recording.types[topic], data)
             w.add_message(channels[topic], ns, data, ns)
         w.finish()
+    return path
+
+
+def simulate(steps: int, path: Path, seed: int = 0) -> Path:
+    """A recording of ``steps`` steps of the default tour."""
+    world = load_world("default")
+    start = world_start(world, BODY_RADIUS)
+    sim = Simulator(world, default_rig(), Tour(world, start[:2], BODY_RADIUS + 0.13), SimConfig(seed=seed), start=start)
+    record(path, sim, steps, world_name="default", motion="tour")
     return path

@@ -72,3 +72,29 @@ def test_theory_names_are_compared_only_in_models():
         if THEORY_NAMES.search(line)
     ]
     assert not outside
+
+
+TESTS = Path(__file__).parent
+SHARED = {"helpers", "bagtools", "synthetic"}  # the builders the tests share
+
+
+def test_tests_mirror_the_package_and_import_only_the_shared_builders():
+    """A folder of tests per subpackage (``tests/slam`` for ``gridmap/slam``); modules of the top-level
+    package are tested at the top. A test module imports the package and the shared builders, never
+    another test module or the conftest."""
+    folders = {p.name for p in TESTS.iterdir() if p.is_dir() and (p / "__init__.py").exists()}
+    packages = {p.name for p in PACKAGE.iterdir() if p.is_dir() and any(p.glob("*.py"))}
+    assert folders <= packages, folders - packages
+    borrowed = []
+    for path in sorted(TESTS.rglob("test_*.py")):
+        for node in ast.walk(ast.parse(path.read_text())):
+            names = [node.module or ""] if isinstance(node, ast.ImportFrom) and not node.level else []
+            names += [a.name for a in node.names] if isinstance(node, ast.Import) else []
+            if isinstance(node, ast.ImportFrom) and node.level:
+                names.append("tests." + (node.module or ""))
+            borrowed += [
+                f"{path.relative_to(TESTS)}: {n}"
+                for n in names
+                if n.startswith("tests") and n.split(".")[-1] not in SHARED
+            ]
+    assert not borrowed

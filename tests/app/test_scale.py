@@ -8,8 +8,7 @@ from click.testing import CliRunner
 from gridmap.app.measure import measured
 from gridmap.cli import main
 from gridmap.io.pgm import read_pgm
-
-from .synthetic import long_recording
+from tests.synthetic import long_recording
 
 
 @pytest.fixture(scope="module")

@@ -28,8 +28,7 @@ from gridmap.app.batch import plan
 from gridmap.app.compute import map_recording, map_slice, merge_slices
 from gridmap.app.options import ComputeOptions
 from gridmap.cli import main
-
-from .conftest import simulate
+from tests.helpers import simulate
 
 distributed = pytest.importorskip("dask.distributed")
 import dask  # noqa: E402 (after the skip: the extra may be missing)

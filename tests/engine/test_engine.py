@@ -15,8 +15,7 @@ from gridmap.grid import GridSpec
 from gridmap.inputs.extract import extract_readings
 from gridmap.models import build_model
 from gridmap.readings import Readings
-
-from .helpers import PAIRS, engine, readings, reference
+from tests.helpers import PAIRS, engine, readings, reference
 
 MODES = ["use", "skip-occupied", "skip", "clear"]
 # Row 5 of its cells is centred on y = 0, so a beam along +x from the origin runs through cell centres.
@@ -217,7 +216,7 @@ def test_the_accumulator_refuses_what_it_cannot_do():
 @pytest.mark.parametrize("model, fuse", [("ray", None), ("p1", "bayes"), ("logodds", None)])
 def test_readings_longer_than_the_buffer_map_as_the_reference_does(model, fuse):
     """A 7-update buffer and readings crossing hundreds of cells each, diagonally and along the axes."""
-    from .helpers import readings
+    from tests.helpers import readings
 
     grid = GridSpec(-1.0, -1.0, 0.1, 200, 200)
     rd = readings(
@@ -242,8 +241,7 @@ def test_row_bands_cover_the_grid_and_share_the_work_about_evenly(model):
     from gridmap.cells.geometry import reach_of
     from gridmap.engine.accumulate import MapAccumulator
     from gridmap.engine.parallel import expected_updates, row_bands
-
-    from .helpers import readings
+    from tests.helpers import readings
 
     rng = np.random.default_rng(5)
     n = 600
@@ -318,8 +316,7 @@ def test_accumulators_far_from_the_origin_merge_into_the_map_of_all_their_readin
     from dataclasses import replace
 
     from gridmap.engine.accumulate import MapAccumulator
-
-    from .helpers import readings
+    from tests.helpers import readings
 
     p1 = build_model("p1", "bayes")
     theory = replace(p1, fusion=replace(p1.fusion, prior=prior))  # a prior whose encoding is not 0, too

@@ -17,8 +17,7 @@ from gridmap.engine import ReadingPolicy, build_map, prepare
 from gridmap.grid import GridSpec
 from gridmap.models.forward import Mixture, cone_lists
 from gridmap.models.registry import build_model
-
-from .helpers import readings
+from tests.helpers import readings
 
 
 def run(*args):

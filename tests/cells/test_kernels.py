@@ -21,7 +21,7 @@ from gridmap.recording.gather import gather_bytes
 from gridmap.recording.mcap import index as mcap_index
 from gridmap.recording.mcap.index import CUT, WALKED, ZEROS, RecordIndex, record_index, segment_index
 
-ROOT = Path(__file__).resolve().parent.parent
+ROOT = Path(__file__).resolve().parents[2]
 
 
 def one_reading(**change):

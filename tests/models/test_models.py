@@ -12,8 +12,7 @@ from gridmap.models import base, build_model, ds
 from gridmap.models.base import Param
 from gridmap.models.report import report_defaults
 from gridmap.readings import Readings
-
-from .helpers import engine
+from tests.helpers import engine
 
 # One reading from (0, 0) along +x, r = 2 m, aperture 0.4 rad. The grid's cell
 # centres sit on the axis at x = 0.1 * col, so rho = 0.1 * col and phi = 0 on row 1.

@@ -22,8 +22,7 @@ from gridmap.rig import default_rig
 from gridmap.sim.motion import Script
 from gridmap.sim.simulator import Simulator
 from gridmap.world import load_world
-from tests.conftest import simulate
-from tests.helpers import ReadBack, rewrite_recording
+from tests.helpers import ReadBack, rewrite_recording, simulate
 
 
 def test_record_cli_writes_ros2_mcap_that_rosbags_reads(tmp_path):

@@ -16,8 +16,7 @@ from gridmap.errors import ParameterError
 from gridmap.grid import GridSpec
 from gridmap.models import build_model
 from gridmap.models.registry import THEORIES
-
-from .helpers import engine, readings
+from tests.helpers import engine, readings
 
 GRID = GridSpec(-0.05, -0.15, 0.1, 3, 40)  # cell centres on the x axis at 0.1 * col (row 1)
 AXIS = 1
@@ -453,7 +452,7 @@ def test_the_logodds_fusion_is_named_and_told_with_its_clamp():
 def test_no_output_or_help_cites_a_file_the_repository_does_not_hold():
     from pathlib import Path
 
-    root = Path(__file__).resolve().parent.parent
+    root = Path(__file__).resolve().parents[2]
     texts = [CliRunner().invoke(main, ["models"]).output]
     texts += [CliRunner().invoke(main, [c, "--help"]).output for c in ("compute", "record", "run", "sweep", "evaluate")]
     texts.append((root / "README.md").read_text())

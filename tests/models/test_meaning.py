@@ -22,8 +22,7 @@ from gridmap.io.pgm import decode_pgm
 from gridmap.io.png import LABEL_HEIGHT, UNKNOWN_RGB, scale_for
 from gridmap.models.registry import THEORIES
 from gridmap.world import load_world
-
-from .conftest import simulate
+from tests.helpers import simulate
 
 PAIRS = [(name, fuse) for name, spec in THEORIES.items() for fuse in spec.fusions]
 FUZZY = {"min", "product"}  # the t-norm fusions: memberships that fall with evidence (docs/theories.md)

@@ -225,6 +225,40 @@ def test_info_reads_an_indexed_file_from_its_summary_and_first_seconds(bundled, 
     assert [line for line in lines if not line.startswith("read: ")] == full.output.splitlines()
 
 
+@settings(max_examples=30, deadline=None)
+@given(
+    messages=st.lists(st.tuples(st.integers(1, 4), st.integers(0, 10**9)), min_size=1, max_size=60),
+    chunk=st.sampled_from([64, 256, 1 << 20]),
+)
+def test_channel_times_from_the_message_indexes_are_those_of_every_message(tmp_path_factory, messages, chunk):
+    """Stamps out of order, channels in some chunks only: each channel's first and last log time as
+    the summary's message indexes give them, against every message read."""
+    from mcap.writer import Writer
+
+    from gridmap.recording import open_recording
+
+    path = tmp_path_factory.mktemp("times") / "log.mcap"
+    with path.open("wb") as file:
+        writer = Writer(file, chunk_size=chunk)
+        writer.start()
+        schema = writer.register_schema("std_msgs/msg/Empty", "ros2msg", b"")
+        ids = {c: writer.register_channel(f"/c{c}", "cdr", schema) for c in range(1, 5)}
+        for channel, stamp in messages:
+            writer.add_message(ids[channel], log_time=stamp, data=b"\0\1\0\0", publish_time=stamp)
+        writer.finish()
+    want: dict[str, list[int]] = {}
+    for channel, stamp in messages:
+        want.setdefault(f"/c{channel}", []).append(stamp)
+    source = open_recording(path)
+    try:
+        times = source.indexed_times()
+        assert times is not None
+        got = {source.channels[cid].topic: span for cid, span in times.items()}
+    finally:
+        source.close()
+    assert got == {topic: (min(stamps), max(stamps)) for topic, stamps in want.items()}
+
+
 def test_info_reads_every_message_of_a_file_without_an_index(tmp_path, bundled):
     from gridmap.recording import open_recording
 

@@ -30,9 +30,7 @@ def indexed_times(source: McapSource) -> dict[int, tuple[int, int]] | None:
     try:
         for cid in index.channel_ids():
             rows = np.flatnonzero(index.holding(cid))
-            by_first = rows[np.argsort(index.first[rows], kind="stable")]
-            by_last = rows[np.argsort(-index.last[rows], kind="stable")]
-            lo, hi = _extreme(source, cid, by_first, 0), _extreme(source, cid, by_last, 1)
+            lo, hi = _extreme(source, cid, rows, 0), _extreme(source, cid, rows, 1)
             if lo is not None and hi is not None:
                 times[cid] = (lo, hi)
     except _UnsoundIndex:
@@ -41,20 +39,30 @@ def indexed_times(source: McapSource) -> dict[int, tuple[int, int]] | None:
 
 
 def _extreme(source: McapSource, cid: int, rows: np.ndarray, end: int) -> int | None:
-    """Channel ``cid``'s first (``end`` 0) or last (1) log time, from the chunk index's ``rows`` in
-    order of that end: a chunk that begins after the first time found (ends before the last)
-    cannot hold an earlier (later) one."""
+    """Channel ``cid``'s first (``end`` 0) or last (1) log time, from the chunk index's ``rows``: the
+    chunk that begins first (ends last) is read, then, in order, only those that begin before the
+    first time found (end after the last), which alone could hold an earlier (later) one."""
+    if not len(rows):
+        return None
     index = source.chunks
-    ends = index.first if end == 0 else index.last
     sign = 1 if end == 0 else -1
-    best: int | None = None
-    for k in rows.tolist():
-        if best is not None and sign * int(ends[k]) > sign * best:
+    key = sign * (index.first if end == 0 else index.last)[rows]  # the smaller, the sooner tried
+    lead = int(np.argmin(key))
+    best = _better(source, int(index.offset[rows[lead]]), cid, end, None)
+    rest = np.flatnonzero(key < sign * best) if best is not None else np.delete(np.arange(len(rows)), lead)
+    for j in rest[np.argsort(key[rest], kind="stable")].tolist():
+        if best is not None and int(key[j]) > sign * best:
             break
-        span = _channel_span(source, int(index.offset[k]), cid)
-        if span is not None and (best is None or sign * span[end] < sign * best):
-            best = span[end]
+        best = _better(source, int(index.offset[rows[j]]), cid, end, best)
     return best
+
+
+def _better(source: McapSource, offset: int, cid: int, end: int, best: int | None) -> int | None:
+    """The chunk at ``offset``'s first (last) time of ``cid`` where it is earlier (later) than
+    ``best``; else ``best``."""
+    span = _channel_span(source, offset, cid)
+    sign = 1 if end == 0 else -1
+    return span[end] if span is not None and (best is None or sign * span[end] < sign * best) else best
 
 
 def _channel_span(source: McapSource, offset: int, cid: int) -> tuple[int, int] | None:

@@ -259,6 +259,19 @@ def test_channel_times_from_the_message_indexes_are_those_of_every_message(tmp_p
     assert got == {topic: (min(stamps), max(stamps)) for topic, stamps in want.items()}
 
 
+def test_info_on_a_summarised_file_does_not_start_the_compiler(bundled):
+    """numba's start-up is most of a second, more than the rest of `gridmap info`: the loops it needs
+    run as Python on what a summary and the first seconds of messages hold."""
+    probe = (
+        "import sys; from gridmap.cli import main\n"
+        "try:\n    main(['info', sys.argv[1]])\nexcept SystemExit:\n    pass\n"
+        "print(sorted(m for m in ('numba', 'scipy') if m in sys.modules), file=sys.stderr)\n"
+    )
+    done = subprocess.run([sys.executable, "-c", probe, str(bundled)], capture_output=True, text=True, timeout=120)
+    assert done.returncode == 0, done.stderr
+    assert "1 sonar topic" in done.stdout and done.stderr.strip().splitlines()[-1] == "[]"
+
+
 def test_info_reads_every_message_of_a_file_without_an_index(tmp_path, bundled):
     from gridmap.recording import open_recording
 

@@ -3,7 +3,8 @@
 Importing numba and loading its cached machine code costs about a second, more than a small job's
 whole run: ``gridmap info`` reads a file's summary and the first seconds of its messages. So a loop
 is written once, in the Python numba compiles, and marked with :func:`loop`; the wrapper that calls
-it says whether the work pays for the compiler (``compiled(f)(...)``) or not (``f.py_func(...)``).
+it asks :func:`chosen` for the loop to run, which is the Python one until the work given to it in
+this process passes a budget (what numba's start-up would cost), and the compiled one from then on.
 Compiling one loop of a module compiles them all, so that the loops it calls are machine code too.
 """
 
@@ -15,6 +16,7 @@ from collections.abc import Callable
 from typing import Any
 
 _lock = threading.Lock()
+_spent: dict[Callable[..., Any], int] = {}  # work each loop ran as Python so far
 
 
 class Loop:
@@ -49,3 +51,13 @@ def compiled(f: Any) -> Any:
             if isinstance(value, Loop):
                 setattr(module, name, numba.njit(**value.options)(value.py_func))
     return getattr(module, f.__name__)
+
+
+def chosen(f: Any, work: int, budget: int, python: Callable[..., Any] | None = None) -> Any:
+    """The loop to give ``work`` more units of work: as Python (``python``, else the loop's own code)
+    while all the work run so far in this process stays within ``budget``, compiled from then on."""
+    spent = _spent.get(f.py_func, 0) + work
+    if spent <= budget:
+        _spent[f.py_func] = spent
+        return python or f.py_func
+    return compiled(f)

@@ -1,6 +1,8 @@
-"""A folder of recordings on a Dask LocalCluster against local processes, and Dask's cost per task.
+"""A folder of recordings on a Dask LocalCluster against local processes, and Dask's cost per task;
+or one long log cut into time slices on a real Dask deployment against one process.
 
     python scripts/cluster_bench.py [--copies 16] [--workers 2]
+    python scripts/cluster_bench.py --split-log LOG.mcap [--split 4] [--workers 2] [--repeat 3]
 
 Copies the bundled recording COPIES times into a temporary folder and maps it
 three ways, each best of three: ``gridmap compute --jobs W`` (local processes,
@@ -8,12 +10,20 @@ start to exit), the same batch on a running LocalCluster of W worker processes
 (the cluster started before the clock), and ``--scheduler local`` from the
 command line (start to exit, cluster start-up included). Then times 200 empty
 tasks on the running cluster: the overhead each task adds.
+
+With ``--split-log``: starts ``dask scheduler`` and W ``dask worker`` processes (one thread each, each
+in a folder of its own, on 127.0.0.1), then maps LOG with ``gridmap compute --jobs 1`` and with
+``--scheduler ... --split N``, the two interleaved REPEAT times (start to exit; the cluster is up, as
+a deployment's is), for p1 and ds/dempster, and checks that every map file and preview of the split
+runs is the one-process file to the byte.
 """
 
 from __future__ import annotations
 
 import argparse
 import shutil
+import socket
+import statistics
 import subprocess
 import sys
 import tempfile
@@ -35,11 +45,76 @@ def best_of(repeat: int, fn) -> float:
     return min(times)
 
 
+def free_port() -> int:
+    with socket.socket() as probe:
+        probe.bind(("127.0.0.1", 0))
+        return int(probe.getsockname()[1])
+
+
+def runs(times: list[float]) -> str:
+    return f"{statistics.median(times):.2f} s (of {', '.join(f'{t:.2f}' for t in times)})"
+
+
+def split_log(log: Path, split: int, workers: int, repeat: int) -> None:
+    dask = Path(sys.executable).with_name("dask")
+    address = f"tcp://127.0.0.1:{free_port()}"
+    with tempfile.TemporaryDirectory() as scratch:
+        root = Path(scratch)
+        started = [
+            subprocess.Popen(
+                [str(dask), "scheduler", "--host", "127.0.0.1", "--port", address.rsplit(":", 1)[1], "--no-dashboard"],
+                cwd=root, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
+            )
+        ]  # fmt: skip
+        try:
+            time.sleep(3)
+            for k in range(workers):
+                (root / f"worker{k}").mkdir()
+                started.append(
+                    subprocess.Popen(
+                        [str(dask), "worker", address, "--nthreads", "1", "--no-dashboard"],
+                        cwd=root / f"worker{k}", stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
+                    )
+                )  # fmt: skip
+            time.sleep(5)
+            gridmap = [sys.executable, "-m", "gridmap.cli", "compute", str(log.resolve()), "--force"]
+            print(f"{log.name}, {workers} workers, --split {split}; start to exit, {repeat} runs each, interleaved")
+            for model in (["--model", "p1"], ["--model", "ds"]):
+                one, cut = root / "one", root / "split"
+                alone: list[float] = []
+                spread: list[float] = []
+                for _ in range(repeat):
+                    for out, extra, times in (
+                        (one, ["--jobs", "1"], alone),
+                        (cut, ["--scheduler", address, "--split", str(split)], spread),
+                    ):
+                        start = time.perf_counter()
+                        subprocess.run([*gridmap, *model, *extra, "-o", str(out)], check=True, capture_output=True)
+                        times.append(time.perf_counter() - start)
+                files = sorted(f.name for f in one.iterdir() if f.suffix in (".pgm", ".png", ".yaml"))
+                same = all((one / f).read_bytes() == (cut / f).read_bytes() for f in files)
+                ratio = statistics.median(alone) / statistics.median(spread)
+                print(
+                    f"  {model[1]}: one process {runs(alone)}, split {runs(spread)}: {ratio:.2f}x; "
+                    f"{len(files)} map files and previews {'byte-identical' if same else 'DIFFER'}"
+                )
+        finally:
+            for process in reversed(started):
+                process.terminate()
+                process.wait(timeout=30)
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--copies", type=int, default=16)
     parser.add_argument("--workers", type=int, default=2)
+    parser.add_argument("--split-log", type=Path, help="one long log to map in time slices instead")
+    parser.add_argument("--split", type=int, default=4)
+    parser.add_argument("--repeat", type=int, default=3)
     args = parser.parse_args()
+    if args.split_log is not None:
+        split_log(args.split_log, args.split, args.workers, args.repeat)
+        return
     from dask.distributed import Client, LocalCluster
 
     with tempfile.TemporaryDirectory() as scratch:

@@ -19,7 +19,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..loops import compiled, loop
+from ..loops import chosen, loop
 from ..poses import PoseTrack, WheelOdometry, wrap
 from ..readings import Readings
 from .messages import Ranges, Scans
@@ -29,7 +29,7 @@ TAKE_EVENTS = 1 << 13  # echoes or beams held before readings are released...
 TAKE_POSES = 1 << 14  # ... or pose samples held before the old ones are forgotten
 KEEP_SECONDS = 10.0  # pose history kept before the oldest pending echo, for echoes that arrive late
 PATH_STEP = 0.1  # seconds between the robot poses kept for a map's path
-SMALL_SCAN = 4096  # echoes numbered as Python: fewer than numba's start-up pays for
+SCANS_AS_PYTHON = 1 << 14  # echoes a process numbers as Python before the loop is compiled
 NO_KEY = -1
 
 
@@ -79,7 +79,7 @@ def sonar_scans(frames: np.ndarray) -> np.ndarray:
     frames = np.ascontiguousarray(frames, dtype=np.int64)
     if len(frames) and frames.min() < 0:
         raise ValueError("sonar_scans: negative frame codes")
-    numbers = _scan_numbers.py_func if len(frames) <= SMALL_SCAN else compiled(_scan_numbers)
+    numbers = chosen(_scan_numbers, len(frames), SCANS_AS_PYTHON)
     return numbers(frames, int(frames.max()) + 1 if len(frames) else 0)
 
 

@@ -5,9 +5,9 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..loops import compiled, loop
+from ..loops import chosen, loop
 
-SMALL = 1 << 16  # bytes gathered as Python: fewer than numba's start-up pays for
+AS_PYTHON = 1 << 16  # bytes a process gathers as Python before the loop is compiled: about 50 ms
 
 
 @loop(cache=True, nogil=True)
@@ -50,4 +50,4 @@ def gather_bytes(data: np.ndarray, pos: np.ndarray, lengths: np.ndarray, *, widt
     need = width * len(pos) if width > 0 else int(lengths.sum())
     if need > len(flat):
         raise ValueError(f"gather_bytes: {need} bytes do not fit in {len(flat)}")
-    (_gather.py_func if need <= SMALL else compiled(_gather))(data, pos, lengths, width, flat)
+    chosen(_gather, need, AS_PYTHON)(data, pos, lengths, width, flat)

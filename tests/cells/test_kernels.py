@@ -109,10 +109,9 @@ def python_walk(data, start, end):
 @pytest.fixture(params=["as Python", "compiled"])
 def loops(request, monkeypatch):
     """Small work runs a loop as Python, large work compiles it: both ways, on the same inputs."""
-    if request.param == "compiled":
-        thresholds = [(gather, "SMALL"), (mcap_index, "SMALL"), (mcap_index, "SMALL_SEGMENTS"), (builder, "SMALL_SCAN")]
-        for module, name in thresholds:
-            monkeypatch.setattr(module, name, -1)
+    budgets = [(gather, "AS_PYTHON"), (mcap_index, "AS_PYTHON"), (mcap_index, "AS_PYTHON_SEGMENTS")]
+    for module, name in [*budgets, (builder, "SCANS_AS_PYTHON")]:
+        monkeypatch.setattr(module, name, -1 if request.param == "compiled" else 1 << 62)
     return request.param
 
 

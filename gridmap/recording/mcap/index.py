@@ -13,14 +13,16 @@ from typing import Any
 
 import numpy as np
 
-from ...loops import compiled, loop
+from ...loops import chosen, loop
 from .records import OP_MESSAGE
 
 RECORD_HEADER = 9  # opcode and body length
 INDEX_BATCH = 1 << 10  # top-level records indexed at a time: walking their headers reads their pages in
 MESSAGE_HEAD = 22  # channel id, sequence, log time and publish time: what a message body starts with
-SMALL = 1 << 24  # bytes walked as Python: fewer than numba's start-up pays for
-SMALL_SEGMENTS = 1 << 22  # the same for chunks, whose records numba's loop walks as Python
+# What a process walks as Python before the loops are compiled, about 0.1 s of each: records (a
+# summary of 100 000 chunks), and bytes of chunks (the first 30 s of a log, and more).
+AS_PYTHON = 1 << 17
+AS_PYTHON_SEGMENTS = 1 << 21
 WALKED, CUT, ZEROS = 0, 1, 2  # how a walk ended: at the range's end, at a record running past it, at opcode 0
 
 
@@ -155,7 +157,7 @@ def record_index(data: np.ndarray, *, start: int, end: int, out: RecordIndex) ->
     _bytes(data)
     if not 0 <= start <= end <= len(data):
         raise ValueError(f"record_index: range {start}..{end} is not inside {len(data)} bytes")
-    walk = _walk_python if end - start <= SMALL else compiled(_walk)
+    walk = chosen(_walk, out.ops.shape[0], AS_PYTHON, python=_walk_python)
     count, stop, status = walk(data, start, end, *out.arrays())
     return int(count), int(stop), int(status)
 
@@ -170,7 +172,7 @@ def segment_index(data: np.ndarray, *, ends: np.ndarray, out: RecordIndex, statu
         raise ValueError("segment_index: chunk ends out of order or past the data")
     if status.dtype != np.uint8 or len(status) < len(ends):
         raise ValueError("segment_index: a uint8 status per chunk is needed")
-    segments = _segments.py_func if len(data) <= SMALL_SEGMENTS else compiled(_segments)
+    segments = chosen(_segments, len(data), AS_PYTHON_SEGMENTS)
     return int(segments(data, ends, *out.arrays(), status))
 
 

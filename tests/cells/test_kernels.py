@@ -242,3 +242,15 @@ def test_installing_needs_no_compiler(tmp_path):
     assert mapped.returncode == 0, mapped.stderr
     assert mapped.stdout.splitlines()[0].startswith(str(target))
     assert (out / "tour-default-seed0.occ.pgm").stat().st_size > 0
+
+
+def test_a_loop_runs_as_python_until_the_work_given_it_passes_its_budget(monkeypatch):
+    from gridmap import loops
+
+    monkeypatch.setattr(loops, "_spent", {})
+    loop = gather._gather
+    assert loops.chosen(loop, 60, 100) is loop.py_func
+    assert loops.chosen(loop, 30, 100) is loop.py_func
+    compiled = loops.chosen(loop, 20, 100)  # 110 in all: past the budget, compiled from now on
+    assert compiled is not loop.py_func and hasattr(compiled, "signatures")
+    assert loops.chosen(gather._gather, 1, 100) is compiled

@@ -56,8 +56,5 @@ def compiled(f: Any) -> Any:
 def chosen(f: Any, work: int, budget: int, python: Callable[..., Any] | None = None) -> Any:
     """The loop to give ``work`` more units of work: as Python (``python``, else the loop's own code)
     while all the work run so far in this process stays within ``budget``, compiled from then on."""
-    spent = _spent.get(f.py_func, 0) + work
-    if spent <= budget:
-        _spent[f.py_func] = spent
-        return python or f.py_func
-    return compiled(f)
+    spent = _spent[f.py_func] = _spent.get(f.py_func, 0) + work  # only grows: once past, compiled for good
+    return (python or f.py_func) if spent <= budget else compiled(f)

@@ -118,36 +118,16 @@ class World:
         distance ``(R,)`` (inf for no hit) and the cosine of the incidence angle
         between the ray and the surface normal ``(R,)``.
         """
-        d = directions
+        from .raycasting import raycast  # compiled on first use: worlds are read by commands that never cast
+
+        return raycast(origin, directions, self._geometry)
+
+    @cached_property
+    def _geometry(self) -> Any:
+        from .raycasting import Geometry
+
         a, b, _, normals = self._edges
-        e = b - a
-        ao = a - origin
-        den = d[:, None, 0] * e[None, :, 1] - d[:, None, 1] * e[None, :, 0]
-        with np.errstate(divide="ignore", invalid="ignore"):
-            t = (ao[None, :, 0] * e[None, :, 1] - ao[None, :, 1] * e[None, :, 0]) / den
-            u = (ao[None, :, 0] * d[:, None, 1] - ao[None, :, 1] * d[:, None, 0]) / den
-        hit = (np.abs(den) > 1e-12) & (t > 1e-9) & (u >= 0.0) & (u <= 1.0)
-        t = np.where(hit, t, np.inf)
-        best = np.argmin(t, axis=1) if t.shape[1] else np.zeros(len(d), dtype=int)
-        dist = t[np.arange(len(d)), best] if t.shape[1] else np.full(len(d), np.inf)
-        cos_inc = np.abs(np.einsum("rk,rk->r", d, normals[best])) if len(e) else np.zeros(len(d))
-        if len(self.circle_radius):
-            oc = origin - self.circle_centre  # (C, 2)
-            bq = d @ oc.T  # (R, C)
-            cq = np.einsum("ck,ck->c", oc, oc) - self.circle_radius**2
-            disc = bq**2 - cq[None]
-            with np.errstate(invalid="ignore"):
-                tc = -bq - np.sqrt(disc)
-            tc = np.where((disc >= 0) & (tc > 1e-9), tc, np.inf)
-            cbest = np.argmin(tc, axis=1)
-            cdist = tc[np.arange(len(d)), cbest]
-            closer = cdist < dist
-            if closer.any():
-                hitp = origin + cdist[closer, None] * d[closer]
-                n = (hitp - self.circle_centre[cbest[closer]]) / self.circle_radius[cbest[closer], None]
-                cos_inc[closer] = np.abs(np.einsum("rk,rk->r", d[closer], n))
-                dist = np.where(closer, cdist, dist)
-        return dist, cos_inc
+        return Geometry(a, b - a, normals, self.circle_centre, self.circle_radius)
 
     def rasterise(self, grid: GridSpec) -> np.ndarray:
         """``(rows, cols)`` bool: True where the geometry covers any part of the cell."""

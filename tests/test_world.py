@@ -2,6 +2,8 @@ import math
 
 import numpy as np
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from gridmap.errors import InputError
 from gridmap.grid import GridSpec
@@ -110,3 +112,56 @@ def test_clearance_of_many_points_equals_point_by_point():
     many = world.clearance(points[:, 0], points[:, 1])
     few = np.concatenate([world.clearance(points[k : k + 7, 0], points[k : k + 7, 1]) for k in range(0, 20_000, 7)])
     np.testing.assert_array_equal(many, few)
+
+
+def array_raycast(world, origin, directions):
+    """The ray cast as whole-array expressions, as the simulator computed it before its loop."""
+    d = directions
+    a, b, _, normals = world._edges
+    e = b - a
+    ao = a - origin
+    den = d[:, None, 0] * e[None, :, 1] - d[:, None, 1] * e[None, :, 0]
+    with np.errstate(divide="ignore", invalid="ignore"):
+        t = (ao[None, :, 0] * e[None, :, 1] - ao[None, :, 1] * e[None, :, 0]) / den
+        u = (ao[None, :, 0] * d[:, None, 1] - ao[None, :, 1] * d[:, None, 0]) / den
+    hit = (np.abs(den) > 1e-12) & (t > 1e-9) & (u >= 0.0) & (u <= 1.0)
+    t = np.where(hit, t, np.inf)
+    best = np.argmin(t, axis=1) if t.shape[1] else np.zeros(len(d), dtype=int)
+    dist = t[np.arange(len(d)), best] if t.shape[1] else np.full(len(d), np.inf)
+    cos_inc = np.abs(np.einsum("rk,rk->r", d, normals[best])) if len(e) else np.zeros(len(d))
+    if len(world.circle_radius):
+        oc = origin - world.circle_centre
+        bq = d @ oc.T
+        cq = np.einsum("ck,ck->c", oc, oc) - world.circle_radius**2
+        disc = bq**2 - cq[None]
+        with np.errstate(invalid="ignore"):
+            tc = -bq - np.sqrt(disc)
+        tc = np.where((disc >= 0) & (tc > 1e-9), tc, np.inf)
+        cbest = np.argmin(tc, axis=1)
+        cdist = tc[np.arange(len(d)), cbest]
+        closer = cdist < dist
+        if closer.any():
+            hitp = origin + cdist[closer, None] * d[closer]
+            n = (hitp - world.circle_centre[cbest[closer]]) / world.circle_radius[cbest[closer], None]
+            cos_inc[closer] = np.abs(np.einsum("rk,rk->r", d[closer], n))
+            dist = np.where(closer, cdist, dist)
+    return dist, cos_inc
+
+
+@settings(max_examples=40, deadline=None)
+@given(
+    world=st.sampled_from(["default", "office", "random:5003", "random:5002"]),
+    where=st.tuples(st.floats(0, 1), st.floats(0, 1)),
+    heading=st.floats(-4, 4),
+    spread=st.floats(0, 0.6),
+)
+def test_the_compiled_ray_cast_is_the_array_computation_bit_for_bit(world, where, heading, spread):
+    """A seed records the same readings as before the loop: every distance and incidence the same."""
+    w = load_world(world)
+    x0, y0, x1, y1 = w.bounds()
+    origin = np.array([x0 + where[0] * (x1 - x0), y0 + where[1] * (y1 - y0)])
+    angles = heading + np.linspace(-spread, spread, 9)
+    directions = np.stack([np.cos(angles), np.sin(angles)], axis=1)
+    got, want = w.raycast(origin, directions), array_raycast(w, origin, directions)
+    np.testing.assert_array_equal(got[0], want[0])
+    np.testing.assert_array_equal(got[1], want[1])

@@ -45,7 +45,7 @@ def _f32(values: tuple[float, ...]) -> tuple[float, ...]:
     Far below any sensor's noise, and it halves the size of a recording:
     the spare mantissa bits of a double are what compresses worst.
     """
-    return tuple(float(v) for v in np.asarray(values, dtype=np.float32))
+    return tuple(np.asarray(values, dtype=np.float64).astype(np.float32).tolist())
 
 
 def mounts_message(rig: SonarRig) -> Any:
@@ -65,13 +65,16 @@ def encode_step(step: Step, rig: SonarRig) -> list[EncodedMessage]:
     """Every message of one simulated step, serialised, in the order they are written."""
     out: list[EncodedMessage] = []
     joints = (WHEEL_LEFT_JOINT, WHEEL_RIGHT_JOINT)
-    for sample in step.samples:
-        t = sample.t
-        true_pose, true_twist = _f32(sample.true_pose), _f32(sample.true_twist)
-        odom_pose, odom_twist = _f32(sample.odom_pose), _f32(sample.odom_twist)
+    # Every sample's values rounded at once: pose and twist, true and odometry, and the wheels.
+    rounded = _f32(
+        tuple(v for s in step.samples for v in (*s.true_pose, *s.true_twist, *s.odom_pose, *s.odom_twist, *s.wheels))
+    )
+    for k, sample in enumerate(step.samples):
+        t, r = sample.t, rounded[12 * k : 12 * k + 12]
+        true_pose, true_twist, odom_pose, odom_twist, wheels = r[0:3], r[3:5], r[5:8], r[8:10], r[10:12]
         out.append((TOPIC_GROUND_TRUTH, t, TEMPLATES.odometry(t, FRAME_WORLD, FRAME_BASE, true_pose, true_twist)))
         out.append((TOPIC_ODOM, t, TEMPLATES.odometry(t, FRAME_ODOM, FRAME_BASE, odom_pose, odom_twist)))
-        out.append((TOPIC_JOINT_STATES, t, TEMPLATES.joint_state(t, joints, _f32(sample.wheels))))
+        out.append((TOPIC_JOINT_STATES, t, TEMPLATES.joint_state(t, joints, wheels)))
     for echo in step.echoes:
         i = echo.sonar
         fov, lo, hi = float(rig.aperture[i]), float(rig.min_range[i]), float(rig.max_range[i])

@@ -19,6 +19,9 @@ BODY_RADIUS = 0.27  # TIAGo base footprint, metres
 TOUR_CLEARANCE = BODY_RADIUS + 0.13  # metres a planned tour keeps from every surface
 
 
+SLIP_BLOCK = 4096  # wheel slips drawn at once (an even number: two a tick)
+
+
 @dataclass(frozen=True)
 class RobotParams:
     wheel_radius: float = WHEEL_RADIUS
@@ -88,6 +91,8 @@ class Simulator:
         sonar_seed, slip_seed = np.random.SeedSequence(self.config.seed).spawn(2)
         self._sonar_rng = np.random.default_rng(sonar_seed)
         self._slip_rng = np.random.default_rng(slip_seed)
+        self._slip_block: list[float] = []
+        self._slip_at = 0
         self.pose = start or world_start(world, self.robot.body_radius)
         # Odometry starts at the true start pose so that maps from either pose
         # source share one frame and can be compared cell by cell.
@@ -140,7 +145,7 @@ class Simulator:
             # uses the true radii and a random slip.
             turn_l = (attempt_v - w * half) * dt / robot.wheel_radius
             turn_r = (attempt_v + w * half) * dt / robot.wheel_radius
-            slip_l, slip_r = self._slip_rng.normal(0.0, cfg.slip, 2)
+            slip_l, slip_r = self._slips()
             travel_l = turn_l * robot.wheel_radius * (1 + cfg.radius_error[0]) * (1 + slip_l)
             travel_r = turn_r * robot.wheel_radius * (1 + cfg.radius_error[1]) * (1 + slip_r)
             ds, dth = (travel_l + travel_r) / 2, (travel_r - travel_l) / robot.wheel_separation
@@ -159,6 +164,16 @@ class Simulator:
         odth = (turn_r - turn_l) * robot.wheel_radius / robot.wheel_separation
         self.odom = _advance(*self.odom, ods, odth)
         self.odom_twist = (ods / dt, odth / dt)
+
+    def _slips(self) -> tuple[float, float]:
+        """The next two wheel slips. Drawn a block at a time: a generator's normal draws come out the
+        same one by one or many at once, and one call a tick cost more than the rest of the tick."""
+        if self._slip_at >= len(self._slip_block):
+            self._slip_block = self._slip_rng.normal(0.0, self.config.slip, SLIP_BLOCK).tolist()
+            self._slip_at = 0
+        k = self._slip_at
+        self._slip_at = k + 2
+        return self._slip_block[k], self._slip_block[k + 1]
 
     def _clear(self, x: float, y: float, radius: float) -> bool:
         """Whether the world is at least ``radius`` from ``(x, y)``: as ``world.clearance`` says, which

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from functools import lru_cache
 
 import numpy as np
 
@@ -36,8 +37,9 @@ def echo_range(
     rng: np.random.Generator,
 ) -> float:
     """One sonar ping from ``origin`` (2,) metres along ``heading`` radians; the range in metres."""
-    angles = heading + np.linspace(-aperture / 2, aperture / 2, physics.rays_per_cone)
-    directions = np.stack([np.cos(angles), np.sin(angles)], axis=1)
+    angles = heading + _offsets(aperture, physics.rays_per_cone)
+    directions = np.empty((len(angles), 2))
+    directions[:, 0], directions[:, 1] = np.cos(angles), np.sin(angles)
     distance, cos_incidence = world.raycast(origin, directions)
     returns = (cos_incidence >= math.cos(physics.critical_angle)) & (distance <= max_range)
     # Draw the random numbers every ping so that one ping's outcome never shifts the next's noise.
@@ -48,3 +50,11 @@ def echo_range(
     if spurious < physics.spurious_rate:
         echo = min_range + fraction * (echo - min_range)
     return float(min(max(echo, min_range), max_range))
+
+
+@lru_cache(maxsize=64)
+def _offsets(aperture: float, rays: int) -> np.ndarray:
+    """The rays' bearings off the cone's axis: a ring has a few apertures, pinged thousands of times."""
+    offsets = np.linspace(-aperture / 2, aperture / 2, rays)
+    offsets.flags.writeable = False
+    return offsets

@@ -31,6 +31,9 @@ from pathlib import Path
 
 import click
 
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from mutant_changes import change_in  # noqa: E402
+
 ROOT = Path(__file__).resolve().parent.parent
 MUTATED = ["gridmap/models", "gridmap/engine", "gridmap/io", "gridmap/evaluate"]
 # Tests that start clusters or long child processes: mutants live in mutmut's trampolines in
@@ -329,13 +332,13 @@ TIMEOUT = 900  # seconds for one mutant's tests; the slowest set takes about thr
 
 
 def explanations() -> list[tuple[str, str, str]]:
-    """(function, mutated line, why the mutant cannot change what a user sees) from EXPLAINED."""
+    """(function, change, why the mutant cannot change what a user sees) from EXPLAINED."""
     rows = []
     for line in EXPLAINED.read_text().splitlines():
         if line.strip() and not line.startswith("#"):
             function, rest = line.split(" | ", 1)
-            mutated, why = rest.rsplit(" | ", 1)  # the code itself may hold " | "
-            rows.append((function.strip(), mutated.strip(), why.strip()))
+            change, why = rest.rsplit(" | ", 1)  # a change may hold " | " (the operator, between spaces)
+            rows.append((function.strip(), change.strip(), why.strip()))
     return rows
 
 
@@ -367,14 +370,10 @@ def function_of(mutant: str) -> str:
     return f"{module}.{name}"
 
 
-def mutated_lines(diff: str) -> list[str]:
-    return [line[1:].strip() for line in diff.splitlines() if line.startswith("+") and not line.startswith("+++")]
-
-
 def why_equivalent(mutant: str, diff: str, rows: list[tuple[str, str, str]]) -> str | None:
-    function, lines = function_of(mutant), mutated_lines(diff)
-    for explained_function, mutated, why in rows:
-        if explained_function == function and (mutated == "*" or mutated in lines):
+    function, changed = function_of(mutant), change_in(diff)
+    for explained_function, change, why in rows:
+        if explained_function == function and change == changed:
             return why
     return None
 

@@ -320,9 +320,13 @@ def separate_cluster(tmp_path_factory, folder):
         address_file = root / "scheduler" / "address.json"
         started.append(_dask_process("scheduler", root / "scheduler", "--port", "0", "--scheduler-file", address_file))
         deadline = time.monotonic() + 60
-        while not address_file.exists() and time.monotonic() < deadline:
-            time.sleep(0.1)
-        address = json.loads(address_file.read_text())["address"]
+        address = None
+        while address is None and time.monotonic() < deadline:
+            try:  # the scheduler creates the file before it writes it: wait for the whole of it
+                address = json.loads(address_file.read_text())["address"]
+            except (FileNotFoundError, json.JSONDecodeError, KeyError):
+                time.sleep(0.1)
+        assert address is not None, "the scheduler wrote no address within 60 s"
         for name in ("worker1", "worker2"):
             decoy = root / name / "fleet"
             shutil.copytree(folder, decoy)

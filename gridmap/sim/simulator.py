@@ -138,19 +138,20 @@ class Simulator:
         return Echo(self.t, sonar, r)
 
     def integrate(self, v: float, w: float) -> None:
-        dt, robot, cfg = self.config.tick, self.robot, self.config
-        half = robot.wheel_separation / 2
+        dt, cfg = self.config.tick, self.config
+        radius, separation = self.robot.wheel_radius, self.robot.wheel_separation
+        half = separation / 2
         for attempt_v in (v, 0.0):
             # Wheel turns commanded through the nominal geometry; the ground travel
             # uses the true radii and a random slip.
-            turn_l = (attempt_v - w * half) * dt / robot.wheel_radius
-            turn_r = (attempt_v + w * half) * dt / robot.wheel_radius
+            turn_l = (attempt_v - w * half) * dt / radius
+            turn_r = (attempt_v + w * half) * dt / radius
             slip_l, slip_r = self._slips()
-            travel_l = turn_l * robot.wheel_radius * (1 + cfg.radius_error[0]) * (1 + slip_l)
-            travel_r = turn_r * robot.wheel_radius * (1 + cfg.radius_error[1]) * (1 + slip_r)
-            ds, dth = (travel_l + travel_r) / 2, (travel_r - travel_l) / robot.wheel_separation
+            travel_l = turn_l * radius * (1 + cfg.radius_error[0]) * (1 + slip_l)
+            travel_r = turn_r * radius * (1 + cfg.radius_error[1]) * (1 + slip_r)
+            ds, dth = (travel_l + travel_r) / 2, (travel_r - travel_l) / separation
             candidate = _advance(*self.pose, ds, dth)
-            if attempt_v == 0.0 or self._clear(candidate[0], candidate[1], robot.body_radius):
+            if attempt_v == 0.0 or self._clear(candidate[0], candidate[1], self.robot.body_radius):
                 break
             # A bumper stop: the base refuses the move into the obstacle and only turns.
             self.collisions += 1
@@ -160,8 +161,8 @@ class Simulator:
         self.true_twist = (ds / dt, dth / dt)
         self.wheels[0] += turn_l
         self.wheels[1] += turn_r
-        ods = (turn_l + turn_r) * robot.wheel_radius / 2
-        odth = (turn_r - turn_l) * robot.wheel_radius / robot.wheel_separation
+        ods = (turn_l + turn_r) * radius / 2
+        odth = (turn_r - turn_l) * radius / separation
         self.odom = _advance(*self.odom, ods, odth)
         self.odom_twist = (ods / dt, odth / dt)
 
@@ -190,7 +191,9 @@ class Simulator:
         """``count`` steps; ``stop`` is asked between ticks, so a request to stop is honoured within a tick."""
         n = len(self.rig)
         per_step = self.ticks_per_step
-        fire_tick = [i * per_step // n for i in range(n)]
+        firing: list[list[int]] = [[] for _ in range(per_step)]  # the sonars that fire at each tick, in order
+        for sonar in range(n):
+            firing[sonar * per_step // n].append(sonar)
         for index in range(count):
             step = Step(index, [], [])
             for tick in range(per_step):
@@ -200,9 +203,8 @@ class Simulator:
                     return
                 if self.ticks % self.config.publish_every == 0:
                     step.samples.append(self.sample())
-                for sonar in range(n):
-                    if fire_tick[sonar] == tick:
-                        step.echoes.append(self.fire(sonar))
+                for sonar in firing[tick]:
+                    step.echoes.append(self.fire(sonar))
                 situation = Situation(self.t, *self.pose, self.ranges, self.rig.yaw, self.blocked)
                 v, w = self.motion.command(situation)
                 self.integrate(v, w)

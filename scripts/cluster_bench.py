@@ -3,6 +3,7 @@ or one long log cut into time slices on a real Dask deployment against one proce
 
     python scripts/cluster_bench.py [--copies 16] [--workers 2]
     python scripts/cluster_bench.py --split-log LOG.mcap [--split 4] [--workers 2] [--repeat 3]
+    python scripts/cluster_bench.py --long-log LOG.mcap [--repeat 3]
 
 Copies the bundled recording COPIES times into a temporary folder and maps it
 three ways, each best of three: ``gridmap compute --jobs W`` (local processes,
@@ -16,6 +17,11 @@ in a folder of its own, on 127.0.0.1), then maps LOG with ``gridmap compute --jo
 ``--scheduler ... --split N``, the two interleaved REPEAT times (start to exit; the cluster is up, as
 a deployment's is), for p1 and ds/dempster, and checks that every map file and preview of the split
 runs is the one-process file to the byte.
+
+With ``--long-log``: what a long log costs on one machine, each command its own process (start to exit,
+medians of REPEAT; peak memory the process's own high-water mark): ``gridmap info`` on LOG, p1 ``compute``
+of LOG and of a 2 000-step tour recorded first (time and peak memory), ``--jobs 2`` against ``--jobs 1``
+on LOG, and ``gridmap record`` of 10 000 steps of the default tour (steps a second).
 """
 
 from __future__ import annotations
@@ -104,6 +110,48 @@ def split_log(log: Path, split: int, workers: int, repeat: int) -> None:
                 process.wait(timeout=30)
 
 
+# Runs one gridmap command in this process and prints its peak resident memory (KiB) last, on stderr.
+MEASURED = (
+    "import resource, sys\n"
+    "from gridmap.cli import run\n"
+    "sys.argv = ['gridmap', *sys.argv[1:]]\n"
+    "try:\n    run()\nexcept SystemExit:\n    pass\n"
+    "print(resource.getrusage(resource.RUSAGE_SELF).ru_maxrss, file=sys.stderr)\n"
+)
+
+
+def measured(*args: str) -> tuple[float, float]:
+    """Seconds from start to exit and peak memory (MB) of ``gridmap ARGS`` in a process of its own."""
+    start = time.perf_counter()
+    done = subprocess.run([sys.executable, "-c", MEASURED, *args], capture_output=True, text=True, check=True)
+    return time.perf_counter() - start, int(done.stderr.strip().splitlines()[-1]) / 1024
+
+
+def long_log(log: Path, repeat: int) -> None:
+    with tempfile.TemporaryDirectory() as scratch:
+        root = Path(scratch)
+        short = root / "tour-2000.mcap"
+        measured("record", "--steps", "2000", "--seed", "3", "-o", str(short))
+        info = [measured("info", str(log))[0] for _ in range(repeat)]
+        print(f"{log.name}: gridmap info {runs(info)}")
+        for name, path in (("2 000-step tour", short), (log.name, log)):
+            done = [
+                measured("compute", str(path), "--jobs", "1", "--force", "-o", str(root / "m")) for _ in range(repeat)
+            ]
+            peak = max(m for _, m in done)
+            print(f"p1 compute of the {name}, --jobs 1: {runs([t for t, _ in done])}, peak {peak:.0f} MB")
+        two = [measured("compute", str(log), "--jobs", "2", "--force", "-o", str(root / "m"))[0] for _ in range(repeat)]
+        print(f"p1 compute of {log.name}, --jobs 2: {runs(two)}")
+        steps = 10_000
+        made = []
+        for k in range(repeat):
+            made.append(measured("record", "--steps", str(steps), "--seed", str(k), "-o", str(root / f"r{k}.mcap"))[0])
+        print(
+            f"record {steps} steps of the default tour (seeds 0..{repeat - 1}): {runs(made)}, "
+            f"{steps / statistics.median(made):.0f} steps a second"
+        )
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--copies", type=int, default=16)
@@ -111,7 +159,11 @@ def main() -> None:
     parser.add_argument("--split-log", type=Path, help="one long log to map in time slices instead")
     parser.add_argument("--split", type=int, default=4)
     parser.add_argument("--repeat", type=int, default=3)
+    parser.add_argument("--long-log", type=Path, help="a long log: info, memory, --jobs and record figures")
     args = parser.parse_args()
+    if args.long_log is not None:
+        long_log(args.long_log, args.repeat)
+        return
     if args.split_log is not None:
         split_log(args.split_log, args.split, args.workers, args.repeat)
         return

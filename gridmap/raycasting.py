@@ -12,9 +12,7 @@ import math
 
 import numpy as np
 
-from .loops import chosen, loop
-
-AS_PYTHON = 0  # a ray cast is always worth the compiler: thousands a second in a simulation
+from .loops import compiled, loop
 
 
 @loop(cache=True, nogil=True)
@@ -58,7 +56,7 @@ def raycast(origin: np.ndarray, directions: np.ndarray, geometry: Geometry) -> t
     g = geometry
     bq = np.ascontiguousarray(d @ (o - g.centre).T) if len(g.radius) else np.zeros((len(d), 0))
     dist, cos_inc = np.empty(len(d)), np.empty(len(d))
-    chosen(_cast, len(d), AS_PYTHON)(o, d, g.start, g.edge, g.normal, g.centre, g.radius, bq, dist, cos_inc)
+    compiled(_cast)(o, d, g.start, g.edge, g.normal, g.centre, g.radius, bq, dist, cos_inc)
     return dist, cos_inc
 
 

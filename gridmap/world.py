@@ -27,6 +27,7 @@ import yaml
 
 from .errors import InputError, shown
 from .grid import GridSpec
+from .raycasting import Geometry, raycast  # numba itself comes with the first ray cast
 from .yamltext import AliasError, safe_load
 
 DEFAULT_WALL_THICKNESS = 0.12
@@ -118,14 +119,10 @@ class World:
         distance ``(R,)`` (inf for no hit) and the cosine of the incidence angle
         between the ray and the surface normal ``(R,)``.
         """
-        from .raycasting import raycast  # compiled on first use: worlds are read by commands that never cast
-
         return raycast(origin, directions, self._geometry)
 
     @cached_property
-    def _geometry(self) -> Any:
-        from .raycasting import Geometry
-
+    def _geometry(self) -> Geometry:
         a, b, _, normals = self._edges
         return Geometry(a, b - a, normals, self.circle_centre, self.circle_radius)
 

@@ -215,13 +215,17 @@ class McapSource(SourceInfo):
         self.last_ns: int | None = None
         for channel in self.channels.values():
             channel.count, channel.first_ns, channel.last_ns = 0, None, None
+        skipped: frozenset[int] = frozenset()
+        spans = [(len(MAGIC), self.data_end)]
         # A read of the whole file needs no chunk index: parsing one of 100 000 chunks costs 20 MB.
-        away = self.chunks.away(*between) if between is not None else None
-        skipped = frozenset(self.chunks.offset[away].tolist()) if away is not None else frozenset()
+        if between is not None:
+            away = self.chunks.away(*between)
+            skipped = frozenset(self.chunks.offset[away].tolist())
+            # Jumping from chunk to chunk is safe only when the index lists every chunk the file holds.
+            if skipped and self.summary_chunks == len(self.chunks):
+                spans = self._spans(~away)
         pos, lost_after = len(MAGIC), None
-        # Jumping from chunk to chunk is safe only when the index lists every chunk the file holds.
-        listed = away is not None and bool(skipped) and self.summary_chunks == len(self.chunks)
-        for start, end in self._spans(~away) if away is not None and listed else [(len(MAGIC), self.data_end)]:
+        for start, end in spans:
             pos, lost_after = yield from self._walk(start, end, skipped, select, selected)
             if lost_after is not None:
                 break

@@ -95,7 +95,11 @@ def split_log(log: Path, split: int, workers: int, repeat: int) -> None:
                         (cut, ["--scheduler", address, "--split", str(split)], spread),
                     ):
                         start = time.perf_counter()
-                        subprocess.run([*gridmap, *model, *extra, "-o", str(out)], check=True, capture_output=True)
+                        command = [*gridmap, *model, *extra, "-o", str(out)]
+                        done = subprocess.run(command, capture_output=True, text=True)
+                        if done.returncode:
+                            said = done.stderr.strip().splitlines()
+                            raise SystemExit(f"gridmap compute failed: {said[-1] if said else done.returncode}")
                         times.append(time.perf_counter() - start)
                 files = sorted(f.name for f in one.iterdir() if f.suffix in (".pgm", ".png", ".yaml"))
                 same = all((one / f).read_bytes() == (cut / f).read_bytes() for f in files)
@@ -115,16 +119,21 @@ MEASURED = (
     "import resource, sys\n"
     "from gridmap.cli import run\n"
     "sys.argv = ['gridmap', *sys.argv[1:]]\n"
-    "try:\n    run()\nexcept SystemExit:\n    pass\n"
+    "status = 0\n"
+    "try:\n    run()\nexcept SystemExit as exc:\n    status = exc.code or 0\n"
     "print(resource.getrusage(resource.RUSAGE_SELF).ru_maxrss, file=sys.stderr)\n"
+    "sys.exit(status)\n"
 )
 
 
 def measured(*args: str) -> tuple[float, float]:
     """Seconds from start to exit and peak memory (MB) of ``gridmap ARGS`` in a process of its own."""
     start = time.perf_counter()
-    done = subprocess.run([sys.executable, "-c", MEASURED, *args], capture_output=True, text=True, check=True)
-    return time.perf_counter() - start, int(done.stderr.strip().splitlines()[-1]) / 1024
+    done = subprocess.run([sys.executable, "-c", MEASURED, *args], capture_output=True, text=True)
+    lines = done.stderr.strip().splitlines()
+    if done.returncode:
+        raise SystemExit(f"gridmap {' '.join(args)} failed: {lines[0] if lines else done.returncode}")
+    return time.perf_counter() - start, int(lines[-1]) / 1024
 
 
 def long_log(log: Path, repeat: int) -> None:
@@ -161,6 +170,9 @@ def main() -> None:
     parser.add_argument("--repeat", type=int, default=3)
     parser.add_argument("--long-log", type=Path, help="a long log: info, memory, --jobs and record figures")
     args = parser.parse_args()
+    for log in (args.split_log, args.long_log):
+        if log is not None and not log.exists():
+            parser.error(f"{log}: no such recording")
     if args.long_log is not None:
         long_log(args.long_log, args.repeat)
         return
